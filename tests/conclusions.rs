@@ -1,4 +1,4 @@
-//! The rules that check the study's conclusions (STUDY.md §6), on synthetic tables built
+//! The rules that check the study's conclusions (docs/STUDY.md §6), on synthetic tables built
 //! to support and to contradict each one, plus the shared helpers (verdict thresholds,
 //! clear differences, interpolation) and a real small sweep.
 
@@ -16,7 +16,7 @@ fn row(method: &str, iterations: Option<usize>, dt: f64, k: f64) -> SweepRow {
         time_step_s: dt,
         stiffness_n_per_m: k,
         nodes: 10,
-        outcome: "rest".into(),
+        outcome: springbench::OutcomeKind::Rest,
         diverged_at_s: None,
         divergence: None,
         time_to_rest_s: Some(1.0),
@@ -55,9 +55,9 @@ fn biased(method: &str, iterations: Option<usize>, dt: f64, k: f64, bias: f64) -
 }
 
 fn diverged(mut r: SweepRow) -> SweepRow {
-    r.outcome = "diverged".into();
+    r.outcome = springbench::OutcomeKind::Diverged;
     r.diverged_at_s = Some(0.5);
-    r.divergence = Some("energy above blow-up bound".into());
+    r.divergence = Some(springbench::Divergence::Energy);
     r
 }
 

@@ -10,7 +10,7 @@ use springbench::{OptionValue, Rope, Scene, equilibrium};
 fn rest_strain(scene: &Scene<2>, dt: f64, n: i64, extra: &[(&str, OptionValue)]) -> f64 {
     let exact = equilibrium(scene).unwrap().positions;
     let mut pbd = integrator("pbd", scene, dt, &iterations(n, extra));
-    let (rest, _) = static_fixed_point(pbd.as_mut(), &exact, 1e-15, 1_000_000).unwrap();
+    let (rest, _) = static_fixed_point(scene, pbd.as_mut(), &exact, 1e-15, 1_000_000).unwrap();
     max_strain(scene, &rest)
 }
 

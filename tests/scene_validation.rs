@@ -306,6 +306,7 @@ fn awkward_rope<const D: usize>() -> Scene<D> {
         pinned: vec![0, 6],
         span: Some(1.0 / 3.0),
         gravity: 9.80665,
+        gravity_vector: None,
     };
     let scene: Scene<D> = rope.build().unwrap();
     // Move every node (pinned ones too) and the gravity to awkward values.

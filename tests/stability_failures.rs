@@ -95,7 +95,7 @@ fn pbd_rest_stretch_falls_as_iterations_rise_at_every_map_dt() {
             .iter()
             .map(|&n| {
                 let mut pbd = integrator("pbd", &scene, dt, &iterations(n, &[]));
-                max_strain(&scene, &static_fixed_point(pbd.as_mut(), &exact, 1e-15, 1_000_000).unwrap().0)
+                max_strain(&scene, &static_fixed_point(&scene, pbd.as_mut(), &exact, 1e-15, 1_000_000).unwrap().0)
             })
             .collect();
         eprintln!("PBD rest strain at dt = {dt:.4}: 1/5/20/100 iterations {strain:?}");

@@ -46,7 +46,7 @@ fn inertial_warm_start_has_a_static_bias_that_converges_away() {
     for method in ["fast-mass-spring", "admm-pd"] {
         let bias = |n: i64| {
             let mut it = integrator(method, &scene, 0.01, &iterations(n, &[]));
-            max_distance(&static_fixed_point(it.as_mut(), &exact, 1e-15, 100_000).unwrap().0, &exact)
+            max_distance(&static_fixed_point(&scene, it.as_mut(), &exact, 1e-15, 100_000).unwrap().0, &exact)
         };
         let (one, many) = (bias(1), bias(500));
         eprintln!(

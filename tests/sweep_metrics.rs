@@ -83,7 +83,7 @@ fn diverged_runs_are_finite_rows() {
     };
     let rows = sweep(&grid, None, Some(1), &|_, _| {}).unwrap();
     let r = &rows[0];
-    assert_eq!(r.outcome, "diverged");
+    assert_eq!(r.outcome, springbench::OutcomeKind::Diverged);
     assert!(r.diverged_at_s.unwrap() > 0.0);
     for v in [r.error_max_m, r.error_rms_m, r.error_vs_study_base_max_m] {
         assert!(v.is_some_and(f64::is_finite), "{r:?}");

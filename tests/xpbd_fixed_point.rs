@@ -44,7 +44,7 @@ fn converged_rest_shape_does_not_depend_on_iterations() {
         let exact = equilibrium(&scene).unwrap().positions;
         let rest = |n: i64| {
             let mut xpbd = integrator("xpbd", &scene, dt, &iterations(n, &[]));
-            static_fixed_point(xpbd.as_mut(), &exact, 1e-15, 200_000).unwrap().0
+            static_fixed_point(&scene, xpbd.as_mut(), &exact, 1e-15, 200_000).unwrap().0
         };
         let (a, b) = (rest(few), rest(many));
         let d = max_distance(&a, &b);
@@ -64,7 +64,7 @@ fn xpbd_static_bias_grows_with_dt() {
         .iter()
         .map(|&dt| {
             let mut xpbd = integrator("xpbd", &scene, dt, &iterations(200, &[]));
-            max_distance(&static_fixed_point(xpbd.as_mut(), &exact, 1e-15, 200_000).unwrap().0, &exact)
+            max_distance(&static_fixed_point(&scene, xpbd.as_mut(), &exact, 1e-15, 200_000).unwrap().0, &exact)
         })
         .collect();
     eprintln!("XPBD static bias at dt = 0.001, 0.01, 0.1 (200 iterations): {bias:?} m");

@@ -3,6 +3,7 @@
 
 mod charts;
 mod commands;
+mod html;
 mod output;
 mod scene_args;
 

@@ -8,6 +8,16 @@ use springbench_core::RunResult;
 
 use crate::Failure;
 
+/// A progress bar on stderr when it is a terminal (nothing otherwise), with `template`.
+pub fn progress_bar(template: &str) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(indicatif::ProgressStyle::with_template(template).expect("valid template"));
+        bar
+    })
+}
+
 /// Creates `dir` (and parents).
 pub fn create_dir(dir: &Path) -> Result<(), Failure> {
     fs::create_dir_all(dir).map_err(|e| Failure::io(&format!("cannot create {}", dir.display()), e))

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use springbench_core::scene::RopeMass;
-use springbench_core::{AnyScene, Rope};
+use springbench_core::{AnyScene, Limits, Rope};
 
 use crate::Failure;
 
@@ -43,15 +43,59 @@ pub struct SceneArgs {
     /// Rope: pinned node indices, comma separated [default: the two ends].
     #[arg(long, value_delimiter = ',')]
     pub pinned: Option<Vec<usize>>,
-    /// Rope: magnitude of gravity along −y (m/s²) [default: 9.81].
-    #[arg(long, allow_negative_numbers = true)]
-    pub gravity: Option<f64>,
+    /// Rope: gravity, a magnitude along −y (m/s², ≥ 0) or a vector X,Y[,Z] (m/s²)
+    /// [default: 9.81, i.e. 0,-9.81]. A negative magnitude is refused: it would turn
+    /// gravity upward; write the vector (e.g. 0,9.81) if that is meant.
+    #[arg(long, allow_negative_numbers = true, value_name = "G|X,Y[,Z]")]
+    pub gravity: Option<String>,
+    /// Refuse scenes and runs whose estimated memory exceeds this (GiB) [default: 8].
+    #[arg(long, allow_negative_numbers = true, value_name = "GiB")]
+    pub max_memory: Option<f64>,
     /// Rope: dimension, 2 (planar) or 3 [default: 2].
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["2", "3"]))]
     pub dim: Option<String>,
 }
 
+/// `--gravity G` (a magnitude) or `--gravity X,Y[,Z]` (a vector) on a rope.
+fn set_gravity(rope: &mut Rope, text: &str) -> Result<(), Failure> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let numbers = parts
+        .iter()
+        .map(|p| p.parse::<f64>().map_err(|_| Failure::input(format!("--gravity {text}: `{p}` is not a number"))))
+        .collect::<Result<Vec<f64>, _>>()?;
+    match numbers.as_slice() {
+        [g] => rope.gravity = *g,
+        [x, y] => rope.gravity_vector = Some([*x, *y, 0.0]),
+        [x, y, z] => rope.gravity_vector = Some([*x, *y, *z]),
+        _ => return Err(Failure::input(format!("--gravity {text}: expected a magnitude or 2 or 3 components"))),
+    }
+    Ok(())
+}
+
+/// `--max-memory GiB` as resource limits (the default otherwise).
+pub fn limits_from(max_memory_gib: Option<f64>, max_steps: Option<f64>) -> Result<Limits, Failure> {
+    let mut limits = Limits::default();
+    if let Some(g) = max_memory_gib {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(Failure::input(format!("--max-memory {g}: must be a finite number of GiB > 0")));
+        }
+        limits.max_memory = g * (1u64 << 30) as f64;
+    }
+    if let Some(n) = max_steps {
+        if !(n.is_finite() && n >= 1.0) {
+            return Err(Failure::input(format!("--max-steps {n}: must be a finite number >= 1")));
+        }
+        limits.max_steps = n;
+    }
+    Ok(limits)
+}
+
 impl SceneArgs {
+    /// The resource limits of `--max-memory`.
+    pub fn limits(&self) -> Result<Limits, Failure> {
+        limits_from(self.max_memory, None)
+    }
+
     /// Loads or builds the scene.
     pub fn load(&self) -> Result<AnyScene, Failure> {
         let scene = match &self.scene {
@@ -89,12 +133,13 @@ impl SceneArgs {
                 if let Some(p) = &self.pinned {
                     rope.pinned = p.clone();
                 }
-                if let Some(g) = self.gravity {
-                    rope.gravity = g;
+                if let Some(g) = &self.gravity {
+                    set_gravity(&mut rope, g)?;
                 }
+                let limits = self.limits()?;
                 match self.dim.as_deref() {
-                    Some("3") => AnyScene::Spatial(rope.build()?),
-                    _ => AnyScene::Planar(rope.build()?),
+                    Some("3") => AnyScene::Spatial(rope.build_within(&limits)?),
+                    _ => AnyScene::Planar(rope.build_within(&limits)?),
                 }
             }
         };

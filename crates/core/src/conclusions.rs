@@ -1,4 +1,4 @@
-//! The study's conclusions (STUDY.md §6) checked against a sweep.
+//! The study's conclusions (docs/STUDY.md §6) checked against a sweep.
 //!
 //! Every function here is pure: rows in, verdicts out. A conclusion is split into
 //! [`Check`]s, one per claim it makes; each check compares rows of the same cell
@@ -231,10 +231,10 @@ impl Check {
     }
 }
 
-/// One conclusion of STUDY.md §6, checked.
+/// One conclusion of docs/STUDY.md §6, checked.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Conclusion {
-    /// Its number in STUDY.md §6.
+    /// Its number in docs/STUDY.md §6.
     pub number: usize,
     /// What the study says.
     pub study: &'static str,
@@ -261,7 +261,7 @@ impl Conclusion {
     }
 }
 
-/// The study's words, STUDY.md §6.
+/// The study's words, docs/STUDY.md §6.
 pub const STUDY_CONCLUSIONS: [&str; 5] = [
     "In general, more work by the system (iterations, smaller dt) means less error.",
     "XPBD is not as precise; adding iterations may not make it converge.",
@@ -292,7 +292,7 @@ pub fn check_all_with(rows: &[SweepRow], measure: StaticMeasure) -> Vec<Conclusi
 
 /// Did the run diverge?
 pub fn diverged(row: &SweepRow) -> bool {
-    row.outcome == "diverged"
+    row.outcome == crate::OutcomeKind::Diverged
 }
 
 /// How two errors compare.

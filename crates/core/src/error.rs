@@ -61,6 +61,16 @@ pub enum Error {
         /// Where the factorisation failed.
         context: &'static str,
     },
+    /// A run, sweep or scene would exceed a resource limit (steps, memory).
+    #[error("{what}: estimated {estimate}, above the limit of {limit}")]
+    Limit {
+        /// What was estimated, naming the parameters it comes from.
+        what: String,
+        /// The estimate, with its unit.
+        estimate: String,
+        /// The limit, with how to raise it.
+        limit: String,
+    },
     /// The equilibrium solver did not reach its tolerance.
     #[error("equilibrium not found after {iterations} iterations (relative gradient {relative_gradient:.3e})")]
     NoEquilibrium {

@@ -10,6 +10,7 @@
 // an index reads like the equations; iterator chains would not.
 #![allow(clippy::needless_range_loop)]
 
+pub mod analysis;
 pub mod conclusions;
 pub mod energy;
 pub mod equilibrium;
@@ -19,6 +20,7 @@ pub mod method;
 pub mod metrics;
 pub mod run;
 pub mod scene;
+pub mod simulation;
 pub mod spectrum;
 pub mod stability;
 pub mod sweep;
@@ -26,8 +28,9 @@ pub mod sweep;
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};
 pub use error::{Error, SceneError};
 pub use method::{
-    Integrator, MethodInfo, MethodOptions, OptionInfo, OptionValue, StepReport, build_integrator, iterations_in_effect,
-    method_info, methods, set_iterations,
+    Integrator, MethodInfo, MethodOptions, OptionInfo, OptionValue, Role, StepReport, build_integrator,
+    iterations_in_effect, method_info, methods, set_iterations, study_methods,
 };
-pub use run::{Outcome, RunOptions, RunResult, run, simulate};
+pub use run::{Divergence, Limits, Outcome, OutcomeKind, RunOptions, RunResult, StepCheck, run};
 pub use scene::{AnyScene, Node, Rope, Scene, Spring, State, Vector};
+pub use simulation::simulate;

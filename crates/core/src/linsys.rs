@@ -1,6 +1,6 @@
 //! Sparse symmetric positive definite systems over the free degrees of freedom.
 //!
-//! Pinned nodes are eliminated as in STUDY.md §3: the unknowns are the free nodes only,
+//! Pinned nodes are eliminated as in docs/STUDY.md §3: the unknowns are the free nodes only,
 //! and the columns of the fixed nodes move to the right-hand side (callers precompute
 //! that vector once per scene). [`SparseCholesky`] wraps faer's low-level sparse
 //! Cholesky: symbolic analysis once per sparsity pattern, numeric refactorisation in

@@ -2,8 +2,8 @@
 
 use serde::Serialize;
 
-use crate::run::{Outcome, RunResult};
-use crate::scene::Vector;
+use crate::run::{Divergence, OutcomeKind, RunOptions, RunResult, StepCheck};
+use crate::scene::{Scene, Vector};
 
 /// Max and RMS over nodes of the distance between two shapes (m).
 pub fn shape_error<const D: usize>(a: &[Vector<D>], b: &[Vector<D>]) -> (f64, f64) {
@@ -32,11 +32,11 @@ pub struct RunSummary {
     /// Simulated time (s).
     pub simulated_s: f64,
     /// `rest`, `horizon` or `diverged`.
-    pub outcome: &'static str,
+    pub outcome: OutcomeKind,
     /// When the run diverged (s), if it did.
     pub diverged_at_s: Option<f64>,
     /// Why the run diverged, if it did.
-    pub divergence: Option<String>,
+    pub divergence: Option<Divergence>,
     /// Start of the final below-threshold window (s), if at rest.
     pub time_to_rest_s: Option<f64>,
     /// Final kinetic energy (J).
@@ -47,6 +47,8 @@ pub struct RunSummary {
     pub error_max_m: Option<f64>,
     /// RMS distance of the final shape from the exact equilibrium over nodes (m).
     pub error_rms_m: Option<f64>,
+    /// Why the exact equilibrium (and so the error columns) is missing, if it is.
+    pub equilibrium_error: Option<String>,
     /// Mean iterations per step.
     pub mean_iterations: f64,
     /// Largest per-step residual (method-specific measure); `None` for methods without one.
@@ -70,17 +72,14 @@ impl RunSummary {
             }
             None => (None, None),
         };
-        let (diverged_at_s, divergence) = match &run.outcome {
-            Outcome::Diverged { time, reason } => (Some(*time), Some(reason.clone())),
-            _ => (None, None),
-        };
+        let (diverged_at_s, divergence) = run.outcome.divergence();
         Self {
             method: run.method.clone(),
             time_step_s: run.time_step,
             iterations,
             steps: run.steps,
             simulated_s: run.simulated,
-            outcome: run.outcome.label(),
+            outcome: run.outcome.kind(),
             diverged_at_s,
             divergence,
             time_to_rest_s: run.time_to_rest,
@@ -88,6 +87,7 @@ impl RunSummary {
             positions_m: last.iter().map(|p| p.iter().copied().collect()).collect(),
             error_max_m,
             error_rms_m,
+            equilibrium_error: None,
             mean_iterations: run.total_iterations as f64 / run.steps.max(1) as f64,
             max_residual: run.max_residual,
             max_violation_m: run.max_violation_m,
@@ -102,22 +102,33 @@ impl RunSummary {
 /// moves by more than `tolerance` (m) in one step, at most `max_steps` steps. Returns
 /// the positions and the steps taken, or an error if it has not converged by then (a
 /// slowly contracting map, e.g. at very small dt). For methods whose fixed point is the exact
-/// equilibrium this stays at `start`; for PBD and XPBD it is their own rest shape.
+/// equilibrium this stays at `start`; for PBD and XPBD it is their own rest shape. Each
+/// step is the checked step of [`StepCheck`], so a blow-up is an error, never a NaN.
 pub fn static_fixed_point<const D: usize>(
+    scene: &Scene<D>,
     integrator: &mut dyn crate::Integrator<D>,
     start: &[Vector<D>],
     tolerance: f64,
     max_steps: usize,
 ) -> Result<(Vec<Vector<D>>, usize), crate::Error> {
     let mut current = crate::State::at_rest(start.to_vec());
+    StepCheck::validate(scene, &current, "static fixed point start")?;
+    // Velocities are reset every step, so there is no motion whose energy could blow up: a
+    // fixed-point iteration fails by going non-finite or running away in size, not by a
+    // stretched (but still) rest shape's elastic energy.
+    let mut check = StepCheck::new(scene, &RunOptions::default(), integrator.name());
+    check.energy_bound = f64::INFINITY;
     let mut next = current.clone();
     for step in 1..=max_steps {
-        integrator.step(&current, &mut next)?;
+        if let Err(reason) = check.step(scene, integrator, &current, &mut next) {
+            return Err(crate::Error::parameter(
+                "static fixed point",
+                format!("step {step}"),
+                format!("the iteration diverged: {reason}"),
+            ));
+        }
         let change = shape_error(&current.positions, &next.positions).0;
         current.positions.copy_from_slice(&next.positions);
-        if !change.is_finite() {
-            return Err(crate::Error::parameter("static fixed point", change, "the iteration diverged"));
-        }
         if change <= tolerance {
             return Ok((current.positions, step));
         }

@@ -3,9 +3,11 @@
 
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
+
 use crate::energy::Energies;
 use crate::error::{Error, positive};
-use crate::method::Integrator;
+use crate::method::{Integrator, StepReport};
 use crate::scene::{Scene, State, Vector};
 
 /// Options of a run. Every field's doc gives its default and unit.
@@ -17,16 +19,29 @@ pub struct RunOptions {
     pub rest_threshold: f64,
     /// How long Ek must stay below the threshold, after having exceeded it once, for the
     /// run to count as at rest (s, default 1, > 0): a rope at a turning point is not at
-    /// rest. A scene whose Ek never reaches the threshold during this window is at rest at 0.
+    /// rest. A scene that starts in static equilibrium (zero velocity, no net force on a
+    /// free node beyond round-off) is at rest from t = 0 once it has stayed still for
+    /// this long; a scene that moves without ever reaching the threshold is not at rest.
     pub settle: f64,
     /// Record node positions every this many steps (default: `None`, every 10 ms of
     /// simulated time, i.e. max(1, round(0.01/dt)) steps). Energies are recorded every step.
     pub record_every: Option<usize>,
+    /// Keep position frames at all (default true). Sweeps and stability maps turn it off:
+    /// their rows read only the final state and the energies.
+    pub record_frames: bool,
     /// Stop when the scene comes to rest (default true); otherwise run to the horizon.
     pub stop_at_rest: bool,
-    /// Divergence bound: a run whose kinetic plus elastic energy exceeds this many times
-    /// the scene's energy scale Σ m·|g|·(extent + 1 m) has diverged (default 1e4).
+    /// Divergence bound on energy: a run whose kinetic energy (in the centre-of-mass frame
+    /// when nothing is pinned) plus elastic energy exceeds this many times the scene's
+    /// energy scale Σ m·|g|·(extent + 1 m) has diverged (default 1e4). For methods that
+    /// ignore k (PBD, see [`crate::MethodInfo::uses_stiffness`]) the elastic energy, which
+    /// is computed with k, is left out: their verdict must not depend on a k they ignore.
     pub blow_up_factor: f64,
+    /// Divergence bound on size: a run whose bounding-box diagonal exceeds this many times
+    /// (initial extent + 1 m) has diverged (default 100).
+    pub blow_up_extent: f64,
+    /// Resource limits checked before the run starts (see [`Limits`]).
+    pub limits: Limits,
 }
 
 impl Default for RunOptions {
@@ -36,8 +51,11 @@ impl Default for RunOptions {
             rest_threshold: 1e-3,
             settle: 1.0,
             record_every: None,
+            record_frames: true,
             stop_at_rest: true,
             blow_up_factor: 1e4,
+            blow_up_extent: 100.0,
+            limits: Limits::default(),
         }
     }
 }
@@ -53,7 +71,179 @@ impl RunOptions {
             return Err(Error::parameter("record_every", 0, "must be at least 1"));
         }
         positive("blow_up_factor", self.blow_up_factor)?;
+        positive("blow_up_extent", self.blow_up_extent)?;
         Ok(())
+    }
+
+    /// Steps a run of time step `dt` takes at most: ⌊horizon/dt⌋ (so 60 s / 0.1 s is 600).
+    pub fn max_steps(&self, dt: f64) -> f64 {
+        ((self.horizon / dt) * (1.0 + 1e-12)).floor()
+    }
+
+    /// Position frames a run keeps at most (the first and last included).
+    fn max_frames(&self, dt: f64) -> f64 {
+        if !self.record_frames {
+            return 2.0;
+        }
+        self.max_steps(dt) / self.record_every_for(dt) as f64 + 2.0
+    }
+
+    fn record_every_for(&self, dt: f64) -> usize {
+        self.record_every.unwrap_or(((0.01 / dt).round() as usize).max(1))
+    }
+
+    /// Refuses, before anything is allocated, a run of `scene` at `dt` whose step count or
+    /// memory exceeds [`RunOptions::limits`]: the error names the parameter, the estimate
+    /// and the limit.
+    pub fn check_limits<const D: usize>(&self, scene: &Scene<D>, dt: f64) -> Result<(), Error> {
+        self.validate()?;
+        positive("time_step", dt)?;
+        let steps = self.max_steps(dt);
+        self.limits.check_steps(steps, self.horizon, dt)?;
+        let per_frame = (scene.len() * D * 8) as f64;
+        let bytes = self.max_frames(dt) * per_frame
+            + (steps + 1.0) * std::mem::size_of::<(f64, Energies)>() as f64
+            + Limits::integrator_bytes(scene.len(), scene.springs().len(), D);
+        self.limits.check_memory("run", bytes)
+    }
+}
+
+/// Resource limits: what a run, sweep or stability map may use before it starts. Every
+/// entry point checks them up front and refuses with an error naming the parameter, the
+/// estimate and the limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Most time steps one run may take (default 1e8, `--max-steps`).
+    pub max_steps: f64,
+    /// Most memory one run or scene may need, estimated (bytes, default 8 GiB, `--max-memory`).
+    pub max_memory: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self { max_steps: 1e8, max_memory: 8.0 * (1u64 << 30) as f64 }
+    }
+}
+
+impl Limits {
+    /// Bytes an integrator and its scene need, estimated generously for the largest
+    /// (Newton's sparse factor of D × D blocks): 64 doubles per degree of freedom and per spring.
+    pub fn integrator_bytes(nodes: usize, springs: usize, dimension: usize) -> f64 {
+        64.0 * 8.0 * (nodes as f64 * dimension as f64 + springs as f64 * dimension as f64)
+    }
+
+    /// Refuses `steps` above the limit.
+    pub fn check_steps(&self, steps: f64, horizon: f64, dt: f64) -> Result<(), Error> {
+        if steps > self.max_steps {
+            return Err(Error::Limit {
+                what: format!("steps (horizon {horizon} s / time step {dt} s)"),
+                estimate: format!("{steps:.3e}"),
+                limit: format!("{:.3e} (raise with --max-steps / max_steps)", self.max_steps),
+            });
+        }
+        Ok(())
+    }
+
+    /// Refuses an estimated `bytes` above the memory limit.
+    pub fn check_memory(&self, what: &str, bytes: f64) -> Result<(), Error> {
+        if bytes.is_nan() || bytes > self.max_memory {
+            return Err(Error::Limit {
+                what: format!("memory of the {what}"),
+                estimate: format_bytes(bytes),
+                limit: format!("{} (raise with --max-memory / max_memory)", format_bytes(self.max_memory)),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// `1.5 GiB`-style text.
+pub fn format_bytes(bytes: f64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB"];
+    let mut v = bytes;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < units.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    format!("{v:.1} {}", units[u])
+}
+
+/// How a run ended, without its data: the `outcome` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutcomeKind {
+    /// Came to rest.
+    Rest,
+    /// Reached the horizon, bounded but still moving.
+    Horizon,
+    /// Blew up.
+    Diverged,
+}
+
+impl OutcomeKind {
+    /// `rest`, `horizon` or `diverged`.
+    pub fn label(self) -> &'static str {
+        match self {
+            OutcomeKind::Rest => "rest",
+            OutcomeKind::Horizon => "horizon",
+            OutcomeKind::Diverged => "diverged",
+        }
+    }
+}
+
+impl std::fmt::Display for OutcomeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// Why a run diverged: the `divergence` column.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Divergence {
+    /// A coordinate became NaN or infinite.
+    NonFinite,
+    /// Kinetic (plus, for methods that use k, elastic) energy above `blow_up_factor` × the
+    /// energy scale.
+    Energy,
+    /// Bounding box above `blow_up_extent` × (initial extent + 1 m).
+    Extent,
+    /// The method's solver failed (its message).
+    Solver(String),
+}
+
+impl Divergence {
+    const NON_FINITE: &'static str = "non-finite state";
+    const ENERGY: &'static str = "energy above blow-up bound";
+    const EXTENT: &'static str = "extent above blow-up bound";
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Divergence::NonFinite => Self::NON_FINITE,
+            Divergence::Energy => Self::ENERGY,
+            Divergence::Extent => Self::EXTENT,
+            Divergence::Solver(message) => message,
+        })
+    }
+}
+
+impl Serialize for Divergence {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Divergence {
+    fn deserialize<De: serde::Deserializer<'de>>(d: De) -> Result<Self, De::Error> {
+        let text = String::deserialize(d)?;
+        Ok(match text.as_str() {
+            Self::NON_FINITE => Divergence::NonFinite,
+            Self::ENERGY => Divergence::Energy,
+            Self::EXTENT => Divergence::Extent,
+            _ => Divergence::Solver(text),
+        })
     }
 }
 
@@ -64,22 +254,33 @@ pub enum Outcome {
     Rest,
     /// Reached the horizon, bounded but still moving.
     Horizon,
-    /// The state became non-finite or its energy exceeded the blow-up bound.
+    /// The state became non-finite, left the blow-up bounds, or the solver failed.
     Diverged {
         /// Simulated time of the first bad step (s).
         time: f64,
-        /// `non-finite state`, `energy above blow-up bound` or a solver failure.
-        reason: String,
+        /// Why.
+        reason: Divergence,
     },
 }
 
 impl Outcome {
+    /// The outcome without its data.
+    pub fn kind(&self) -> OutcomeKind {
+        match self {
+            Outcome::Rest => OutcomeKind::Rest,
+            Outcome::Horizon => OutcomeKind::Horizon,
+            Outcome::Diverged { .. } => OutcomeKind::Diverged,
+        }
+    }
     /// `rest`, `horizon` or `diverged`.
     pub fn label(&self) -> &'static str {
+        self.kind().label()
+    }
+    /// When and why the run diverged, if it did.
+    pub fn divergence(&self) -> (Option<f64>, Option<Divergence>) {
         match self {
-            Outcome::Rest => "rest",
-            Outcome::Horizon => "horizon",
-            Outcome::Diverged { .. } => "diverged",
+            Outcome::Diverged { time, reason } => (Some(*time), Some(reason.clone())),
+            _ => (None, None),
         }
     }
 }
@@ -107,7 +308,7 @@ pub struct RunResult<const D: usize> {
     pub energies: Vec<Energies>,
     /// Times of the position frames (s).
     pub frame_time: Vec<f64>,
-    /// Positions at each frame.
+    /// Positions at each frame (only the first and last unless [`RunOptions::record_frames`]).
     pub frames: Vec<Vec<Vector<D>>>,
     /// Iterations summed over all steps.
     pub total_iterations: usize,
@@ -120,6 +321,128 @@ pub struct RunResult<const D: usize> {
     pub wall_s: f64,
 }
 
+/// The one checked step of springbench: validates states against the scene and classifies
+/// every step by the same divergence bounds, for `run`, the static fixed point, the
+/// stability maps and Python's `Simulation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepCheck {
+    /// Energy bound (J).
+    pub energy_bound: f64,
+    /// Count the elastic energy (the method uses k).
+    counts_elastic: bool,
+    /// Bounding-box diagonal bound (m).
+    pub extent_bound: f64,
+    /// Measure kinetic energy in the centre-of-mass frame (nothing pinned: the scene may
+    /// fall freely without diverging).
+    centre_of_mass_frame: bool,
+}
+
+impl StepCheck {
+    /// The bounds of `scene` with the factors of `options`, for the registered method
+    /// `method` (unknown names count as using k).
+    pub fn new<const D: usize>(scene: &Scene<D>, options: &RunOptions, method: &str) -> Self {
+        Self {
+            energy_bound: options.blow_up_factor * energy_scale(scene),
+            counts_elastic: crate::method_info(method).map_or(true, |m| m.uses_stiffness),
+            extent_bound: options.blow_up_extent * (extent(&scene.initial_positions()) + 1.0),
+            centre_of_mass_frame: scene.free_nodes().len() == scene.len(),
+        }
+    }
+
+    /// Checks that `state` fits `scene`: one position and velocity per node, every
+    /// coordinate finite, pinned nodes at their scene positions with zero velocity (every
+    /// method and its precomputed fixed-node terms use the scene's anchors).
+    pub fn validate<const D: usize>(scene: &Scene<D>, state: &State<D>, what: &str) -> Result<(), Error> {
+        for (name, len) in [("positions", state.positions.len()), ("velocities", state.velocities.len())] {
+            if len != scene.len() {
+                return Err(Error::parameter(
+                    &format!("{what} {name}"),
+                    format!("{len} nodes"),
+                    format!("must have {} nodes, as the scene", scene.len()),
+                ));
+            }
+        }
+        for (name, points) in [("positions", &state.positions), ("velocities", &state.velocities)] {
+            if let Some(n) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+                return Err(Error::parameter(
+                    &format!("{what} {name}[{n}]"),
+                    format!("{:?}", points[n].as_slice()),
+                    "every coordinate must be finite",
+                ));
+            }
+        }
+        for n in 0..scene.len() {
+            if scene.is_pinned(n)
+                && (state.positions[n] != scene.nodes()[n].position || state.velocities[n].norm() != 0.0)
+            {
+                return Err(Error::parameter(
+                    &format!("{what} of pinned node {n}"),
+                    format!(
+                        "position {:?}, velocity {:?}",
+                        state.positions[n].as_slice(),
+                        state.velocities[n].as_slice()
+                    ),
+                    format!(
+                        "a pinned node must stay at its scene position {:?} with zero velocity",
+                        scene.nodes()[n].position.as_slice()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of `integrator` from `current` into `next`, classified: the energies of
+    /// `next`, or why it diverged (solver failure, non-finite state, kinetic energy or
+    /// extent above the bounds). `next` holds the bad state on divergence.
+    pub fn step<const D: usize>(
+        &self,
+        scene: &Scene<D>,
+        integrator: &mut dyn Integrator<D>,
+        current: &State<D>,
+        next: &mut State<D>,
+    ) -> Result<(StepReport, Energies), Divergence> {
+        let report = integrator.step(current, next).map_err(|e| Divergence::Solver(e.to_string()))?;
+        if !next.is_finite() {
+            return Err(Divergence::NonFinite);
+        }
+        let energies = Energies::of(scene, &next.positions, &next.velocities);
+        let elastic = if self.counts_elastic { energies.elastic } else { 0.0 };
+        if self.kinetic(scene, next, energies.kinetic) + elastic > self.energy_bound {
+            return Err(Divergence::Energy);
+        }
+        if extent(&next.positions) > self.extent_bound {
+            return Err(Divergence::Extent);
+        }
+        Ok((report, energies))
+    }
+
+    fn kinetic<const D: usize>(&self, scene: &Scene<D>, state: &State<D>, kinetic: f64) -> f64 {
+        if !self.centre_of_mass_frame {
+            return kinetic;
+        }
+        let mass: f64 = scene.nodes().iter().map(|n| n.mass).sum();
+        let momentum =
+            scene.nodes().iter().zip(&state.velocities).fold(Vector::<D>::zeros(), |p, (n, v)| p + v * n.mass);
+        (kinetic - 0.5 * momentum.norm_squared() / mass).max(0.0)
+    }
+}
+
+/// Whether `positions` (with zero velocity) is a static equilibrium of `scene` to
+/// round-off: no free node feels a net force above 1e-9 of the scene's force scale.
+fn starts_in_equilibrium<const D: usize>(scene: &Scene<D>, state: &State<D>) -> bool {
+    if state.velocities.iter().any(|v| v.norm() != 0.0) {
+        return false;
+    }
+    let mut gradient = vec![Vector::<D>::zeros(); scene.len()];
+    crate::energy::elastic_gradient(scene, &state.positions, &mut gradient);
+    let g = scene.gravity();
+    let weight: f64 = scene.nodes().iter().map(|n| n.mass * g.norm()).sum();
+    let springs: f64 = scene.springs().iter().map(|s| s.stiffness * s.rest_length).sum();
+    let scale = weight.max(springs).max(f64::MIN_POSITIVE);
+    scene.free_nodes().iter().all(|&n| (g * scene.mass(n) - gradient[n]).norm() <= 1e-9 * scale)
+}
+
 /// Runs `integrator` on `scene` from `initial` (the scene's initial state if `None`).
 pub fn run<const D: usize>(
     scene: &Scene<D>,
@@ -127,38 +450,26 @@ pub fn run<const D: usize>(
     initial: Option<&State<D>>,
     options: &RunOptions,
 ) -> Result<RunResult<D>, Error> {
-    options.validate()?;
-    let dt = integrator.time_step();
-    let mut current = initial.cloned().unwrap_or_else(|| State::initial(scene));
-    if current.positions.len() != scene.len() || current.velocities.len() != scene.len() {
-        return Err(Error::parameter(
-            "initial state",
-            current.positions.len(),
-            format!("must have {} nodes", scene.len()),
-        ));
-    }
-    if !current.is_finite() {
-        return Err(Error::parameter("initial state", "non-finite", "every coordinate must be finite"));
-    }
-    // Pins are part of the scene: every method (and its precomputed fixed-node terms) uses
-    // the scene's anchors, so a state must agree with them.
-    for n in 0..scene.len() {
-        if scene.is_pinned(n)
-            && (current.positions[n] != scene.nodes()[n].position || current.velocities[n].norm() != 0.0)
-        {
-            return Err(Error::parameter(
-                &format!("initial state of pinned node {n}"),
-                format!("{:?}", current.positions[n].as_slice()),
-                "a pinned node must be at its scene position with zero velocity",
-            ));
-        }
-    }
-    let mut next = current.clone();
-    let record_every = options.record_every.unwrap_or(((0.01 / dt).round() as usize).max(1));
-    // Round so that e.g. 60 s / 0.1 s is exactly 600 steps.
-    let max_steps = ((options.horizon / dt) * (1.0 + 1e-12)).floor() as usize;
+    run_observed(scene, integrator, initial, options, &mut |_, _| {})
+}
 
-    let bound = options.blow_up_factor * energy_scale(scene);
+/// [`run`], calling `progress(steps done, steps at most)` every 4096 steps (a progress bar).
+pub fn run_observed<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    initial: Option<&State<D>>,
+    options: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunResult<D>, Error> {
+    let dt = integrator.time_step();
+    options.check_limits(scene, dt)?;
+    let mut current = initial.cloned().unwrap_or_else(|| State::initial(scene));
+    StepCheck::validate(scene, &current, "initial state")?;
+    let check = StepCheck::new(scene, options, integrator.name());
+    let mut next = current.clone();
+    let record_every = options.record_every_for(dt);
+    let max_steps = options.max_steps(dt) as usize;
+
     let mut result = RunResult {
         method: integrator.name().to_string(),
         time_step: dt,
@@ -180,27 +491,20 @@ pub fn run<const D: usize>(
     result.time.push(0.0);
     result.energies.push(Energies::of(scene, &current.positions, &current.velocities));
 
-    let mut armed = false;
-    let mut below_since: Option<f64> = Some(0.0);
+    // Rest: Ek has exceeded the threshold once and then stayed below it for `settle`
+    // seconds; or the scene starts in static equilibrium and stays still that long.
+    let mut armed = starts_in_equilibrium(scene, &current);
+    let mut below_since: Option<f64> = armed.then_some(0.0);
     let start = Instant::now();
     for step in 1..=max_steps {
         let t = step as f64 * dt;
-        let report = match integrator.step(&current, &mut next) {
-            Ok(report) => report,
-            Err(e) => {
-                result.outcome = Outcome::Diverged { time: t, reason: e.to_string() };
+        let (report, energies) = match check.step(scene, integrator, &current, &mut next) {
+            Ok(r) => r,
+            Err(reason) => {
+                result.outcome = Outcome::Diverged { time: t, reason };
                 break;
             }
         };
-        if !next.is_finite() {
-            result.outcome = Outcome::Diverged { time: t, reason: "non-finite state".into() };
-            break;
-        }
-        let energies = Energies::of(scene, &next.positions, &next.velocities);
-        if energies.kinetic + energies.elastic > bound {
-            result.outcome = Outcome::Diverged { time: t, reason: "energy above blow-up bound".into() };
-            break;
-        }
         std::mem::swap(&mut current, &mut next);
         result.steps = step;
         result.simulated = t;
@@ -212,28 +516,28 @@ pub fn run<const D: usize>(
             result.max_residual = Some(result.max_residual.map_or(report.residual, |m| m.max(report.residual)));
         }
         result.max_violation_m = result.max_violation_m.max(report.max_violation_m);
-        if step % record_every == 0 {
+        if options.record_frames && step % record_every == 0 {
             result.frame_time.push(t);
             result.frames.push(current.positions.clone());
         }
+        if step % 4096 == 0 {
+            progress(step, max_steps);
+        }
 
-        // Rest: Ek has exceeded the threshold once (or the scene never moved during a
-        // whole settle window) and has then stayed below it for `settle` seconds.
         if energies.kinetic >= options.rest_threshold {
             armed = true;
             below_since = None;
             result.time_to_rest = None;
-        } else if below_since.is_none() {
+        } else if below_since.is_none() && armed {
             below_since = Some(t);
         }
-        if let Some(since) = below_since {
-            let never_moved = !armed && t >= options.settle;
-            if (armed || never_moved) && t - since >= options.settle - 1e-9 * dt {
-                result.time_to_rest = Some(since);
-                if options.stop_at_rest {
-                    result.outcome = Outcome::Rest;
-                    break;
-                }
+        if let Some(since) = below_since
+            && t - since >= options.settle - 1e-9 * dt
+        {
+            result.time_to_rest = Some(since);
+            if options.stop_at_rest {
+                result.outcome = Outcome::Rest;
+                break;
             }
         }
     }
@@ -249,32 +553,16 @@ pub fn run<const D: usize>(
     Ok(result)
 }
 
-/// The energy scale of the blow-up bound: Σ m·|g|·(extent + 1 m) (J), with the extent
-/// the diagonal of the initial bounding box.
-pub fn energy_scale<const D: usize>(scene: &Scene<D>) -> f64 {
-    let x = scene.initial_positions();
-    let lo = x.iter().fold(Vector::<D>::repeat(f64::INFINITY), |a, b| a.inf(b));
-    let hi = x.iter().fold(Vector::<D>::repeat(f64::NEG_INFINITY), |a, b| a.sup(b));
-    let extent = (hi - lo).norm();
-    let weight: f64 = scene.nodes().iter().map(|n| n.mass).sum::<f64>() * scene.gravity().norm().max(1.0);
-    weight * (extent + 1.0)
+/// The diagonal of the bounding box of `positions` (m).
+pub fn extent<const D: usize>(positions: &[Vector<D>]) -> f64 {
+    let lo = positions.iter().fold(Vector::<D>::repeat(f64::INFINITY), |a, b| a.inf(b));
+    let hi = positions.iter().fold(Vector::<D>::repeat(f64::NEG_INFINITY), |a, b| a.sup(b));
+    (hi - lo).norm()
 }
 
-/// What `springbench run` does, in one call: build `method` for `scene` and `dt`, run it
-/// from the initial state, and summarise it against the exact equilibrium (errors are
-/// `None` if the equilibrium cannot be found).
-pub fn simulate<const D: usize>(
-    scene: &Scene<D>,
-    method: &str,
-    time_step: f64,
-    options: &crate::MethodOptions,
-    run_options: &RunOptions,
-) -> Result<(RunResult<D>, crate::metrics::RunSummary), Error> {
-    run_options.validate()?;
-    let mut integrator = crate::build_integrator(method, scene, time_step, options)?;
-    let result = run(scene, integrator.as_mut(), None, run_options)?;
-    let exact = crate::equilibrium(scene).ok();
-    let iterations = crate::method::iterations_in_effect(method, options);
-    let summary = crate::metrics::RunSummary::new(&result, iterations, exact.as_ref().map(|e| e.positions.as_slice()));
-    Ok((result, summary))
+/// The energy scale of the blow-up bound: Σ m·|g|·(extent + 1 m) (J), with the extent
+/// the diagonal of the initial bounding box and |g| at least 1 m/s².
+pub fn energy_scale<const D: usize>(scene: &Scene<D>) -> f64 {
+    let weight: f64 = scene.nodes().iter().map(|n| n.mass).sum::<f64>() * scene.gravity().norm().max(1.0);
+    weight * (extent(&scene.initial_positions()) + 1.0)
 }

@@ -211,7 +211,7 @@ pub enum RopeMass {
     Total(f64),
 }
 
-/// Builder of the study's rope (STUDY.md §3): a chain of nodes joined by springs between
+/// Builder of the study's rope (docs/STUDY.md §3): a chain of nodes joined by springs between
 /// consecutive nodes, starting straight and horizontal, with the listed nodes pinned
 /// where they start. Every field has the study's default.
 #[derive(Debug, Clone, PartialEq)]
@@ -229,8 +229,12 @@ pub struct Rope {
     /// Distance between the first and last node at the start (m, default `length`): the
     /// nodes start evenly spaced on the segment from the origin to (span, 0).
     pub span: Option<f64>,
-    /// Magnitude of gravity, pointing to −y (m/s², default 9.81).
+    /// Magnitude of gravity, pointing to −y (m/s², default 9.81, ≥ 0: a negative
+    /// magnitude is refused, since it would silently turn gravity upward).
     pub gravity: f64,
+    /// Gravity as a vector (m/s², x y z; z must be 0 for a planar rope), overriding
+    /// `gravity` when set: the way to point it anywhere but −y.
+    pub gravity_vector: Option<[f64; 3]>,
 }
 
 impl Default for Rope {
@@ -243,6 +247,7 @@ impl Default for Rope {
             pinned: vec![0, 9],
             span: None,
             gravity: 9.81,
+            gravity_vector: None,
         }
     }
 }
@@ -253,11 +258,29 @@ impl Rope {
         Self { nodes, pinned: vec![0, nodes.saturating_sub(1)], ..Self::default() }
     }
 
-    /// Builds the rope as a validated scene in `D` dimensions (y up, z = 0 in 3-D).
+    /// Builds the rope as a validated scene in `D` dimensions (y up, z = 0 in 3-D),
+    /// within the default resource limits.
     pub fn build<const D: usize>(&self) -> Result<Scene<D>, Error> {
+        self.build_within(&crate::Limits::default())
+    }
+
+    /// Bytes the scene of this rope needs in `dimension` dimensions (estimated).
+    pub fn estimated_bytes(&self, dimension: usize) -> f64 {
+        let node = (dimension * 8 + 8 + 1 + 8 + 16 + 8) as f64;
+        let spring = std::mem::size_of::<Spring>() as f64 + 16.0;
+        self.nodes as f64 * node + self.nodes.saturating_sub(1) as f64 * spring
+    }
+
+    /// [`Rope::build`], refusing before allocating a rope whose scene (and the smallest
+    /// integrator for it) would not fit `limits`.
+    pub fn build_within<const D: usize>(&self, limits: &crate::Limits) -> Result<Scene<D>, Error> {
         if self.nodes < 2 {
             return Err(SceneError::new("rope.nodes", self.nodes, "a rope needs at least 2 nodes").into());
         }
+        limits.check_memory(
+            &format!("rope of {} nodes", self.nodes),
+            self.estimated_bytes(D) + crate::Limits::integrator_bytes(self.nodes, self.nodes - 1, D),
+        )?;
         let check = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
@@ -268,8 +291,31 @@ impl Rope {
         check("rope.length", self.length)?;
         check("rope.stiffness", self.stiffness)?;
         let span = check("rope.span", self.span.unwrap_or(self.length))?;
-        if !self.gravity.is_finite() {
-            return Err(SceneError::new("rope.gravity", self.gravity, "must be finite").into());
+        if !(self.gravity.is_finite() && self.gravity >= 0.0) {
+            return Err(SceneError::new(
+                "rope.gravity",
+                self.gravity,
+                "a magnitude (pointing to −y) must be finite and >= 0; give a vector (e.g. 0,9.81) to point gravity elsewhere",
+            )
+            .into());
+        }
+        let mut gravity = Vector::<D>::zeros();
+        match self.gravity_vector {
+            None => gravity[1] = -self.gravity,
+            Some(g) => {
+                if let Some(c) = g.iter().find(|c| !c.is_finite()) {
+                    return Err(SceneError::new("rope.gravity_vector", c, "must be finite").into());
+                }
+                if D == 2 && g[2] != 0.0 {
+                    let value = format!("{g:?}");
+                    return Err(
+                        SceneError::new("rope.gravity_vector", value, "a planar rope has no z component").into()
+                    );
+                }
+                for (a, c) in g.iter().take(D).enumerate() {
+                    gravity[a] = *c;
+                }
+            }
         }
         let mass = match self.mass {
             RopeMass::PerNode(m) => check("rope.mass", m)?,
@@ -292,8 +338,6 @@ impl Rope {
         let springs = (0..self.nodes - 1)
             .map(|i| Spring { i, j: i + 1, rest_length: self.length / segments, stiffness: self.stiffness })
             .collect();
-        let mut gravity = Vector::<D>::zeros();
-        gravity[1] = -self.gravity;
         Scene::new(nodes, springs, gravity)
     }
 }

@@ -3,9 +3,12 @@
 //! time step of a method found by bisection.
 //!
 //! Every cell is a sweep run (same run loop, same metrics) classified as
-//! - `ok`: at rest, with max error against the exact equilibrium ≤ `tolerance` × the
-//!   exact sag (the depth of the equilibrium's lowest point below the anchors);
-//! - `inaccurate`: at rest, error above that;
+//! - `ok`: at rest, with the method's own rest shape (its static fixed point, the sweep's
+//!   `static_bias_max_m`) within `tolerance` × the exact sag (the depth of the
+//!   equilibrium's lowest point below the anchors) of the exact equilibrium — the rest
+//!   shape, not the swing the Ek < threshold rule leaves (where the fixed point cannot be
+//!   found, the final shape's error is used and the row says so);
+//! - `inaccurate`: at rest, rest shape farther than that;
 //! - `no-rest`: bounded but still moving at the horizon;
 //! - `diverged`: non-finite state, energy above the blow-up bound, or a solver failure
 //!   (the `divergence` column says which, `diverged_at_s` when).
@@ -14,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, positive};
 use crate::method::{MethodOptions, build_integrator, method_info};
-use crate::run::{Outcome, RunOptions, run};
+use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
 use crate::scene::{Rope, Scene};
 use crate::spectrum::max_angular_frequency;
 use crate::sweep::{SweepGrid, SweepRow, sweep};
@@ -43,6 +46,9 @@ pub struct StabilityGrid {
     pub tolerance: f64,
     /// Divergence bound in units of the scene's energy scale (default 1e4).
     pub blow_up_factor: f64,
+    /// Resource limits every run is checked against before the map starts.
+    #[serde(skip)]
+    pub limits: crate::Limits,
 }
 
 /// `count` values from `lo` to `hi`, evenly spaced in log scale.
@@ -62,9 +68,11 @@ fn round_significant(v: f64, digits: usize) -> f64 {
 impl Default for StabilityGrid {
     fn default() -> Self {
         Self {
-            methods: ["backward-euler", "pbd", "xpbd", "fast-mass-spring", "admm-pd", "symplectic-euler"]
-                .map(String::from)
-                .to_vec(),
+            methods: crate::methods()
+                .iter()
+                .filter(|m| m.role == crate::method::Role::Integrator)
+                .map(|m| m.name.to_string())
+                .collect(),
             iterations: vec![1, 5, 20, 100],
             time_steps: log_space(1e-4, 1e-1, 7),
             stiffnesses: log_space(1e2, 1e8, 7),
@@ -74,6 +82,7 @@ impl Default for StabilityGrid {
             settle: 1.0,
             tolerance: 0.05,
             blow_up_factor: 1e4,
+            limits: crate::Limits::default(),
         }
     }
 }
@@ -97,9 +106,11 @@ impl StabilityGrid {
             rest_threshold: self.rest_threshold,
             settle: self.settle,
             reference_window: 0.0,
-            static_bias: false,
+            // The classes read the method's own rest shape.
+            static_bias: true,
             blow_up_factor: self.blow_up_factor,
             study_base: false,
+            limits: self.limits,
         }
     }
 
@@ -155,11 +166,12 @@ pub struct StabilityRow {
     /// `ok`, `inaccurate`, `no-rest` or `diverged`.
     pub class: Class,
     /// `rest`, `horizon` or `diverged`.
-    pub outcome: String,
+    pub outcome: OutcomeKind,
     /// When the run diverged (s).
     pub diverged_at_s: Option<f64>,
-    /// How: `non-finite state`, `energy above blow-up bound`, or the solver's error.
-    pub divergence: Option<String>,
+    /// How: `non-finite state`, `kinetic energy above blow-up bound`, `extent above
+    /// blow-up bound`, or the solver's error.
+    pub divergence: Option<Divergence>,
     /// Start of the final below-threshold window (s).
     pub time_to_rest_s: Option<f64>,
     /// Simulated time (s).
@@ -168,6 +180,11 @@ pub struct StabilityRow {
     pub error_max_m: Option<f64>,
     /// `error_max_m` / `sag_m`.
     pub relative_error: Option<f64>,
+    /// Max distance of the method's own rest shape (static fixed point) to the exact
+    /// equilibrium (m): what `ok`/`inaccurate` read.
+    pub static_bias_max_m: Option<f64>,
+    /// `static_bias_max_m` / `sag_m` (or `relative_error` where the fixed point was not found).
+    pub relative_static_bias: Option<f64>,
     /// Depth of the exact equilibrium's lowest point below its highest node (m).
     pub sag_m: f64,
     /// The explicit stability limit 2/ω_max at the exact equilibrium (s).
@@ -189,12 +206,14 @@ fn scene_facts(grid: &StabilityGrid, k: f64) -> Result<(f64, f64), Error> {
     Ok((top - bottom, 2.0 / max_angular_frequency(&scene, &exact)))
 }
 
-/// Classifies one sweep row given the exact sag (m).
+/// Classifies one sweep row given the exact sag (m): at rest, `ok` when the method's own
+/// rest shape (`static_bias_max_m`, else the final shape's error) is within
+/// `tolerance` × sag of the exact equilibrium.
 pub fn classify(row: &SweepRow, sag: f64, tolerance: f64) -> Class {
-    match row.outcome.as_str() {
-        "diverged" => Class::Diverged,
-        "horizon" => Class::NoRest,
-        _ => match row.error_max_m {
+    match row.outcome {
+        OutcomeKind::Diverged => Class::Diverged,
+        OutcomeKind::Horizon => Class::NoRest,
+        OutcomeKind::Rest => match row.static_bias_max_m.or(row.error_max_m) {
             Some(e) if e <= tolerance * sag => Class::Ok,
             _ => Class::Inaccurate,
         },
@@ -218,6 +237,8 @@ pub fn stability_map(
             StabilityRow {
                 class: classify(&r, sag, grid.tolerance),
                 relative_error: r.error_max_m.map(|e| e / sag),
+                static_bias_max_m: r.static_bias_max_m,
+                relative_static_bias: r.static_bias_max_m.or(r.error_max_m).map(|e| e / sag),
                 sag_m: sag,
                 explicit_limit_dt_s: limit,
                 method: r.method,
@@ -290,4 +311,79 @@ pub fn critical_time_step<const D: usize>(
         if diverges(mid)? { b = mid } else { a = mid }
     }
     Ok(CriticalTimeStep { stable_s: a, diverged_s: Some(b), runs })
+}
+
+/// One row of `critical_dt.csv`: the critical time step of a (method, stiffness,
+/// iterations) from the scene's initial state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CriticalRow {
+    /// Method name.
+    pub method: String,
+    /// Iterations per step (empty for methods without).
+    pub iterations: Option<usize>,
+    /// Spring stiffness (N/m).
+    pub stiffness_n_per_m: f64,
+    /// Geometric mean of the largest stable and the smallest diverging dt found (s);
+    /// empty if nothing in range diverged.
+    pub critical_dt_s: Option<f64>,
+    /// Largest time step found stable (s).
+    pub stable_dt_s: f64,
+    /// The explicit limit 2/ω_max at the exact equilibrium (s).
+    pub explicit_limit_dt_s: f64,
+    /// `critical_dt_s` / `explicit_limit_dt_s`.
+    pub ratio_to_explicit_limit: Option<f64>,
+    /// Runs the bisection made.
+    pub runs: usize,
+}
+
+/// The critical time step of every (method, stiffness, iterations) of `grid` by
+/// bisection, each probe `steps` steps long, from 0.05 × the explicit limit up to 10 s
+/// (implicit methods may never fail).
+pub fn critical_time_steps(grid: &StabilityGrid, steps: usize) -> Result<Vec<CriticalRow>, Error> {
+    grid.validate()?;
+    if steps == 0 {
+        return Err(Error::parameter("critical_steps", 0, "must be at least 1"));
+    }
+    let mut rows = Vec::new();
+    for &k in &grid.stiffnesses {
+        let scene: Scene<2> = Rope { stiffness: k, ..Rope::with_nodes(grid.nodes) }.build()?;
+        let exact = crate::equilibrium(&scene)?.positions;
+        let limit = 2.0 / max_angular_frequency(&scene, &exact);
+        for method in &grid.methods {
+            let counts: Vec<Option<usize>> = if method_info(method)?.has_option("iterations") {
+                grid.iterations.iter().map(|&n| Some(n)).collect()
+            } else {
+                vec![None]
+            };
+            for n in counts {
+                let mut options = MethodOptions::new();
+                if let Some(n) = n {
+                    crate::set_iterations(method, n, &mut options)?;
+                }
+                let c = critical_time_step(&scene, method, &options, (0.05 * limit, 10.0), steps, 1e-3)?;
+                let critical = c.diverged_s.map(|d| (d * c.stable_s).sqrt());
+                rows.push(CriticalRow {
+                    method: method.clone(),
+                    iterations: n,
+                    stiffness_n_per_m: k,
+                    critical_dt_s: critical,
+                    stable_dt_s: c.stable_s,
+                    explicit_limit_dt_s: limit,
+                    ratio_to_explicit_limit: critical.map(|d| d / limit),
+                    runs: c.runs,
+                });
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Largest time step classified `ok` for (method, k) at `iterations` (rows without
+/// iterations always count), `None` if none is.
+pub fn largest_ok_dt(rows: &[StabilityRow], method: &str, k: f64, iterations: Option<usize>) -> Option<f64> {
+    rows.iter()
+        .filter(|r| r.method == method && r.stiffness_n_per_m == k && r.class == Class::Ok)
+        .filter(|r| r.iterations.is_none() || r.iterations == iterations)
+        .map(|r| r.time_step_s)
+        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))))
 }

@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::energy::{elastic_energy, gravity_energy};
 use crate::error::{Error, positive};
-use crate::method::{MethodOptions, build_integrator, method_info};
+use crate::method::{MethodOptions, build_integrator, method_info, study_methods};
 use crate::metrics::{Peak, energy_loss_per_oscillation, finite, mean_period, peaks, shape_error, static_fixed_point};
-use crate::run::{RunOptions, RunResult, run};
+use crate::run::{Divergence, Limits, OutcomeKind, RunOptions, RunResult, run};
 use crate::scene::{AnyScene, Rope, Scene, Vector};
 
-/// The grid of a sweep. `Default` is the study's preset (STUDY.md §5).
+/// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepGrid {
@@ -48,22 +48,21 @@ pub struct SweepGrid {
     pub blow_up_factor: f64,
     /// Compute the study's base solution and the `error_vs_study_base_*` columns.
     pub study_base: bool,
+    /// Resource limits every run is checked against before the sweep starts.
+    #[serde(skip)]
+    pub limits: Limits,
 }
 
 impl Default for SweepGrid {
+    /// The study's preset, read from the registry ([`crate::MethodInfo::study`]).
     fn default() -> Self {
-        let iterations = [
-            ("backward-euler", vec![1, 5]),
-            ("pbd", vec![1, 20, 50]),
-            ("xpbd", vec![1, 20, 50]),
-            ("fast-mass-spring", vec![1, 30, 70]),
-            ("admm-pd", vec![1, 20, 50]),
-        ];
+        let study: Vec<&crate::MethodInfo> = study_methods().collect();
         Self {
-            methods: ["backward-euler", "pbd", "xpbd", "fast-mass-spring", "admm-pd", "symplectic-euler", "reference"]
-                .map(String::from)
-                .to_vec(),
-            iterations: iterations.into_iter().map(|(m, v)| (m.to_string(), v)).collect(),
+            methods: study.iter().map(|m| m.name.to_string()).collect(),
+            iterations: study
+                .iter()
+                .filter_map(|m| m.study.filter(|c| !c.is_empty()).map(|c| (m.name.to_string(), c.to_vec())))
+                .collect(),
             time_steps: vec![0.1, 0.01, 0.001],
             stiffnesses: vec![1e3, 1e6],
             nodes: vec![10],
@@ -74,7 +73,106 @@ impl Default for SweepGrid {
             static_bias: true,
             blow_up_factor: RunOptions::default().blow_up_factor,
             study_base: true,
+            limits: Limits::default(),
         }
+    }
+}
+
+/// A partial grid: what a sweep file, the CLI's flags or Python's arguments set. Every
+/// source goes through [`GridOverrides::apply`], so the same request gives the same grid
+/// whichever way it is made: a field given replaces the preset's; `methods` drops the
+/// iteration counts of methods no longer listed; `iterations` replaces the counts of the
+/// methods it names and leaves the others' (the preset's, or the method's default).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridOverrides {
+    /// Methods, in row order.
+    pub methods: Option<Vec<String>>,
+    /// Iteration counts per method.
+    pub iterations: Option<BTreeMap<String, Vec<usize>>>,
+    /// Time steps (s).
+    pub time_steps: Option<Vec<f64>>,
+    /// Stiffnesses (N/m).
+    pub stiffnesses: Option<Vec<f64>>,
+    /// Rope sizes (nodes).
+    pub nodes: Option<Vec<usize>>,
+    /// Simulated time limit of each run (s).
+    pub horizon: Option<f64>,
+    /// Rest threshold on Ek (J).
+    pub rest_threshold: Option<f64>,
+    /// Settle window (s).
+    pub settle: Option<f64>,
+    /// Reference window (s).
+    pub reference_window: Option<f64>,
+    /// Compute the static bias.
+    pub static_bias: Option<bool>,
+    /// Divergence bound (scene energy scales).
+    pub blow_up_factor: Option<f64>,
+    /// Compute the study's base solution.
+    pub study_base: Option<bool>,
+}
+
+impl GridOverrides {
+    /// Parses a sweep file (TOML with the fields of [`SweepGrid`], all optional).
+    pub fn from_toml_str(text: &str) -> Result<Self, Error> {
+        toml::from_str(text).map_err(|e| Error::parameter("sweep file", "", e.to_string().trim_end()))
+    }
+
+    /// `self` with every field that `other` sets replaced by `other`'s (flags over a file),
+    /// iteration counts merged per method.
+    pub fn then(mut self, other: GridOverrides) -> Self {
+        macro_rules! take {
+            ($($f:ident),*) => { $(if other.$f.is_some() { self.$f = other.$f; })* };
+        }
+        if let Some(m) = other.methods {
+            if let Some(i) = &mut self.iterations {
+                i.retain(|k, _| m.contains(k));
+            }
+            self.methods = Some(m);
+        }
+        if let Some(i) = other.iterations {
+            self.iterations.get_or_insert_with(BTreeMap::new).extend(i);
+        }
+        take!(
+            time_steps,
+            stiffnesses,
+            nodes,
+            horizon,
+            rest_threshold,
+            settle,
+            reference_window,
+            static_bias,
+            blow_up_factor,
+            study_base
+        );
+        self
+    }
+
+    /// The grid `base` with these overrides applied (the one rule above).
+    pub fn apply(&self, mut base: SweepGrid) -> SweepGrid {
+        if let Some(m) = &self.methods {
+            base.methods = m.iter().map(|s| s.trim().to_string()).collect();
+            base.iterations.retain(|k, _| base.methods.contains(k));
+        }
+        if let Some(i) = &self.iterations {
+            base.iterations.extend(i.iter().map(|(k, v)| (k.trim().to_string(), v.clone())));
+        }
+        macro_rules! set {
+            ($($f:ident),*) => { $(if let Some(v) = &self.$f { base.$f = v.clone(); })* };
+        }
+        set!(
+            time_steps,
+            stiffnesses,
+            nodes,
+            horizon,
+            rest_threshold,
+            settle,
+            reference_window,
+            static_bias,
+            blow_up_factor,
+            study_base
+        );
+        base
     }
 }
 
@@ -95,11 +193,9 @@ pub struct Cell {
 
 impl SweepGrid {
     /// Parses a sweep file (TOML, the fields of [`SweepGrid`]; missing ones take the
-    /// study's values).
+    /// study's values, by the rule of [`GridOverrides::apply`]).
     pub fn from_toml_str(text: &str) -> Result<Self, Error> {
-        let grid: Self =
-            toml::from_str(text).map_err(|e| Error::parameter("sweep file", "", e.to_string().trim_end()))?;
-        Ok(grid)
+        Ok(GridOverrides::from_toml_str(text)?.apply(Self::default()))
     }
 
     /// Checks every axis before anything runs.
@@ -153,7 +249,18 @@ impl SweepGrid {
         if !(self.reference_window.is_finite() && self.reference_window >= 0.0) {
             return Err(Error::parameter("reference_window", self.reference_window, "must be finite and >= 0"));
         }
-        self.run_options().validate()
+        let options = self.run_options();
+        options.validate()?;
+        // Every run is checked before any starts: the smallest dt and the largest rope.
+        let largest = *self.nodes.iter().max().expect("nodes checked non-empty");
+        self.limits.check_memory(
+            "largest rope",
+            Limits::integrator_bytes(largest, largest - 1, 2) + self.time_steps.len() as f64,
+        )?;
+        for &dt in &self.time_steps {
+            self.limits.check_steps(options.max_steps(dt), self.horizon, dt)?;
+        }
+        Ok(())
     }
 
     /// The run options every cell uses.
@@ -163,6 +270,9 @@ impl SweepGrid {
             rest_threshold: self.rest_threshold,
             settle: self.settle,
             blow_up_factor: self.blow_up_factor,
+            // Rows read the final state and the energies only.
+            record_frames: false,
+            limits: self.limits,
             ..RunOptions::default()
         }
     }
@@ -174,11 +284,9 @@ impl SweepGrid {
         for &stiffness in &self.stiffnesses {
             for &n in &nodes {
                 for method in &self.methods {
-                    let has = method_info(method).map(|m| m.has_option("iterations")).unwrap_or(false);
                     let counts: Vec<Option<usize>> = match self.iterations.get(method) {
                         Some(c) => c.iter().map(|&c| Some(c)).collect(),
-                        None if has => vec![default_iterations(method)],
-                        None => vec![None],
+                        None => vec![method_info(method).ok().and_then(|m| m.default_iterations())],
                     };
                     for &iterations in &counts {
                         for &time_step in &self.time_steps {
@@ -190,10 +298,6 @@ impl SweepGrid {
         }
         cells
     }
-}
-
-fn default_iterations(method: &str) -> Option<usize> {
-    method_info(method).ok()?.options.iter().find(|o| o.name == "iterations")?.default.parse().ok()
 }
 
 /// One row of `sweep.csv`. Units are in the column names; empty cells mean "not
@@ -211,11 +315,11 @@ pub struct SweepRow {
     /// Nodes in the scene.
     pub nodes: usize,
     /// `rest`, `horizon` or `diverged`.
-    pub outcome: String,
+    pub outcome: OutcomeKind,
     /// When the run diverged (s).
     pub diverged_at_s: Option<f64>,
     /// How it diverged.
-    pub divergence: Option<String>,
+    pub divergence: Option<Divergence>,
     /// Start of the final below-threshold window (s).
     pub time_to_rest_s: Option<f64>,
     /// Simulated time (s).
@@ -354,7 +458,9 @@ fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Resul
     let base_error = ctx.base.as_ref().map(|b| shape_error(last, b));
     let static_bias = if grid.static_bias {
         let mut fresh = build_integrator(&cell.method, scene, cell.time_step, &options)?;
-        static_fixed_point(fresh.as_mut(), &ctx.exact, 1e-14, 100_000).ok().map(|(x, _)| shape_error(&x, &ctx.exact).0)
+        static_fixed_point(scene, fresh.as_mut(), &ctx.exact, 1e-14, 100_000)
+            .ok()
+            .map(|(x, _)| shape_error(&x, &ctx.exact).0)
     } else {
         None
     };
@@ -370,10 +476,7 @@ fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Resul
     let reference = ctx.references.iter().find(|(dt, _)| *dt == cell.time_step).map(|(_, r)| r);
     let reference_period = reference.and_then(|x| x.period);
     let reference_first = reference.and_then(|x| x.first_peak);
-    let (diverged_at_s, divergence) = match &r.outcome {
-        crate::Outcome::Diverged { time, reason } => (Some(*time), Some(reason.clone())),
-        _ => (None, None),
-    };
+    let (diverged_at_s, divergence) = r.outcome.divergence();
     let steps = r.steps.max(1) as f64;
     Ok(SweepRow {
         method: cell.method.clone(),
@@ -381,7 +484,7 @@ fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Resul
         time_step_s: cell.time_step,
         stiffness_n_per_m: cell.stiffness,
         nodes: scene.len(),
-        outcome: r.outcome.label().to_string(),
+        outcome: r.outcome.kind(),
         diverged_at_s,
         divergence,
         time_to_rest_s: r.time_to_rest,

@@ -135,7 +135,9 @@ pub(crate) fn kind_of(e: &Error) -> Kind {
     #[allow(unreachable_patterns)] // variants added to the core later fall back to the base class
     match e {
         Error::Scene(_) | Error::SceneFormat(_) => Kind::Scene,
-        Error::Parameter { .. } | Error::UnknownMethod { .. } | Error::MethodOption { .. } => Kind::Option,
+        Error::Parameter { .. } | Error::UnknownMethod { .. } | Error::MethodOption { .. } | Error::Limit { .. } => {
+            Kind::Option
+        }
         Error::NotPositiveDefinite { .. } | Error::NoEquilibrium { .. } => Kind::Solver,
         _ => Kind::Base,
     }

@@ -32,7 +32,7 @@ fn simulate<const D: usize>(
     options: &MethodOptions,
     run_options: &RunOptions,
 ) -> Result<Recorded, Error> {
-    let (result, summary) = springbench_core::simulate(scene, method, dt, options, run_options)?;
+    let (result, summary) = springbench_core::simulate(scene, method, dt, options, run_options, &mut |_, _| {})?;
     Ok(Recorded {
         summary,
         dim: D,
@@ -138,8 +138,8 @@ impl PyRunResult {
     }
     /// `"rest"`, `"horizon"` or `"diverged"`.
     #[getter]
-    fn outcome(&self) -> &str {
-        self.r.summary.outcome
+    fn outcome(&self) -> &'static str {
+        self.r.summary.outcome.label()
     }
     /// When the run diverged (s), `None` if it did not.
     #[getter]
@@ -148,8 +148,8 @@ impl PyRunResult {
     }
     /// Why the run diverged, `None` if it did not.
     #[getter]
-    fn divergence(&self) -> Option<&str> {
-        self.r.summary.divergence.as_deref()
+    fn divergence(&self) -> Option<String> {
+        self.r.summary.divergence.as_ref().map(|d| d.to_string())
     }
     /// Start of the final below-threshold window (s), `None` if not at rest.
     #[getter]
@@ -244,9 +244,9 @@ impl PyRunResult {
         d.set_item("iterations", s.iterations)?;
         d.set_item("steps", s.steps)?;
         d.set_item("simulated_s", s.simulated_s)?;
-        d.set_item("outcome", s.outcome)?;
+        d.set_item("outcome", s.outcome.label())?;
         d.set_item("diverged_at_s", s.diverged_at_s)?;
-        d.set_item("divergence", s.divergence.as_deref())?;
+        d.set_item("divergence", s.divergence.as_ref().map(|d| d.to_string()))?;
         d.set_item("time_to_rest_s", s.time_to_rest_s)?;
         d.set_item("kinetic_energy_j", s.kinetic_energy_j)?;
         d.set_item("positions_m", positions_list(py, s)?)?;

@@ -6,7 +6,9 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use springbench_core::energy::Energies;
-use springbench_core::{Integrator, MethodOptions, Scene, State, StepReport, build_integrator, method_info};
+use springbench_core::{
+    Integrator, MethodOptions, RunOptions, Scene, State, StepCheck, StepReport, build_integrator, method_info,
+};
 
 use crate::convert::{matrix, method_options, state_points};
 use crate::errors::{Failure, check, guard, option_error};
@@ -17,6 +19,8 @@ const DETACH_NODES: usize = 256;
 
 struct Sim<const D: usize> {
     scene: Scene<D>,
+    /// The same checked step, with the same divergence bounds, as `run`.
+    check: StepCheck,
     integrator: Box<dyn Integrator<D>>,
     current: State<D>,
     next: State<D>,
@@ -28,7 +32,8 @@ impl<const D: usize> Sim<D> {
     fn new(scene: &Scene<D>, method: &str, dt: f64, options: &MethodOptions) -> Result<Self, Failure> {
         let integrator = guard(|| Ok(build_integrator(method, scene, dt, options)?))?;
         let current = State::initial(scene);
-        Ok(Self { scene: scene.clone(), integrator, next: current.clone(), current, steps: 0, last: None })
+        let check = StepCheck::new(scene, &RunOptions::default(), method);
+        Ok(Self { scene: scene.clone(), check, integrator, next: current.clone(), current, steps: 0, last: None })
     }
 
     /// `n` steps exactly as `run` takes them; stops at the first failure, keeping the
@@ -37,11 +42,15 @@ impl<const D: usize> Sim<D> {
         let dt = self.integrator.time_step();
         for _ in 0..n {
             let (integrator, current, next) = (&mut self.integrator, &self.current, &mut self.next);
-            let report = guard(|| Ok(integrator.step(current, next)?))?;
-            if !self.next.is_finite() {
-                let t = (self.steps + 1) as f64 * dt;
-                return Err(Failure::Diverged(format!("diverged at t = {t} s: non-finite state")));
-            }
+            let (scene, check) = (&self.scene, &self.check);
+            let stepped = guard(|| Ok(check.step(scene, integrator.as_mut(), current, next)))?;
+            let report = match stepped {
+                Ok((report, _)) => report,
+                Err(reason) => {
+                    let t = (self.steps + 1) as f64 * dt;
+                    return Err(Failure::Diverged(format!("diverged at t = {t} s: {reason}")));
+                }
+            };
             std::mem::swap(&mut self.current, &mut self.next);
             self.steps += 1;
             self.last = Some(report);
@@ -148,13 +157,13 @@ impl PySimulation {
         let velocities = velocities.filter(|v| !v.is_none());
         match &self.scene.get().inner {
             springbench_core::AnyScene::Planar(scene) => {
-                let state = read_state::<2>(positions, velocities, scene.len())?;
+                let state = read_state::<2>(scene, positions, velocities)?;
                 if let AnySim::Planar(s) = &mut *self.lock() {
                     s.current = state;
                 }
             }
             springbench_core::AnyScene::Spatial(scene) => {
-                let state = read_state::<3>(positions, velocities, scene.len())?;
+                let state = read_state::<3>(scene, positions, velocities)?;
                 if let AnySim::Spatial(s) = &mut *self.lock() {
                     s.current = state;
                 }
@@ -251,16 +260,21 @@ impl PySimulation {
     }
 }
 
+/// Reads and checks a state exactly as `run` checks its initial state (finite, one row per
+/// node, pinned nodes at their scene positions with zero velocity), with the same message.
 fn read_state<const D: usize>(
+    scene: &Scene<D>,
     positions: &Bound<'_, PyAny>,
     velocities: Option<&Bound<'_, PyAny>>,
-    nodes: usize,
 ) -> PyResult<State<D>> {
+    let nodes = scene.len();
     let x = state_points::<D>(positions, "positions", nodes)?;
-    Ok(match velocities {
+    let state = match velocities {
         Some(v) => State { positions: x, velocities: state_points::<D>(v, "velocities", nodes)? },
         None => State::at_rest(x),
-    })
+    };
+    check(StepCheck::validate(scene, &state, "state"))?;
+    Ok(state)
 }
 
 impl PyScene {

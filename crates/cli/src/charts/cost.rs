@@ -3,28 +3,12 @@
 //! and its points labelled.
 
 use plotters::style::RGBColor;
+use springbench_core::analysis::pareto_front;
 use springbench_core::sweep::SweepRow;
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::static_error::FLOOR_M;
 use super::{Built, Style, diverged_label, log_range, series_label, short, stiffnesses};
-
-/// The runs no other run beats on both error and cost (both minimised): among runs that
-/// came to rest with a defined error and a positive cost, by increasing cost, each one
-/// with less error than every cheaper one. Returns indices into `points` ((cost, error)).
-pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0).then(points[a].1.total_cmp(&points[b].1)));
-    let mut front = Vec::new();
-    let mut best = f64::INFINITY;
-    for i in order {
-        if points[i].1 < best {
-            best = points[i].1;
-            front.push(i);
-        }
-    }
-    front
-}
 
 fn dt_sizes(rows: &[SweepRow]) -> Vec<(f64, f64)> {
     let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();
@@ -73,7 +57,7 @@ fn chart(
     let mut candidates: Vec<(f64, f64)> = Vec::new();
     let mut candidate_rows: Vec<&SweepRow> = Vec::new();
     for r in &at_k {
-        if r.outcome == "diverged" {
+        if r.outcome == springbench_core::OutcomeKind::Diverged {
             diverged.push(diverged_label(r));
         }
         let (Some(e), true) = (r.error_max_m.filter(|e| e.is_finite()), r.wall_per_simulated_s > 0.0) else {
@@ -86,9 +70,9 @@ fn chart(
         let p = (r.wall_per_simulated_s, clamp(e));
         items.push(Item::Markers {
             points: vec![p],
-            marker: style.marker(&r.method, r.iterations, &r.outcome, size_of(r.time_step_s)),
+            marker: style.marker(&r.method, r.iterations, r.outcome, size_of(r.time_step_s)),
         });
-        if r.outcome == "rest" {
+        if r.outcome == springbench_core::OutcomeKind::Rest {
             candidates.push((r.wall_per_simulated_s, e));
             candidate_rows.push(r);
         }

@@ -14,7 +14,7 @@ use std::sync::Once;
 
 use plotters::style::{FontStyle, RGBColor};
 use springbench_core::sweep::SweepRow;
-use springbench_core::{AnyScene, method_info};
+use springbench_core::{AnyScene, OutcomeKind, method_info};
 
 use crate::Failure;
 use plot::{Figure, Marker, Shape};
@@ -107,19 +107,11 @@ impl Built {
     }
 }
 
-/// The iteration count of the dynamics and rest-shape runs: the study's middle counts
-/// (xpbd 20, fast mass-spring 30, ADMM 20, PBD 20, backward Euler 5), the method's
-/// default for other methods with iterations, `None` for methods without.
+/// The iteration count of the dynamics and rest-shape runs: the study's middle count from
+/// the registry (xpbd 20, fast mass-spring 30, ADMM 20, PBD 20, backward Euler 5), the
+/// method's default for other methods with iterations, `None` for methods without.
 pub fn dynamics_iterations(method: &str) -> Option<usize> {
-    match method {
-        "xpbd" | "admm-pd" | "pbd" => Some(20),
-        "fast-mass-spring" => Some(30),
-        "backward-euler" => Some(5),
-        _ => {
-            let info = method_info(method).ok()?;
-            info.options.iter().find(|o| o.name == "iterations")?.default.parse().ok()
-        }
-    }
+    method_info(method).ok()?.study_middle_iterations()
 }
 
 /// Colours and markers shared by every chart of one sweep.
@@ -200,12 +192,12 @@ impl Style {
 
     /// The marker of a run: filled when it came to rest, hollow when it reached the
     /// horizon still moving, a cross when it diverged.
-    pub fn marker(&self, method: &str, iterations: Option<usize>, outcome: &str, size: f64) -> Marker {
+    pub fn marker(&self, method: &str, iterations: Option<usize>, outcome: OutcomeKind, size: f64) -> Marker {
         let color = self.color(method);
         match outcome {
-            "diverged" => Marker { shape: Shape::Cross, color, filled: true, size },
-            "horizon" => Marker { shape: self.shape(iterations), color, filled: false, size },
-            _ => Marker { shape: self.shape(iterations), color, filled: true, size },
+            OutcomeKind::Diverged => Marker { shape: Shape::Cross, color, filled: true, size },
+            OutcomeKind::Horizon => Marker { shape: self.shape(iterations), color, filled: false, size },
+            OutcomeKind::Rest => Marker { shape: self.shape(iterations), color, filled: true, size },
         }
     }
 }
@@ -334,18 +326,7 @@ pub fn render_all(rows: &[SweepRow], dir: &Path, options: &ChartOptions) -> Resu
 
 #[cfg(test)]
 mod tests {
-    use super::cost::pareto_front;
     use super::log_range;
-
-    #[test]
-    fn pareto_front_keeps_the_runs_nothing_beats_on_both() {
-        // (cost, error)
-        let p = [(1.0, 10.0), (2.0, 5.0), (3.0, 7.0), (4.0, 1.0), (0.5, 20.0), (4.0, 2.0)];
-        let mut f = pareto_front(&p);
-        f.sort_unstable();
-        assert_eq!(f, vec![0, 1, 3, 4]);
-        assert!(pareto_front(&[]).is_empty());
-    }
 
     #[test]
     fn log_ranges_are_decades_with_a_floor_for_zeros() {

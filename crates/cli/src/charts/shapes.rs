@@ -41,7 +41,7 @@ fn shapes<const D: usize>(scene: &Scene<D>, methods: &[String], dt: f64) -> Resu
         let it = dynamics_iterations(m);
         let label = series_label(m, it);
         let result = build_integrator(m, scene, dt, &options_for(it))
-            .and_then(|mut integrator| static_fixed_point(integrator.as_mut(), &exact, 1e-14, 100_000));
+            .and_then(|mut integrator| static_fixed_point(scene, integrator.as_mut(), &exact, 1e-14, 100_000));
         match result {
             Ok((x, _)) => {
                 out.push(Shape2 { label, method: m.clone(), iterations: it, nodes: x.iter().map(xy).collect() })

@@ -135,7 +135,7 @@ pub fn render(rows: &[StabilityRow], dir: &Path) -> Result<Vec<Chart>, Failure> 
                     r.iterations.map_or(String::new(), |n| format!("{n} it")),
                     short(r.stiffness_n_per_m),
                     short(r.time_step_s),
-                    r.divergence.as_deref().unwrap_or("diverged"),
+                    r.divergence.as_ref().map_or("diverged".to_string(), |d| d.to_string()),
                     r.diverged_at_s.map_or("?".into(), |t| format!("{t:.3}"))
                 )
             })

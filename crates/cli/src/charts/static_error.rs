@@ -133,7 +133,7 @@ fn chart(
         let mut line = Vec::new();
         for r in &series {
             let v = raw(measure, r);
-            if r.outcome == "diverged" {
+            if r.outcome == springbench_core::OutcomeKind::Diverged {
                 diverged.push(diverged_label(r));
             }
             match v {
@@ -144,16 +144,20 @@ fn chart(
                     let p = (r.time_step_s, clamp(v));
                     markers.push(Item::Markers {
                         points: vec![p],
-                        marker: style.marker(method, *iterations, &r.outcome, 5.0),
+                        marker: style.marker(method, *iterations, r.outcome, 5.0),
                     });
-                    line.push(if r.outcome == "diverged" { (f64::NAN, f64::NAN) } else { p });
+                    line.push(if r.outcome == springbench_core::OutcomeKind::Diverged {
+                        (f64::NAN, f64::NAN)
+                    } else {
+                        p
+                    });
                 }
                 None => {
                     missing.push(format!(
                         "{} dt={}{}",
                         series_label(method, *iterations),
                         short(r.time_step_s),
-                        if r.outcome == "diverged" { " (diverged)" } else { "" }
+                        if r.outcome == springbench_core::OutcomeKind::Diverged { " (diverged)" } else { "" }
                     ));
                     line.push((f64::NAN, f64::NAN));
                 }

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args as ClapArgs;
+use springbench_core::OutcomeKind;
 use springbench_core::conclusions::{
     CLEAR_RATIO, Check, Conclusion, DAMPING_MARGIN, DYNAMICS_MARGIN, LITTLE_ERROR_M, REJECT_FRACTION, RESOLUTION_M,
     SUPPORT_FRACTION, StaticMeasure, Verdict, check_all, check_all_with, default_measure,
@@ -14,10 +15,11 @@ use springbench_core::sweep::SweepRow;
 use super::chart::DynamicsArgs;
 use crate::Failure;
 use crate::charts::{Chart, read_sweep, render_all};
+use crate::html::{base64, esc};
 
 /// Write `report.html` (self-contained: charts embedded as base64 PNG) and `report.md`
 /// (referencing the PNGs next to it) for a sweep table: the charts, the study's
-/// conclusions (STUDY.md §6) each marked supported / not supported / mixed with the
+/// conclusions (docs/STUDY.md §6) each marked supported / not supported / mixed with the
 /// numbers that decide it, and the table.
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
@@ -129,7 +131,7 @@ fn summary(rows: &[SweepRow]) -> Vec<String> {
         }
     }
     let f = |v: &[f64]| v.iter().map(|x| crate::charts::short(*x)).collect::<Vec<_>>().join(", ");
-    let count = |o: &str| rows.iter().filter(|r| r.outcome == o).count();
+    let count = |o: OutcomeKind| rows.iter().filter(|r| r.outcome == o).count();
     vec![
         format!("{} runs: methods {}", rows.len(), methods.join(", ")),
         format!(
@@ -140,9 +142,9 @@ fn summary(rows: &[SweepRow]) -> Vec<String> {
         ),
         format!(
             "outcomes: {} at rest, {} at the horizon, {} diverged",
-            count("rest"),
-            count("horizon"),
-            count("diverged")
+            count(OutcomeKind::Rest),
+            count(OutcomeKind::Horizon),
+            count(OutcomeKind::Diverged)
         ),
     ]
 }
@@ -188,7 +190,7 @@ fn table_row(r: &SweepRow) -> [String; 13] {
         crate::charts::short(r.stiffness_n_per_m),
         match r.diverged_at_s {
             Some(t) => format!("diverged at {t:.3} s"),
-            None => r.outcome.clone(),
+            None => r.outcome.to_string(),
         },
         opt(r.error_max_m),
         opt(r.error_vs_study_base_max_m),
@@ -280,7 +282,7 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String
             let _ = writeln!(s, "{} (SVG: `{}.svg`)\n", c.caption, c.stem);
         }
     }
-    let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == "diverged").collect();
+    let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == OutcomeKind::Diverged).collect();
     let _ = writeln!(s, "## Diverged runs\n");
     if diverged.is_empty() {
         let _ = writeln!(s, "None.\n");
@@ -290,7 +292,7 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String
                 s,
                 "- {}: {}",
                 crate::charts::diverged_label(r),
-                r.divergence.as_deref().unwrap_or("diverged")
+                r.divergence.as_ref().map_or("diverged".to_string(), |d| d.to_string())
             );
         }
         let _ = writeln!(s);
@@ -307,35 +309,6 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String
 
 // ---------------------------------------------------------------------------------------
 // HTML
-
-pub(crate) fn esc(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for ch in text.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            _ => out.push(ch),
-        }
-    }
-    out
-}
-
-/// Standard base64 (RFC 4648) with padding.
-pub fn base64(bytes: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        out.push(A[(n >> 18) as usize & 63] as char);
-        out.push(A[(n >> 12) as usize & 63] as char);
-        out.push(if chunk.len() > 1 { A[(n >> 6) as usize & 63] as char } else { '=' });
-        out.push(if chunk.len() > 2 { A[n as usize & 63] as char } else { '=' });
-    }
-    out
-}
 
 const CSS: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1400px;margin:2em auto;\
 padding:0 1em;color:#222;line-height:1.45}h1,h2{border-bottom:1px solid #ddd;padding-bottom:.2em}\
@@ -439,7 +412,7 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
         }
     }
     let _ = writeln!(s, "<h2>Diverged runs</h2>");
-    let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == "diverged").collect();
+    let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == OutcomeKind::Diverged).collect();
     if diverged.is_empty() {
         let _ = writeln!(s, "<p>None.</p>");
     } else {
@@ -449,7 +422,7 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
                 s,
                 "<li>{}: {}</li>",
                 esc(&crate::charts::diverged_label(r)),
-                esc(r.divergence.as_deref().unwrap_or("diverged"))
+                esc(&r.divergence.as_ref().map_or("diverged".to_string(), |d| d.to_string()))
             );
         }
         let _ = writeln!(s, "</ul>");
@@ -463,7 +436,7 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
     }
     let _ = writeln!(s, "</tr>");
     for r in rows {
-        let class = if r.outcome == "diverged" { " class=\"diverged\"" } else { "" };
+        let class = if r.outcome == OutcomeKind::Diverged { " class=\"diverged\"" } else { "" };
         let _ = writeln!(
             s,
             "<tr{class}>{}</tr>",
@@ -472,30 +445,4 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
     }
     let _ = writeln!(s, "</table>\n</body></html>");
     Ok(s)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{base64, esc};
-
-    #[test]
-    fn base64_matches_rfc_4648() {
-        for (input, out) in [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ] {
-            assert_eq!(base64(input.as_bytes()), out);
-        }
-        assert_eq!(base64(&[0xff, 0xfe, 0xfd]), "//79");
-    }
-
-    #[test]
-    fn html_is_escaped() {
-        assert_eq!(esc("a<b & \"c\">"), "a&lt;b &amp; &quot;c&quot;&gt;");
-    }
 }

@@ -45,6 +45,9 @@ pub struct Args {
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Refuse runs of more steps than this (horizon / dt) [default: 1e8].
+    #[arg(long, allow_negative_numbers = true)]
+    max_steps: Option<f64>,
 }
 
 /// Runs the subcommand.
@@ -63,9 +66,26 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
         settle: args.settle,
         record_every: args.record_every,
         stop_at_rest: !args.no_stop_at_rest,
+        limits: crate::scene_args::limits_from(args.scene.max_memory, args.max_steps)?,
         ..RunOptions::default()
     };
-    let (result, summary) = simulate(scene, &args.method.method, args.dt, &options, &run_options)?;
+    // Checked before the progress bar appears: a refused run says so at once.
+    run_options.check_limits(scene, args.dt)?;
+    let bar = crate::output::progress_bar("run {bar:40} {pos}/{len} steps, {elapsed} elapsed, ~{eta} left");
+    let mut progress = |done: usize, total: usize| {
+        if let Some(bar) = &bar {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    };
+    let outcome = simulate(scene, &args.method.method, args.dt, &options, &run_options, &mut progress);
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let (result, summary) = outcome?;
+    if let Some(e) = &summary.equilibrium_error {
+        eprintln!("springbench: warning: no exact equilibrium to compare with ({e}); the error columns are empty");
+    }
     if let Some(dir) = &args.out {
         create_dir(dir)?;
         write_trajectory(&dir.join("trajectory.csv"), &result)?;
@@ -82,7 +102,10 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
             summary.time_step_s,
             summary.iterations.map_or("-".into(), |i| i.to_string()),
             match summary.diverged_at_s {
-                Some(t) => format!("diverged at t = {t} s ({})", summary.divergence.as_deref().unwrap_or("")),
+                Some(t) => format!(
+                    "diverged at t = {t} s ({})",
+                    summary.divergence.as_ref().map_or(String::new(), |d| d.to_string())
+                ),
                 None => summary.outcome.to_string(),
             },
             summary.steps,

@@ -1,13 +1,11 @@
 //! `springbench stability`: where each method is stable and accurate, and how it fails.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
-use springbench_core::stability::{CriticalTimeStep, StabilityGrid, critical_time_step, log_space, stability_map};
-use springbench_core::{MethodOptions, Rope, Scene, equilibrium, set_iterations};
+use springbench_core::stability::{StabilityGrid, critical_time_steps, log_space, stability_map};
 
 use crate::Failure;
 use crate::output::{create_dir, write_csv, write_json};
@@ -75,19 +73,12 @@ pub struct Args {
     /// Skip the heat-map charts (stability.csv, .json, .md and .html are still written).
     #[arg(long)]
     no_charts: bool,
-}
-
-/// One row of `critical_dt.csv`.
-#[derive(Serialize)]
-struct CriticalRow {
-    method: String,
-    iterations: Option<usize>,
-    stiffness_n_per_m: f64,
-    critical_dt_s: Option<f64>,
-    stable_dt_s: f64,
-    explicit_limit_dt_s: f64,
-    ratio_to_explicit_limit: Option<f64>,
-    runs: usize,
+    /// Refuse runs of more steps than this (horizon / dt) [default: 1e8].
+    #[arg(long, allow_negative_numbers = true)]
+    max_steps: Option<f64>,
+    /// Refuse runs whose estimated memory exceeds this (GiB) [default: 8].
+    #[arg(long, allow_negative_numbers = true, value_name = "GiB")]
+    max_memory: Option<f64>,
 }
 
 impl Args {
@@ -123,6 +114,7 @@ impl Args {
         g.blow_up_factor = self.blow_up_factor.unwrap_or(g.blow_up_factor);
         g.rest_threshold = self.rest_threshold.unwrap_or(g.rest_threshold);
         g.settle = self.settle.unwrap_or(g.settle);
+        g.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps)?;
         g.validate()?;
         if self.jobs == Some(0) {
             return Err(Failure::input("--jobs 0: must be at least 1"));
@@ -134,56 +126,11 @@ impl Args {
     }
 }
 
-fn critical_rows(grid: &StabilityGrid, steps: usize) -> Result<Vec<CriticalRow>, Failure> {
-    let mut rows = Vec::new();
-    for &k in &grid.stiffnesses {
-        let scene: Scene<2> = Rope { stiffness: k, ..Rope::with_nodes(grid.nodes) }.build()?;
-        let exact = equilibrium(&scene)?.positions;
-        let limit = 2.0 / springbench_core::spectrum::max_angular_frequency(&scene, &exact);
-        for method in &grid.methods {
-            let counts: Vec<Option<usize>> = if springbench_core::method_info(method)?.has_option("iterations") {
-                grid.iterations.iter().map(|&n| Some(n)).collect()
-            } else {
-                vec![None]
-            };
-            for n in counts {
-                let mut options = MethodOptions::new();
-                if let Some(n) = n {
-                    set_iterations(method, n, &mut options)?;
-                }
-                // From well inside the explicit limit up to 10 s: implicit methods may never fail.
-                let c: CriticalTimeStep =
-                    critical_time_step(&scene, method, &options, (0.05 * limit, 10.0), steps, 1e-3)?;
-                rows.push(CriticalRow {
-                    method: method.clone(),
-                    iterations: n,
-                    stiffness_n_per_m: k,
-                    critical_dt_s: c.diverged_s.map(|d| (d * c.stable_s).sqrt()),
-                    stable_dt_s: c.stable_s,
-                    explicit_limit_dt_s: limit,
-                    ratio_to_explicit_limit: c.diverged_s.map(|d| (d * c.stable_s).sqrt() / limit),
-                    runs: c.runs,
-                });
-            }
-        }
-    }
-    Ok(rows)
-}
-
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let grid = args.grid()?;
     create_dir(&args.out)?;
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(0);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "stability {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
-            )
-            .expect("valid template"),
-        );
-        bar
-    });
+    let bar = crate::output::progress_bar("stability {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
     let progress = |done: usize, total: usize| {
         if let Some(bar) = &bar {
             bar.set_length(total as u64);
@@ -224,7 +171,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     );
     if args.critical_dt {
         let start = Instant::now();
-        let critical = critical_rows(&grid, args.critical_steps)?;
+        let critical = critical_time_steps(&grid, args.critical_steps)?;
         write_csv(&args.out.join("critical_dt.csv"), &critical)?;
         eprintln!(
             "springbench: critical time steps of {} configurations in {:.1} s; wrote {}",

@@ -4,11 +4,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use springbench_core::stability::{Class, StabilityRow};
+use springbench_core::stability::{Class, StabilityRow, largest_ok_dt};
 
-use super::report::{base64, esc};
 use crate::Failure;
 use crate::charts::{Chart, short};
+use crate::html::{base64, esc};
 
 /// The section, as Markdown and as HTML (maps embedded).
 pub struct Section {
@@ -22,16 +22,6 @@ pub struct Section {
 fn summary_count(rows: &[StabilityRow]) -> Option<usize> {
     let counts: Vec<usize> = rows.iter().filter_map(|r| r.iterations).collect();
     if counts.contains(&20) { Some(20) } else { counts.iter().copied().max() }
-}
-
-/// Largest time step classified `ok` for (method, k) at the summary count (or without
-/// iterations), `None` if none is.
-pub fn largest_ok_dt(rows: &[StabilityRow], method: &str, k: f64, iterations: Option<usize>) -> Option<f64> {
-    rows.iter()
-        .filter(|r| r.method == method && r.stiffness_n_per_m == k && r.class == Class::Ok)
-        .filter(|r| r.iterations.is_none() || r.iterations == iterations)
-        .map(|r| r.time_step_s)
-        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))))
 }
 
 /// Builds the section from the map's rows and its rendered charts (PNGs in `dir`).

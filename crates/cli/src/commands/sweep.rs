@@ -1,12 +1,11 @@
 //! `springbench sweep`: the study's grid (or any other) in one command.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
-use springbench_core::sweep::{SweepGrid, SweepRow, sweep};
+use springbench_core::sweep::{GridOverrides, SweepGrid, SweepRow, sweep};
 
 use crate::Failure;
 use crate::output::{create_dir, write_csv, write_json};
@@ -72,6 +71,12 @@ pub struct Args {
     /// only.
     #[arg(long)]
     no_charts: bool,
+    /// Refuse runs of more steps than this (horizon / dt) [default: 1e8].
+    #[arg(long, allow_negative_numbers = true)]
+    max_steps: Option<f64>,
+    /// Refuse runs whose estimated memory exceeds this (GiB) [default: 8].
+    #[arg(long, allow_negative_numbers = true, value_name = "GiB")]
+    max_memory: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -82,21 +87,19 @@ struct SweepJson<'a> {
 }
 
 impl Args {
-    /// The grid these flags describe (file first, flags on top), validated.
+    /// The grid these flags describe: the study's preset, the sweep file on top, the flags
+    /// on top of that — one rule for files, flags and Python ([`GridOverrides::apply`]).
     pub fn grid(&self) -> Result<SweepGrid, Failure> {
-        let mut grid = match &self.file {
+        let file = match &self.file {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .map_err(|e| Failure::input(format!("cannot read sweep file {}: {e}", path.display())))?;
-                SweepGrid::from_toml_str(&text)
+                GridOverrides::from_toml_str(&text)
                     .map_err(|e| Failure::input(format!("sweep file {}: {e}", path.display())))?
             }
-            None => SweepGrid::default(),
+            None => GridOverrides::default(),
         };
-        if let Some(m) = &self.methods {
-            grid.methods = m.iter().map(|s| s.trim().to_string()).collect();
-            grid.iterations.retain(|k, _| grid.methods.contains(k));
-        }
+        let mut iterations = std::collections::BTreeMap::new();
         for text in &self.iterations {
             let (method, counts) = text
                 .split_once('=')
@@ -109,27 +112,26 @@ impl Args {
                         .map_err(|_| Failure::input(format!("--iterations {text}: `{c}` is not a whole number")))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            grid.iterations.insert(method.trim().to_string(), counts);
+            iterations.insert(method.trim().to_string(), counts);
         }
-        if let Some(v) = &self.dt {
-            grid.time_steps = v.clone();
+        if self.nodes.is_some() && self.scene.is_some() {
+            return Err(Failure::input("--nodes sizes ropes and cannot be combined with --scene"));
         }
-        if let Some(v) = &self.stiffness {
-            grid.stiffnesses = v.clone();
-        }
-        if let Some(v) = &self.nodes {
-            if self.scene.is_some() {
-                return Err(Failure::input("--nodes sizes ropes and cannot be combined with --scene"));
-            }
-            grid.nodes = v.clone();
-        }
-        grid.horizon = self.horizon.unwrap_or(grid.horizon);
-        grid.rest_threshold = self.rest_threshold.unwrap_or(grid.rest_threshold);
-        grid.settle = self.settle.unwrap_or(grid.settle);
-        grid.reference_window = self.reference_window.unwrap_or(grid.reference_window);
-        if self.no_static_bias {
-            grid.static_bias = false;
-        }
+        let flags = GridOverrides {
+            methods: self.methods.clone(),
+            iterations: (!iterations.is_empty()).then_some(iterations),
+            time_steps: self.dt.clone(),
+            stiffnesses: self.stiffness.clone(),
+            nodes: self.nodes.clone(),
+            horizon: self.horizon,
+            rest_threshold: self.rest_threshold,
+            settle: self.settle,
+            reference_window: self.reference_window,
+            static_bias: self.no_static_bias.then_some(false),
+            ..GridOverrides::default()
+        };
+        let mut grid = file.then(flags).apply(SweepGrid::default());
+        grid.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps)?;
         grid.validate()?;
         if self.jobs == Some(0) {
             return Err(Failure::input("--jobs 0: must be at least 1"));
@@ -143,14 +145,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let grid = args.grid()?;
     let scene = args.scene.as_deref().map(crate::scene_args::load_scene_file).transpose()?;
     create_dir(&args.out)?;
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(0);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("sweep {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left")
-                .expect("valid template"),
-        );
-        bar
-    });
+    let bar = crate::output::progress_bar("sweep {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
     let start = Instant::now();
     let progress = |done: usize, total: usize| {
         if let Some(bar) = &bar {

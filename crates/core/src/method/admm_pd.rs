@@ -7,7 +7,7 @@
 //!   which for w² = k is the study's `½(p + q)`, p = l₀ q̂ the projection onto |z| = l₀;
 //! - dual (eq. 12): `ū ← ū + D x − z`;
 //! - global (eq. 13): `(M + dt² DᵀWᵀWD) x = M y + dt² DᵀWᵀW (z − ū)`, a constant matrix
-//!   factored once per (scene, dt); pinned nodes eliminated (STUDY.md §3).
+//!   factored once per (scene, dt); pinned nodes eliminated (docs/STUDY.md §3).
 //!
 //! Then `v = (x − xₙ)/dt`. The weights are `wₛ² = weight_scale·kₛ` (default 1: W² = k,
 //! the study's choice).
@@ -43,6 +43,9 @@ pub const INFO: MethodInfo = MethodInfo {
             doc: "first iterate: inertial (x0 = y, the paper's) or previous (x0 = x_n)",
         },
     ],
+    study: Some(&[1, 20, 50]),
+    role: super::Role::Integrator,
+    uses_stiffness: true,
 };
 
 /// Configuration of [`AdmmPd`].
@@ -136,7 +139,8 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
                 let l = q.norm();
                 let (kk, w2) = (s.stiffness, self.w2[k]);
                 // Local step; at |q| = 0 the minimiser is any z with |z| = k l₀/(k + w²): keep z's direction.
-                let direction = if l > 0.0 { q / l } else { self.z[k].try_normalize(0.0).unwrap_or_else(Vector::<D>::zeros) };
+                let direction =
+                    if l > 0.0 { q / l } else { self.z[k].try_normalize(0.0).unwrap_or_else(Vector::<D>::zeros) };
                 self.z[k] = direction * ((kk * s.rest_length + w2 * l) / (kk + w2));
                 self.u[k] += dx - self.z[k];
                 self.targets[k] = self.z[k] - self.u[k];

@@ -1,4 +1,4 @@
-//! Backward (implicit) Euler with Newton's method (STUDY.md §2; Baraff & Witkin 1998).
+//! Backward (implicit) Euler with Newton's method (docs/STUDY.md §2; Baraff & Witkin 1998).
 //!
 //! The step solves `x = argmin Φ(x)`, `Φ(x) = 1/(2dt²)·‖x − y‖²_M + E(x)`,
 //! `y = xₙ + dt·vₙ + dt²·g`, then sets `v = (x − xₙ)/dt`. Newton starts from x⁰ = xₙ
@@ -11,7 +11,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Integrator, MethodInfo, MethodOptions, OptionInfo, StepReport, at_least_one, finish_step, inertial_prediction, non_negative, parse_config};
+use super::{
+    Integrator, MethodInfo, MethodOptions, OptionInfo, StepReport, at_least_one, finish_step, inertial_prediction,
+    non_negative, parse_config,
+};
 use crate::energy::{elastic_energy, max_stretch, spring_hessian, spring_terms};
 use crate::error::Error;
 use crate::linsys::{BlockSlots, SparseCholesky};
@@ -21,12 +24,30 @@ use crate::scene::{Scene, State, Vector};
 pub const INFO: MethodInfo = MethodInfo {
     name: "backward-euler",
     summary: "implicit Euler, Newton iterations on the incremental potential",
-    reference: "Baraff & Witkin 1998, Large steps in cloth simulation (STUDY.md §2)",
+    reference: "Baraff & Witkin 1998, Large steps in cloth simulation (docs/STUDY.md §2)",
     options: &[
-        OptionInfo { name: "iterations", default: "5", unit: "1", doc: "Newton iterations per step (alias newton_iterations); 1 = the study's linearised step" },
-        OptionInfo { name: "tolerance", default: "1e-9", unit: "N", doc: "stop early once the force imbalance max|M(x−y)/dt² + ∇E| is below this" },
-        OptionInfo { name: "line_search", default: "false", unit: "-", doc: "backtracking (Armijo) line search on the incremental potential" },
+        OptionInfo {
+            name: "iterations",
+            default: "5",
+            unit: "1",
+            doc: "Newton iterations per step (alias newton_iterations); 1 = the study's linearised step",
+        },
+        OptionInfo {
+            name: "tolerance",
+            default: "1e-9",
+            unit: "N",
+            doc: "stop early once the force imbalance max|M(x−y)/dt² + ∇E| is below this",
+        },
+        OptionInfo {
+            name: "line_search",
+            default: "false",
+            unit: "-",
+            doc: "backtracking (Armijo) line search on the incremental potential",
+        },
     ],
+    study: Some(&[1, 5]),
+    role: super::Role::Integrator,
+    uses_stiffness: true,
 };
 
 /// Configuration of [`BackwardEuler`].

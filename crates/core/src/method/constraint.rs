@@ -3,7 +3,7 @@
 use crate::scene::Vector;
 
 /// One Gauss–Seidel update of the distance constraint C = |xᵢ − xⱼ| − l₀ (XPBD eq. 17–18,
-/// STUDY.md §4): `Δλ = s·(−C − α̃λ)/(wᵢ + wⱼ + α̃)`, `Δxᵢ = wᵢ n Δλ`, `Δxⱼ = −wⱼ n Δλ`,
+/// docs/STUDY.md §4): `Δλ = s·(−C − α̃λ)/(wᵢ + wⱼ + α̃)`, `Δxᵢ = wᵢ n Δλ`, `Δxⱼ = −wⱼ n Δλ`,
 /// `λ += Δλ`, with n = (xᵢ − xⱼ)/|xᵢ − xⱼ| (∇C = [n, −n]). PBD is α̃ = 0 with its
 /// stiffness factor `s`; XPBD is `s = 1`. Returns the constraint residual C + α̃λ before
 /// the update (m), whose magnitude measures how far the iteration is from converged.

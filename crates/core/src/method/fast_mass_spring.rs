@@ -4,7 +4,7 @@
 //! `½k(|x₁−x₂| − l₀)² = min_{|d|=l₀} ½k|(x₁−x₂) − d|²`, eq. 12), solved by block
 //! coordinate descent from x⁰ = y = xₙ + dt·vₙ + dt²·g: local step
 //! `dₛ = l₀ (xᵢ − xⱼ)/|xᵢ − xⱼ|` per spring, then global step `(M + dt²L) x = dt² J d + M y`
-//! with the constant matrix factored once (pinned nodes eliminated, STUDY.md §3).
+//! with the constant matrix factored once (pinned nodes eliminated, docs/STUDY.md §3).
 //! Each iteration cannot increase the incremental potential; with enough iterations
 //! the step converges to the backward-Euler step. `v = (x − xₙ)/dt`.
 
@@ -33,6 +33,9 @@ pub const INFO: MethodInfo = MethodInfo {
             doc: "first iterate: inertial (x0 = y, the paper's) or previous (x0 = x_n)",
         },
     ],
+    study: Some(&[1, 30, 70]),
+    role: super::Role::Integrator,
+    uses_stiffness: true,
 };
 
 /// Configuration of [`FastMassSpring`].

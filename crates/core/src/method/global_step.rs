@@ -3,7 +3,7 @@
 //! spring's incidence (+1 at i, −1 at j) and tₛ a per-spring target vector (Liu et al.'s
 //! d, or ADMM's z − ū). The matrix is the same for every coordinate and does not depend
 //! on x, so the n_free × n_free matrix is factored once per (scene, dt) and the D
-//! coordinates are solved together. Pinned nodes are eliminated (STUDY.md §3): their
+//! coordinates are solved together. Pinned nodes are eliminated (docs/STUDY.md §3): their
 //! columns, dt²·wₛ·x̄ₚ for each spring to a pinned node p, are precomputed once.
 
 use crate::error::Error;

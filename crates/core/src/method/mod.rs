@@ -115,6 +115,26 @@ pub struct MethodInfo {
     pub reference: &'static str,
     /// Its options with defaults and units.
     pub options: &'static [OptionInfo],
+    /// Its place in the study's preset (docs/STUDY.md §5): `None` if the study did not run it,
+    /// otherwise the iteration counts it ran (empty for methods without iterations).
+    /// The default sweep, the charts' dynamics runs and the docs read this.
+    pub study: Option<&'static [usize]>,
+    /// What the method is for: an integrator under test, or the reference trajectory.
+    pub role: Role,
+    /// Whether its motion depends on the springs' stiffness k (false for PBD, whose
+    /// stiffness is the dimensionless s): the divergence bound counts elastic energy,
+    /// computed with k, only for methods that use it.
+    pub uses_stiffness: bool,
+}
+
+/// What a registered method is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// An integrator under test.
+    Integrator,
+    /// The high-accuracy "true" dynamics the others are compared with; its step follows
+    /// ω_max, so stability maps leave it out by default.
+    Reference,
 }
 
 impl MethodInfo {
@@ -122,6 +142,24 @@ impl MethodInfo {
     pub fn has_option(&self, name: &str) -> bool {
         self.options.iter().any(|o| o.name == name)
     }
+
+    /// The documented default of its `iterations` option, if it has one.
+    pub fn default_iterations(&self) -> Option<usize> {
+        self.options.iter().find(|o| o.name == "iterations")?.default.parse().ok()
+    }
+
+    /// The study's middle iteration count (its dynamics videos), else the default count.
+    pub fn study_middle_iterations(&self) -> Option<usize> {
+        match self.study {
+            Some(counts) if !counts.is_empty() => Some(counts[counts.len() / 2]),
+            _ => self.default_iterations(),
+        }
+    }
+}
+
+/// The methods of the study's preset, in presentation order.
+pub fn study_methods() -> impl Iterator<Item = &'static MethodInfo> {
+    METHODS.iter().filter(|m| m.study.is_some())
 }
 
 /// Parses a method's configuration from options, rejecting unknown names and wrong types.
@@ -158,9 +196,18 @@ pub(crate) fn non_negative(method: &str, name: &str, value: f64) -> Result<f64, 
     }
 }
 
+pub mod admm_pd;
+pub mod backward_euler;
+pub mod fast_mass_spring;
+pub mod pbd;
+pub mod reference;
+pub mod symplectic_euler;
+pub mod xpbd;
+
+/// Builds the table of methods and the dispatch of [`build_integrator`] from a list of
+/// method modules (each with an `INFO` and a `build`); the modules are declared above.
 macro_rules! registry {
     ($($module:ident),* $(,)?) => {
-        $(pub mod $module;)*
         static METHODS: &[MethodInfo] = &[$($module::INFO),*];
 
         /// Builds the integrator `name` for `scene` with time step `time_step` (s).
@@ -179,7 +226,7 @@ macro_rules! registry {
     };
 }
 
-// The registry: adding a method is one file plus one name here.
+// The registry: adding a method is one file, its `pub mod` line above and its name here.
 registry!(backward_euler, pbd, xpbd, fast_mass_spring, admm_pd, symplectic_euler, reference);
 
 /// Every registered method, in presentation order.
@@ -251,9 +298,9 @@ pub fn set_iterations(method: &str, n: usize, options: &mut MethodOptions) -> Re
 /// The iteration count `options` give `method` (the option, or the method's default);
 /// `None` for methods without iterations.
 pub fn iterations_in_effect(method: &str, options: &MethodOptions) -> Option<usize> {
-    let default = method_info(method).ok()?.options.iter().find(|o| o.name == "iterations")?.default;
+    let default = method_info(method).ok()?.default_iterations()?;
     match options.get("iterations") {
         Some(OptionValue::Int(i)) => usize::try_from(*i).ok(),
-        _ => default.parse().ok(),
+        _ => Some(default),
     }
 }

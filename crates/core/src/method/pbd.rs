@@ -39,6 +39,9 @@ pub const INFO: MethodInfo = MethodInfo {
             doc: "use s' = 1 - (1 - s)^(1/iterations) so stiffness does not depend on iterations",
         },
     ],
+    study: Some(&[1, 20, 50]),
+    role: super::Role::Integrator,
+    uses_stiffness: false,
 };
 
 /// Configuration of [`Pbd`].
@@ -117,6 +120,10 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
             }
         }
         finish_step(&self.scene, current, &self.x, self.dt, next);
-        Ok(StepReport { iterations: self.iterations, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations: self.iterations,
+            residual,
+            max_violation_m: max_stretch(&self.scene, &next.positions),
+        })
     }
 }

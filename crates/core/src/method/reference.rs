@@ -40,6 +40,9 @@ pub const INFO: MethodInfo = MethodInfo {
             doc: "check the step by halving every this many steps",
         },
     ],
+    study: Some(&[]),
+    role: super::Role::Reference,
+    uses_stiffness: true,
 };
 
 /// Configuration of [`Reference`].

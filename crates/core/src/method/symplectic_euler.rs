@@ -13,6 +13,9 @@ pub const INFO: MethodInfo = MethodInfo {
     summary: "explicit symplectic Euler (velocity first), stable only for dt < 2/omega_max",
     reference: "e.g. Hairer, Lubich, Wanner 2006, Geometric numerical integration, §I.1",
     options: &[],
+    study: Some(&[]),
+    role: super::Role::Integrator,
+    uses_stiffness: true,
 };
 
 #[derive(serde::Deserialize)]

@@ -36,6 +36,9 @@ pub const INFO: MethodInfo = MethodInfo {
             doc: "split each step into this many substeps (Macklin et al. 2019, Small steps)",
         },
     ],
+    study: Some(&[1, 20, 50]),
+    role: super::Role::Integrator,
+    uses_stiffness: true,
 };
 
 /// Configuration of [`Xpbd`].

@@ -1,0 +1,31 @@
+//! What `springbench run` does in one call: build, run, summarise against the exact
+//! equilibrium. Separate from [`crate::run`] (the loop) and [`crate::metrics`] (the
+//! summary), which it joins.
+
+use crate::error::Error;
+use crate::metrics::RunSummary;
+use crate::run::{RunOptions, RunResult, run_observed};
+use crate::scene::Scene;
+
+/// Build `method` for `scene` and `dt`, run it from the initial state (calling
+/// `progress(steps, max steps)` now and then), and summarise it against the exact
+/// equilibrium. A scene whose equilibrium cannot be found (none exists when nothing is
+/// pinned) still runs: its error columns are empty and `equilibrium_error` says why.
+pub fn simulate<const D: usize>(
+    scene: &Scene<D>,
+    method: &str,
+    time_step: f64,
+    options: &crate::MethodOptions,
+    run_options: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(RunResult<D>, RunSummary), Error> {
+    run_options.check_limits(scene, time_step)?;
+    let mut integrator = crate::build_integrator(method, scene, time_step, options)?;
+    let result = run_observed(scene, integrator.as_mut(), None, run_options, progress)?;
+    let iterations = crate::method::iterations_in_effect(method, options);
+    let summary = match crate::equilibrium(scene) {
+        Ok(exact) => RunSummary::new(&result, iterations, Some(&exact.positions)),
+        Err(e) => RunSummary { equilibrium_error: Some(e.to_string()), ..RunSummary::new(&result, iterations, None) },
+    };
+    Ok((result, summary))
+}

@@ -51,6 +51,18 @@ fn assert_charts(dir: &Path, ks: &[&str]) {
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}.svg");
         assert!(svg.len() > 5_000, "{stem}.svg has only {} bytes", svg.len());
+        assert_outlined_text(&stem, &svg);
+    }
+}
+
+/// The SVG's text is glyph outlines of the embedded font: no `<text>` element, no font
+/// named for the viewer to look up, and every glyph it places defined in the file.
+fn assert_outlined_text(stem: &str, svg: &str) {
+    assert!(!svg.contains("<text") && !svg.contains("font-family") && !svg.contains("@font-face"), "{stem}.svg");
+    let uses: Vec<&str> = svg.split("<use xlink:href=\"#").skip(1).map(|u| u.split('"').next().unwrap()).collect();
+    assert!(uses.len() > 100, "{stem}.svg places only {} glyphs", uses.len());
+    for id in uses {
+        assert!(svg.contains(&format!("<path id=\"{id}\" d=\"m")), "{stem}.svg uses undefined glyph {id}");
     }
 }
 
@@ -125,6 +137,7 @@ fn the_sweep_writes_table_charts_and_report_and_chart_redraws_them() {
     );
     assert_charts(&again, &["1e3"]);
     let ek = std::fs::read_to_string(again.join("dynamics-ek.svg")).unwrap();
+    // (the text of every outlined string is kept in its group's aria-label)
     assert!(ek.contains("k = 1e4 N/m, dt = 0.005 s"), "dynamics re-run at the flags' (k, dt)");
     // `report --no-charts`: conclusions and table, no images.
     let bare = temp_dir("small-bare");

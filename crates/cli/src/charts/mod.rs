@@ -8,6 +8,7 @@ pub mod plot;
 mod shapes;
 pub mod stability;
 mod static_error;
+mod svg;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -19,8 +20,9 @@ use springbench_core::{AnyScene, method_info};
 use crate::Failure;
 use plot::{Figure, Marker, Shape};
 
-/// The font family every chart uses (the embedded DejaVu Sans).
-pub const FONT: &str = "sans-serif";
+/// The name under which the embedded DejaVu Sans is registered with plotters, the one
+/// family every chart uses (SVGs draw its outlines, so no viewer looks the name up).
+pub const FONT: &str = "DejaVu Sans";
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt): charts need
 /// no system fonts.

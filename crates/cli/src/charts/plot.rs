@@ -18,6 +18,7 @@ use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::FONT;
+use super::svg::{OutlineSvg, SharedDoc};
 
 /// Linear or base-10 logarithmic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -256,7 +257,8 @@ const GREY: RGBColor = RGBColor(90, 90, 90);
 const GRID: RGBColor = RGBColor(228, 228, 228);
 const FRAME: RGBColor = RGBColor(120, 120, 120);
 
-fn font() -> &'static FontRef<'static> {
+/// The embedded font, for metrics and outlines.
+pub(crate) fn font() -> &'static FontRef<'static> {
     static FONT_REF: OnceLock<FontRef<'static>> = OnceLock::new();
     FONT_REF.get_or_init(|| FontRef::try_from_slice(super::FONT_BYTES).expect("the embedded font is valid"))
 }
@@ -337,27 +339,43 @@ impl Figure {
         (l.width, l.height)
     }
 
-    /// Writes `stem.png` and `stem.svg`.
+    /// Writes `stem.png` and `stem.svg` (the extensions appended, so that a stem with a
+    /// dot, as in `cost-accuracy-k2.5e3`, keeps its name).
     pub fn save(&self, stem: &Path) -> Result<(), String> {
+        super::register_font();
         let (w, h) = self.size();
-        let png = stem.with_extension("png");
-        let svg = stem.with_extension("svg");
+        let with_ext = |ext: &str| {
+            let mut name = stem.as_os_str().to_owned();
+            name.push(ext);
+            std::path::PathBuf::from(name)
+        };
+        let png = with_ext(".png");
+        let svg = with_ext(".svg");
         let mut pixels = vec![0u8; 3 * w as usize * h as usize];
         {
             let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
-            self.draw(&Canvas { area: &root, svg: false })?;
+            self.draw(&Canvas { area: &root, svg: None })?;
             root.present().map_err(|e| format!("{}: {e}", png.display()))?;
         }
         let file = std::fs::File::create(&png).map_err(|e| format!("{}: {e}", png.display()))?;
         PngEncoder::new_with_quality(std::io::BufWriter::new(file), CompressionType::Best, FilterType::Adaptive)
             .write_image(&pixels, w, h, ColorType::Rgb8)
             .map_err(|e| format!("{}: {e}", png.display()))?;
-        {
-            let root = SVGBackend::new(&svg, (w, h)).into_drawing_area();
-            self.draw(&Canvas { area: &root, svg: true })?;
-            root.present().map_err(|e| format!("{}: {e}", svg.display()))?;
-        }
+        std::fs::write(&svg, self.to_svg()?).map_err(|e| format!("{}: {e}", svg.display()))?;
         Ok(())
+    }
+
+    /// The SVG document, its text drawn as outlines of the embedded font.
+    pub fn to_svg(&self) -> Result<String, String> {
+        super::register_font();
+        let size = self.size();
+        let doc = SharedDoc::default();
+        {
+            let root = OutlineSvg::new(doc.clone(), size).into_drawing_area();
+            self.draw(&Canvas { area: &root, svg: Some(&doc) })?;
+            root.present().map_err(|e| format!("SVG: {e}"))?;
+        }
+        Ok(doc.take().finish(size))
     }
 
     fn draw<DB: DrawingBackend>(&self, c: &Canvas<DB>) -> Result<(), String> {
@@ -448,7 +466,8 @@ enum VAlign {
 
 struct Canvas<'a, DB: DrawingBackend> {
     area: &'a DrawingArea<DB, Shift>,
-    svg: bool,
+    /// The SVG document when drawing SVG (text is grouped per string there).
+    svg: Option<&'a SharedDoc>,
 }
 
 fn px(v: f64) -> i32 {
@@ -464,8 +483,9 @@ impl<DB: DrawingBackend> Canvas<'_, DB> {
         self.area.draw(e).map_err(|e| e.to_string())
     }
 
-    /// Text whose cap-height box is anchored as asked (the two backends place glyphs
-    /// differently; the offsets make them agree to a pixel or two).
+    /// Text whose cap-height box is anchored as asked, glyph by glyph at positions that
+    /// include the side bearings. PNG and SVG take the same path: the SVG backend outlines
+    /// each glyph where the bitmap backend puts its pixels.
     #[allow(clippy::too_many_arguments)]
     fn text(&self, s: &str, x: f64, y: f64, size: f64, color: RGBColor, h: HPos, v: VAlign) -> Result<(), String> {
         let cap = 0.62 * size;
@@ -473,12 +493,7 @@ impl<DB: DrawingBackend> Canvas<'_, DB> {
             VAlign::Top => y,
             VAlign::Center => y - cap / 2.0,
         };
-        let anchor = top + if self.svg { -0.02 * size } else { 0.13 * size };
-        if self.svg {
-            let style = (FONT, size).into_font().color(&color).pos(Pos::new(h, VPos::Top));
-            return self.draw(&Text::new(s.to_string(), (px(x), px(anchor)), style));
-        }
-        // PNG: glyph by glyph at positions that include the side bearings.
+        let anchor = top + 0.13 * size;
         let (glyphs, width) = layout(s, size);
         let x0 = match h {
             HPos::Left => x,
@@ -486,30 +501,43 @@ impl<DB: DrawingBackend> Canvas<'_, DB> {
             HPos::Right => x - width,
         };
         let style = (FONT, size).into_font().color(&color).pos(Pos::new(HPos::Left, VPos::Top));
+        self.begin_text(s, color);
         for (c, off) in glyphs {
             if !c.is_whitespace() {
                 self.draw(&Text::new(c.to_string(), (px(x0 + off), px(anchor)), style.clone()))?;
             }
         }
+        self.end_text();
         Ok(())
     }
 
     /// Text rotated to read bottom to top, centred on (x, y).
     fn text_vertical(&self, s: &str, x: f64, y: f64, size: f64, color: RGBColor) -> Result<(), String> {
         let style = (FONT, size).into_font().transform(FontTransform::Rotate270).color(&color);
-        if self.svg {
-            let style = style.pos(Pos::new(HPos::Center, VPos::Center));
-            return self.draw(&Text::new(s.to_string(), (px(x), px(y)), style));
-        }
         let (glyphs, width) = layout(s, size);
         let bottom = y + width / 2.0;
         let style = style.pos(Pos::new(HPos::Left, VPos::Top));
+        self.begin_text(s, color);
         for (c, off) in glyphs {
             if !c.is_whitespace() {
                 self.draw(&Text::new(c.to_string(), (px(x - 0.19 * size), px(bottom - off)), style.clone()))?;
             }
         }
+        self.end_text();
         Ok(())
+    }
+
+    /// In SVG, opens the group that carries the string's colour and text.
+    fn begin_text(&self, s: &str, color: RGBColor) {
+        if let Some(doc) = self.svg {
+            doc.borrow_mut().begin_text(s, color.to_backend_color());
+        }
+    }
+
+    fn end_text(&self) {
+        if let Some(doc) = self.svg {
+            doc.borrow_mut().end_text();
+        }
     }
 
     fn rect(&self, x0: f64, y0: f64, x1: f64, y1: f64, color: RGBColor, filled: bool) -> Result<(), String> {
@@ -582,7 +610,7 @@ impl<DB: DrawingBackend> Canvas<'_, DB> {
                     if pts.len() == 1 {
                         pts.push(pts[0]);
                     }
-                    if self.svg || width <= 1 {
+                    if self.svg.is_some() || width <= 1 {
                         self.draw(&PathElement::new(pts, color.stroke_width(width)))?;
                     } else {
                         // Thick PNG polylines get miter spikes at sharp turns: draw the
@@ -943,4 +971,155 @@ fn place_labels<DB: DrawingBackend>(
         obstacles.push(b);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::svg::text_boxes;
+    use super::*;
+
+    struct Case {
+        text: &'static str,
+        at: (f64, f64),
+        size: f64,
+        h: HPos,
+        v: VAlign,
+        vertical: bool,
+    }
+
+    fn draw_case<DB: DrawingBackend>(c: &Canvas<DB>, case: &Case) -> Result<(), String> {
+        c.area.fill(&WHITE).map_err(|e| e.to_string())?;
+        if case.vertical {
+            c.text_vertical(case.text, case.at.0, case.at.1, case.size, INK)
+        } else {
+            c.text(case.text, case.at.0, case.at.1, case.size, INK, case.h, case.v)
+        }
+    }
+
+    /// The box of the pixels the PNG backend inked, (x0, y0, x1, y1) in pixel edges.
+    fn png_box(case: &Case, (w, h): (u32, u32)) -> [f64; 4] {
+        let mut pixels = vec![0u8; 3 * (w * h) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+            draw_case(&Canvas { area: &root, svg: None }, case).unwrap();
+            root.present().unwrap();
+        }
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for (i, px) in pixels.chunks(3).enumerate() {
+            if px.iter().any(|&c| c != 255) {
+                let (x, y) = ((i as u32 % w) as f64, (i as u32 / w) as f64);
+                b = [b[0].min(x), b[1].min(y), b[2].max(x + 1.0), b[3].max(y + 1.0)];
+            }
+        }
+        b
+    }
+
+    fn svg_of(case: &Case, size: (u32, u32)) -> String {
+        let doc = SharedDoc::default();
+        {
+            let root = OutlineSvg::new(doc.clone(), size).into_drawing_area();
+            draw_case(&Canvas { area: &root, svg: Some(&doc) }, case).unwrap();
+            root.present().unwrap();
+        }
+        doc.take().finish(size)
+    }
+
+    #[test]
+    fn svg_outlines_cover_the_pixels_the_png_inks() {
+        super::super::register_font();
+        let size = (420, 220);
+        let cases = [
+            Case {
+                text: "Static error against dt — k = 1e3 N/m",
+                at: (16.0, 14.0),
+                size: TITLE_SIZE,
+                h: HPos::Left,
+                v: VAlign::Top,
+                vertical: false,
+            },
+            Case {
+                text: "10⁻³",
+                at: (200.0, 120.0),
+                size: TICK_SIZE,
+                h: HPos::Center,
+                v: VAlign::Top,
+                vertical: false,
+            },
+            Case {
+                text: "2.5e3 Wg",
+                at: (300.0, 100.0),
+                size: TICK_SIZE,
+                h: HPos::Right,
+                v: VAlign::Center,
+                vertical: false,
+            },
+            Case {
+                text: "xpbd 20 it (ÅVAŠ)",
+                at: (40.0, 180.0),
+                size: LEGEND_SIZE,
+                h: HPos::Left,
+                v: VAlign::Top,
+                vertical: false,
+            },
+            Case {
+                text: "error vs exact equilibrium (m)",
+                at: (30.0, 110.0),
+                size: AXIS_SIZE,
+                h: HPos::Left,
+                v: VAlign::Top,
+                vertical: true,
+            },
+        ];
+        for case in &cases {
+            let png = png_box(case, size);
+            let svg = svg_of(case, size);
+            assert!(!svg.contains("<text") && !svg.contains("font-family"), "{svg}");
+            let boxes = text_boxes(&svg);
+            assert_eq!(boxes.len(), 1, "one group per string");
+            assert_eq!(boxes[0].0, case.text);
+            let outlined = boxes[0].1;
+            // The PNG inks every pixel an outline touches: its box is the outlines' box
+            // widened to whole pixels (by less than one), less pixels whose coverage
+            // rounds to white (a sliver at most).
+            let ok = |inked: f64, outline: f64, outward: f64| {
+                let widened = (inked - outline) * outward;
+                (-0.25..1.0).contains(&widened)
+            };
+            assert!(
+                ok(png[0], outlined[0], -1.0)
+                    && ok(png[1], outlined[1], -1.0)
+                    && ok(png[2], outlined[2], 1.0)
+                    && ok(png[3], outlined[3], 1.0),
+                "{:?}: PNG ink {png:?}, SVG outlines {outlined:?}",
+                case.text
+            );
+        }
+    }
+
+    #[test]
+    fn a_titles_outlines_span_its_layout_width() {
+        let title = "Static bias — k = 1e6 N/m";
+        let figure = Figure {
+            title: title.to_string(),
+            subtitle: Vec::new(),
+            panels: Vec::new(),
+            columns: 1,
+            panel_size: (600, 200),
+            legend: Vec::new(),
+            legend_width: 0,
+            notes: Vec::new(),
+        };
+        let svg = figure.to_svg().unwrap();
+        let boxes = text_boxes(&svg);
+        let (_, [x0, _, x1, _]) = boxes.iter().find(|(l, _)| l == title).expect("the title's group");
+        // The ink runs from the first glyph's left side bearing to the last one's right.
+        let f = font().as_scaled(TITLE_SIZE as f32);
+        let bounds = |c: char| font().outline(f.glyph_id(c)).expect("outline").bounds;
+        let sx = f64::from(f.scale_factor().horizontal);
+        let left = MARGIN as f64 + f64::from(bounds('S').min.x) * sx;
+        let right = MARGIN as f64 + text_width(title, TITLE_SIZE) - f64::from(f.h_advance(f.glyph_id('m')))
+            + f64::from(bounds('m').max.x) * sx;
+        assert!((x0 - left).abs() <= 1.0 && (x1 - right).abs() <= 1.0, "outlined {x0}..{x1}, layout {left}..{right}");
+        assert!(((x1 - x0) - (right - left)).abs() <= 1.0);
+    }
 }

@@ -1,7 +1,10 @@
-//! Writing tables and JSON: deterministic bytes for the same inputs.
+//! Writing tables and JSON: deterministic bytes for the same inputs; removing the charts
+//! an earlier run left in an output folder.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use serde::Serialize;
 use springbench_core::RunResult;
@@ -67,4 +70,66 @@ pub fn write_trajectory<const D: usize>(path: &Path, run: &RunResult<D>) -> Resu
         }
     }
     w.flush().map_err(|e| fail(&e))
+}
+
+/// Every chart file this process wrote, by folder: what [`remove_stale_charts`] keeps.
+/// One process is one command, so this is "written by this run"; recording at the single
+/// place charts are saved means no command can forget a chart.
+static WRITTEN: Mutex<BTreeMap<PathBuf, BTreeSet<String>>> = Mutex::new(BTreeMap::new());
+
+/// The folder as one key whatever way it was named (`out`, `./out`, an absolute path).
+fn folder_key(dir: &Path) -> PathBuf {
+    fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf())
+}
+
+/// Records that this run wrote the chart file `path` (called where charts are saved).
+pub fn note_written_chart(path: &Path) {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name().and_then(|n| n.to_str())) else { return };
+    let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+    let mut written = WRITTEN.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    written.entry(folder_key(dir)).or_default().insert(name.to_string());
+}
+
+/// Removes the PNG and SVG charts in `dir` that an earlier run left: files named like a
+/// chart of a kind this run wrote into `dir` (sweep charts, or stability maps) that this
+/// run did not write, e.g. `static-bias-k1e9.png` from a sweep over other stiffnesses.
+/// Says on stderr which were removed. Touches nothing else: other names, other kinds
+/// (a sweep keeps the stability maps next to it), folders, links; and nothing at all if
+/// this run wrote no chart there (`--no-charts`). Call it once a command has written
+/// everything.
+pub fn remove_stale_charts(dir: &Path) -> Result<Vec<String>, Failure> {
+    let written = {
+        let all = WRITTEN.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        all.get(&folder_key(dir)).cloned().unwrap_or_default()
+    };
+    let kinds: BTreeSet<&str> = written.iter().filter_map(|n| crate::charts::chart_kind(n)).collect();
+    if kinds.is_empty() {
+        return Ok(Vec::new());
+    }
+    let entries = fs::read_dir(dir).map_err(|e| Failure::io(&format!("cannot list {}", dir.display()), e))?;
+    let mut stale = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| Failure::io(&format!("cannot list {}", dir.display()), e))?;
+        let Ok(name) = entry.file_name().into_string() else { continue };
+        // `file_type` does not follow links: a link named like a chart is not ours.
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && !written.contains(&name) && crate::charts::chart_kind(&name).is_some_and(|k| kinds.contains(k)) {
+            stale.push(name);
+        }
+    }
+    stale.sort();
+    for name in &stale {
+        let path = dir.join(name);
+        fs::remove_file(&path).map_err(|e| Failure::io(&format!("cannot remove stale chart {}", path.display()), e))?;
+    }
+    if !stale.is_empty() {
+        eprintln!(
+            "springbench: removed {} stale chart file{} of an earlier run from {}: {}",
+            stale.len(),
+            if stale.len() == 1 { "" } else { "s" },
+            dir.display(),
+            stale.join(", ")
+        );
+    }
+    Ok(stale)
 }

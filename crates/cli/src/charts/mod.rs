@@ -38,6 +38,23 @@ pub fn register_font() {
     });
 }
 
+/// The name prefixes of the charts, by kind: the sweep's charts (`render_all`) and the
+/// stability maps (`stability::render`).
+const CHART_KINDS: [(&str, &[&str]); 2] = [
+    ("sweep", &["static-error-", "static-bias-", "cost-accuracy-", "rest-shapes-", "dynamics-"]),
+    ("stability", &["stability-"]),
+];
+
+/// The kind of chart (`"sweep"` or `"stability"`) a file named `name` is, if it is named
+/// like a chart springbench writes (one of its stems, `.png` or `.svg`); `None` for
+/// anything else (`sweep.csv`, `report.html`, `stability.md`, `notes.png`).
+pub fn chart_kind(name: &str) -> Option<&'static str> {
+    let stem = name.strip_suffix(".png").or_else(|| name.strip_suffix(".svg"))?;
+    CHART_KINDS.iter().find_map(|(kind, prefixes)| {
+        prefixes.iter().any(|p| stem.len() > p.len() && stem.starts_with(p)).then_some(*kind)
+    })
+}
+
 /// Reads `sweep.csv` (empty cells are `None`).
 pub fn read_sweep(path: &Path) -> Result<Vec<SweepRow>, Failure> {
     let mut reader = csv::Reader::from_path(path)
@@ -337,7 +354,27 @@ pub fn render_all(rows: &[SweepRow], dir: &Path, options: &ChartOptions) -> Resu
 #[cfg(test)]
 mod tests {
     use super::cost::pareto_front;
-    use super::log_range;
+    use super::{chart_kind, log_range};
+
+    #[test]
+    fn chart_names_are_recognised_by_kind_and_nothing_else() {
+        assert_eq!(chart_kind("static-bias-k1e9.png"), Some("sweep"));
+        assert_eq!(chart_kind("static-error-study-base-k1e3.svg"), Some("sweep"));
+        assert_eq!(chart_kind("cost-accuracy-k2.5e3.png"), Some("sweep"));
+        assert_eq!(chart_kind("dynamics-ek.svg"), Some("sweep"));
+        assert_eq!(chart_kind("stability-xpbd.png"), Some("stability"));
+        for other in [
+            "sweep.csv",
+            "report.html",
+            "stability.md",
+            "stability-.png",
+            "notes.png",
+            "dynamics-ek.csv",
+            "rest-shapes-k1e3",
+        ] {
+            assert_eq!(chart_kind(other), None, "{other}");
+        }
+    }
 
     #[test]
     fn pareto_front_keeps_the_runs_nothing_beats_on_both() {

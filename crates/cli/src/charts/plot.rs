@@ -361,7 +361,9 @@ impl Figure {
         PngEncoder::new_with_quality(std::io::BufWriter::new(file), CompressionType::Best, FilterType::Adaptive)
             .write_image(&pixels, w, h, ColorType::Rgb8)
             .map_err(|e| format!("{}: {e}", png.display()))?;
+        crate::output::note_written_chart(&png);
         std::fs::write(&svg, self.to_svg()?).map_err(|e| format!("{}: {e}", svg.display()))?;
+        crate::output::note_written_chart(&svg);
         Ok(())
     }
 

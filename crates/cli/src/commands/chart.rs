@@ -81,5 +81,6 @@ pub fn main(args: Args) -> Result<(), Failure> {
     if !diverged.is_empty() {
         eprintln!("  diverged runs drawn as ×: {}", diverged.join("; "));
     }
+    crate::output::remove_stale_charts(&args.out)?;
     Ok(())
 }

@@ -62,6 +62,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
         args.out.join("report.md").display(),
         charts.map_or(String::new(), |c| format!(" with {} charts", c.len()))
     );
+    crate::output::remove_stale_charts(&args.out)?;
     Ok(())
 }
 

@@ -233,5 +233,6 @@ pub fn main(args: Args) -> Result<(), Failure> {
             args.out.join("critical_dt.csv").display()
         );
     }
+    crate::output::remove_stale_charts(&args.out)?;
     Ok(())
 }

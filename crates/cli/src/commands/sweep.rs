@@ -197,5 +197,6 @@ pub fn main(args: Args) -> Result<(), Failure> {
         charts.as_ref().map_or(String::new(), |c| format!("{} charts (PNG and SVG), ", c.len())),
         args.out.display()
     );
+    crate::output::remove_stale_charts(&args.out)?;
     Ok(())
 }

@@ -8,6 +8,7 @@ pub mod plot;
 mod shapes;
 pub mod stability;
 mod static_error;
+mod svg;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -19,8 +20,9 @@ use springbench_core::{AnyScene, OutcomeKind, method_info};
 use crate::Failure;
 use plot::{Figure, Marker, Shape};
 
-/// The font family every chart uses (the embedded DejaVu Sans).
-pub const FONT: &str = "sans-serif";
+/// The name under which the embedded DejaVu Sans is registered with plotters, the one
+/// family every chart uses (SVGs draw its outlines, so no viewer looks the name up).
+pub const FONT: &str = "DejaVu Sans";
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt): charts need
 /// no system fonts.
@@ -34,6 +36,23 @@ pub fn register_font() {
             panic!("the embedded font assets/fonts/DejaVuSans.ttf is not a valid TrueType font");
         }
     });
+}
+
+/// The name prefixes of the charts, by kind: the sweep's charts (`render_all`) and the
+/// stability maps (`stability::render`).
+const CHART_KINDS: [(&str, &[&str]); 2] = [
+    ("sweep", &["static-error-", "static-bias-", "cost-accuracy-", "rest-shapes-", "dynamics-"]),
+    ("stability", &["stability-"]),
+];
+
+/// The kind of chart (`"sweep"` or `"stability"`) a file named `name` is, if it is named
+/// like a chart springbench writes (one of its stems, `.png` or `.svg`); `None` for
+/// anything else (`sweep.csv`, `report.html`, `stability.md`, `notes.png`).
+pub fn chart_kind(name: &str) -> Option<&'static str> {
+    let stem = name.strip_suffix(".png").or_else(|| name.strip_suffix(".svg"))?;
+    CHART_KINDS.iter().find_map(|(kind, prefixes)| {
+        prefixes.iter().any(|p| stem.len() > p.len() && stem.starts_with(p)).then_some(*kind)
+    })
 }
 
 /// Reads `sweep.csv` (empty cells are `None`).
@@ -326,7 +345,27 @@ pub fn render_all(rows: &[SweepRow], dir: &Path, options: &ChartOptions) -> Resu
 
 #[cfg(test)]
 mod tests {
-    use super::log_range;
+    use super::{chart_kind, log_range};
+
+    #[test]
+    fn chart_names_are_recognised_by_kind_and_nothing_else() {
+        assert_eq!(chart_kind("static-bias-k1e9.png"), Some("sweep"));
+        assert_eq!(chart_kind("static-error-study-base-k1e3.svg"), Some("sweep"));
+        assert_eq!(chart_kind("cost-accuracy-k2.5e3.png"), Some("sweep"));
+        assert_eq!(chart_kind("dynamics-ek.svg"), Some("sweep"));
+        assert_eq!(chart_kind("stability-xpbd.png"), Some("stability"));
+        for other in [
+            "sweep.csv",
+            "report.html",
+            "stability.md",
+            "stability-.png",
+            "notes.png",
+            "dynamics-ek.csv",
+            "rest-shapes-k1e3",
+        ] {
+            assert_eq!(chart_kind(other), None, "{other}");
+        }
+    }
 
     #[test]
     fn log_ranges_are_decades_with_a_floor_for_zeros() {

@@ -19,6 +19,7 @@ SUMMARY_FIELDS = [
     "max_residual", "max_violation_m", "wall_s", "wall_per_step_s",
 ]  # fmt: skip
 WALL = {"wall_s", "wall_per_step_s"}
+NAN_WHEN_MISSING = {"diverged_at_s", "time_to_rest_s", "error_max_m", "error_rms_m", "max_residual"}
 
 
 def without_wall(summary):
@@ -34,7 +35,7 @@ def test_result_attributes_shapes_and_dtypes():
     r = sb.run(scene, "xpbd", 0.01, iterations=20)
     assert isinstance(r, sb.RunResult)
     assert r.method == "xpbd" and r.time_step_s == 0.01 and r.iterations == 20
-    assert r.outcome in ("rest", "horizon") and r.diverged_at_s is None and r.divergence is None
+    assert r.outcome in ("rest", "horizon") and math.isnan(r.diverged_at_s) and r.divergence is None
     n = r.steps + 1
     for series in (r.time_s, r.kinetic_j, r.elastic_j, r.gravity_j):
         assert series.shape == (n,) and series.dtype == np.float64
@@ -50,8 +51,11 @@ def test_result_attributes_shapes_and_dtypes():
     assert list(s) == SUMMARY_FIELDS
     assert s["positions_m"] == r.positions_m.tolist()
     for k in SUMMARY_FIELDS:
-        if k != "positions_m":
-            assert getattr(r, k) == s[k]
+        if k in NAN_WHEN_MISSING and s[k] is None:
+            # An undefined number is NaN as an attribute, null (None) in the JSON summary.
+            assert math.isnan(getattr(r, k)), k
+        elif k != "positions_m":
+            assert getattr(r, k) == s[k], k
     json.dumps(s)
     assert r.wall_s >= 0 and r.mean_iterations == 20
 
@@ -77,7 +81,9 @@ def test_run_errors():
 
 def test_divergence_is_an_outcome():
     r = sb.run(sb.Scene.rope(stiffness=1e6), "symplectic-euler", 0.01, horizon=5.0)
-    assert r.outcome == "diverged" and r.diverged_at_s is not None and r.divergence
+    assert r.outcome == "diverged" and r.diverged_at_s > 0 and r.divergence
+    # It never came to rest: NaN as an attribute, None in the summary.
+    assert math.isnan(r.time_to_rest_s) and r.summary()["time_to_rest_s"] is None
     assert np.isfinite(r.positions_m).all()
 
 

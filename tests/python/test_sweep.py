@@ -2,6 +2,7 @@
 columns as dict keys, the same numbers as the CLI's sweep.csv."""
 
 import csv
+import math
 import subprocess
 
 import pytest
@@ -35,7 +36,7 @@ def test_small_sweep_matches_the_cli(repo_root, tmp_path):
         for key, value in row.items():
             if key.startswith("wall"):
                 continue
-            if value is None:
+            if value is None or (isinstance(value, float) and math.isnan(value)):
                 assert line[key] == "", key
             elif isinstance(value, float):
                 assert value == float(line[key]), key
@@ -51,10 +52,43 @@ def test_default_sweep_has_the_study_grid():
             "static_bias_max_m", "ek_period_s", "energy_loss_per_oscillation", "wall_s"} <= set(rows[0])
 
 
-def test_rows_load_into_pandas_when_available():
+TEXT_COLUMNS = {"method", "outcome", "divergence"}
+
+
+def test_empty_cells_are_nan_in_numeric_columns_and_none_in_text_columns():
+    rows = sb.sweep(**SMALL)
+    symplectic = next(r for r in rows if r["method"] == "symplectic-euler")
+    # Symplectic Euler does not damp, so it never comes to rest, and it has no iterations.
+    assert symplectic["outcome"] == "horizon"
+    assert isinstance(symplectic["time_to_rest_s"], float) and math.isnan(symplectic["time_to_rest_s"])
+    assert isinstance(symplectic["iterations"], float) and math.isnan(symplectic["iterations"])
+    assert math.isnan(symplectic["diverged_at_s"]) and symplectic["divergence"] is None
+    for row in rows:
+        for key, value in row.items():
+            if key in TEXT_COLUMNS:
+                assert value is None or isinstance(value, str), (key, value)
+            else:
+                assert isinstance(value, (int, float)) and not isinstance(value, bool), (key, value)
+    # A present value keeps its type: iteration counts are ints.
+    assert [r["iterations"] for r in rows if r["method"] == "xpbd"] == [1, 20]
+
+
+def test_rows_load_into_pandas_with_numeric_dtypes():
     pd = pytest.importorskip("pandas")
-    frame = pd.DataFrame(sb.sweep(**SMALL))
+    rows = sb.sweep(**SMALL)
+    frame = pd.DataFrame(rows)
     assert frame.shape[0] == 5 and "error_max_m" in frame.columns
+    for column in frame.columns:
+        if column in TEXT_COLUMNS:
+            # object or, from pandas 3, its string dtype: not numbers either way.
+            assert not pd.api.types.is_numeric_dtype(frame[column]), column
+        elif any(isinstance(r[column], float) for r in rows):
+            assert frame[column].dtype == "float64", (column, frame[column].dtype)
+        else:
+            assert frame[column].dtype == "int64", (column, frame[column].dtype)
+    # The empty cells the CSV has are exactly the NaNs pandas sees.
+    assert frame["time_to_rest_s"].isna().tolist() == [r["outcome"] != "rest" for r in rows]
+    assert frame["iterations"].dtype == "float64" and frame["iterations"].isna().sum() == 1
 
 
 @pytest.mark.parametrize(

@@ -4,7 +4,7 @@
 
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods};
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyOverflowError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 use springbench_core::{MethodInfo, MethodOptions, OptionValue, Vector};
@@ -89,6 +89,55 @@ pub(crate) fn node_index(field: &str, index: i64, nodes: usize) -> PyResult<usiz
         Err(_) => Err(scene_error(format!(
             "invalid scene: {field} = {index}: node index out of range (the scene has {nodes} nodes)"
         ))),
+    }
+}
+
+/// A Python `int` argument of any size. Taking `i64` or `usize` directly would make pyo3
+/// raise `OverflowError` for a huge (or, for `usize`, negative) value before any of our
+/// checks run; with this, such a value is an out-of-range input like any other and its
+/// error names the argument and the value. Non-integers still raise pyo3's `TypeError`.
+#[derive(Debug, Clone)]
+pub(crate) struct Int {
+    /// The value, `None` if it does not fit in an `i64`.
+    value: Option<i64>,
+    /// The value as Python prints it, for messages.
+    text: String,
+}
+
+impl Int {
+    /// A value that fits, for argument defaults.
+    pub(crate) fn new(value: i64) -> Self {
+        Int { value: Some(value), text: value.to_string() }
+    }
+
+    /// The value as a count or index: `Err` with why not ("negative", "too large").
+    pub(crate) fn to_usize(&self) -> Result<usize, &'static str> {
+        match self.value {
+            Some(v) if v < 0 => Err("negative"),
+            Some(v) => usize::try_from(v).map_err(|_| "too large"),
+            None if self.text.starts_with('-') => Err("negative"),
+            None => Err("too large"),
+        }
+    }
+}
+
+impl std::fmt::Display for Int {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Int {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<i64>() {
+            Ok(v) => Ok(Int { value: Some(v), text: v.to_string() }),
+            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => {
+                Ok(Int { value: None, text: obj.str()?.to_string() })
+            }
+            Err(e) => Err(e),
+        }
     }
 }
 
@@ -186,7 +235,7 @@ fn option_value(method: &str, name: &str, value: &Bound<'_, PyAny>) -> PyResult<
 /// effect (the argument, the option, or the method's default), as the CLI reports it.
 pub(crate) fn method_options(
     info: &MethodInfo,
-    iterations: Option<i64>,
+    iterations: Option<Int>,
     kwargs: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(MethodOptions, Option<usize>)> {
     let mut options = MethodOptions::new();
@@ -198,7 +247,11 @@ pub(crate) fn method_options(
         }
     }
     if let Some(n) = iterations {
-        let n = usize::try_from(n).map_err(|_| option_error(format!("iterations = {n}: must be at least 1")))?;
+        let n = match n.to_usize() {
+            Ok(n) => n,
+            Err("negative") => return Err(option_error(format!("iterations = {n}: must be at least 1"))),
+            Err(why) => return Err(option_error(format!("iterations = {n}: {why}"))),
+        };
         crate::errors::check(springbench_core::set_iterations(info.name, n, &mut options))?;
     }
     let in_effect = springbench_core::iterations_in_effect(info.name, &options);

@@ -15,8 +15,8 @@ mod scene;
 mod simulation;
 mod sweep;
 
-/// The registered methods: `[{name, summary, reference, options: [{name, default, unit, doc}]}]`,
-/// with each option's default as a Python value (parsed like user input).
+/// The registered methods: [{name, summary, reference, options: [{name, default,
+/// unit, doc}]}], with each option's default as a Python value (parsed like user input).
 #[pyfunction]
 fn methods(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     let list = PyList::empty(py);

@@ -6,7 +6,7 @@ use pyo3::types::{PyDict, PyList};
 use springbench_core::metrics::RunSummary;
 use springbench_core::{Error, MethodOptions, RunOptions, Scene, equilibrium, method_info};
 
-use crate::convert::{cube, matrix, method_options, vector};
+use crate::convert::{Int, cube, matrix, method_options, vector};
 use crate::errors::{check, guard, option_error};
 use crate::scene::{PyScene, with_scene};
 
@@ -46,7 +46,14 @@ fn simulate<const D: usize>(
     })
 }
 
-/// Runs `method` on `scene` like `springbench run`; see the stub for the arguments.
+/// Runs `method` on `scene` exactly like `springbench run` (GIL released) and
+/// compares the final shape with the exact equilibrium. `dt` time step (s);
+/// `iterations` (None: the method's default); `horizon` simulated time limit (s);
+/// `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
+/// position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
+/// the method's options as keywords. Raises OptionError for an unknown method or
+/// option or a parameter out of its domain, SolverError for a numerical failure; a run
+/// that diverges is a result (outcome 'diverged'), not an error.
 #[pyfunction]
 #[pyo3(signature = (scene, method, dt, iterations=None, horizon=60.0, rest_threshold=1e-3, settle=1.0, record_every=None, stop_at_rest=true, **options))]
 #[allow(clippy::too_many_arguments)]
@@ -55,25 +62,25 @@ pub(crate) fn run(
     scene: &Bound<'_, PyScene>,
     method: &str,
     dt: f64,
-    iterations: Option<i64>,
+    iterations: Option<Int>,
     horizon: f64,
     rest_threshold: f64,
     settle: f64,
-    record_every: Option<i64>,
+    record_every: Option<Int>,
     stop_at_rest: bool,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRunResult> {
     let info = check(method_info(method))?;
     let (options, _) = method_options(info, iterations, options)?;
-    let record_every = match record_every.map(usize::try_from) {
+    let record_every = match &record_every {
         None => None,
-        Some(Ok(n)) => Some(n),
-        Some(Err(_)) => {
-            return Err(option_error(format!(
-                "invalid record_every = {}: must be at least 1",
-                record_every.unwrap_or(0)
-            )));
-        }
+        Some(n) => match n.to_usize() {
+            Ok(0) | Err("negative") => {
+                return Err(option_error(format!("invalid record_every = {n}: must be at least 1")));
+            }
+            Ok(every) => Some(every),
+            Err(why) => return Err(option_error(format!("invalid record_every = {n}: {why}"))),
+        },
     };
     let run_options =
         RunOptions { horizon, rest_threshold, settle, record_every, stop_at_rest, ..RunOptions::default() };
@@ -83,7 +90,8 @@ pub(crate) fn run(
     Ok(PyRunResult { r: recorded })
 }
 
-/// The exact static equilibrium of `scene` (no integrator), `(nodes, dim)` float64 (m).
+/// The exact static equilibrium of `scene` (no integrator), (nodes, dim) float64 (m).
+/// GIL released. Raises SolverError if none is found.
 #[pyfunction(name = "equilibrium")]
 pub(crate) fn py_equilibrium<'py>(py: Python<'py>, scene: &Bound<'py, PyScene>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let scene = &scene.get().inner;
@@ -98,11 +106,18 @@ pub(crate) fn py_equilibrium<'py>(py: Python<'py>, scene: &Bound<'py, PyScene>) 
     matrix(py, n, d, flat)
 }
 
-/// The result of `springbench.run`: the summary metrics of `springbench run --json` as
-/// attributes, and the recorded time series as numpy arrays.
+/// The result of `run`: the summary of `springbench run --json` as attributes (a
+/// number that is not defined is NaN here, null in the JSON), and the recorded time
+/// series as numpy arrays.
 #[pyclass(frozen, name = "RunResult", module = "springbench")]
 pub struct PyRunResult {
     r: Recorded,
+}
+
+/// A number the core leaves undefined (`None`) as NaN, so that attributes are always
+/// floats, as the same columns of `sweep()` rows are; `summary()` keeps `None`, the JSON's null.
+fn missing_as_nan(value: Option<f64>) -> f64 {
+    value.unwrap_or(f64::NAN)
 }
 
 fn positions_list<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Bound<'py, PyList>> {
@@ -121,7 +136,7 @@ impl PyRunResult {
     fn time_step_s(&self) -> f64 {
         self.r.summary.time_step_s
     }
-    /// The configured iteration count, `None` if the method has none.
+    /// The configured iteration count, None if the method has none.
     #[getter]
     fn iterations(&self) -> Option<usize> {
         self.r.summary.iterations
@@ -136,58 +151,62 @@ impl PyRunResult {
     fn simulated_s(&self) -> f64 {
         self.r.summary.simulated_s
     }
-    /// `"rest"`, `"horizon"` or `"diverged"`.
+    /// 'rest', 'horizon' or 'diverged'.
     #[getter]
     fn outcome(&self) -> &str {
         self.r.summary.outcome
     }
-    /// When the run diverged (s), `None` if it did not.
+    /// When the run diverged (s), NaN if it did not.
     #[getter]
-    fn diverged_at_s(&self) -> Option<f64> {
-        self.r.summary.diverged_at_s
+    fn diverged_at_s(&self) -> f64 {
+        missing_as_nan(self.r.summary.diverged_at_s)
     }
-    /// Why the run diverged, `None` if it did not.
+    /// Why the run diverged, None if it did not.
     #[getter]
     fn divergence(&self) -> Option<&str> {
         self.r.summary.divergence.as_deref()
     }
-    /// Start of the final below-threshold window (s), `None` if not at rest.
+    /// Start of the final below-threshold window (s), NaN if the run did not come to
+    /// rest.
     #[getter]
-    fn time_to_rest_s(&self) -> Option<f64> {
-        self.r.summary.time_to_rest_s
+    fn time_to_rest_s(&self) -> f64 {
+        missing_as_nan(self.r.summary.time_to_rest_s)
     }
-    /// Final kinetic energy (J).
+    /// Final kinetic energy (J); the series is `kinetic_j`.
     #[getter]
     fn kinetic_energy_j(&self) -> f64 {
         self.r.summary.kinetic_energy_j
     }
-    /// Final node positions, `(nodes, dim)` float64 (m).
+    /// Final node positions, (nodes, dim) float64 (m).
     #[getter]
     fn positions_m<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let flat = self.r.summary.positions_m.iter().flatten().copied().collect();
         matrix(py, self.r.nodes, self.r.dim, flat)
     }
-    /// Max distance of the final shape from the exact equilibrium (m), `None` if unknown.
+    /// Max distance of the final shape from the exact equilibrium (m), NaN if that is
+    /// not defined.
     #[getter]
-    fn error_max_m(&self) -> Option<f64> {
-        self.r.summary.error_max_m
+    fn error_max_m(&self) -> f64 {
+        missing_as_nan(self.r.summary.error_max_m)
     }
-    /// RMS distance of the final shape from the exact equilibrium (m), `None` if unknown.
+    /// RMS distance of the final shape from the exact equilibrium (m), NaN if that is
+    /// not defined.
     #[getter]
-    fn error_rms_m(&self) -> Option<f64> {
-        self.r.summary.error_rms_m
+    fn error_rms_m(&self) -> f64 {
+        missing_as_nan(self.r.summary.error_rms_m)
     }
     /// Mean iterations per step.
     #[getter]
     fn mean_iterations(&self) -> f64 {
         self.r.summary.mean_iterations
     }
-    /// Largest per-step residual (method-specific measure).
+    /// Largest per-step residual (a method-specific measure), NaN if the method
+    /// reports none.
     #[getter]
-    fn max_residual(&self) -> Option<f64> {
-        self.r.summary.max_residual
+    fn max_residual(&self) -> f64 {
+        missing_as_nan(self.r.summary.max_residual)
     }
-    /// Largest spring stretch |l − l₀| during the run (m).
+    /// Largest spring stretch |l - l0| during the run (m).
     #[getter]
     fn max_violation_m(&self) -> f64 {
         self.r.summary.max_violation_m
@@ -203,39 +222,40 @@ impl PyRunResult {
         self.r.summary.wall_per_step_s
     }
 
-    /// Time of every energy sample (s), `(samples,)`: 0 and every step.
+    /// Time of every energy sample (s), (samples,): 0 and every step.
     #[getter]
     fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.r.time.clone())
     }
-    /// Kinetic energy at each sample (J), `(samples,)`.
+    /// Kinetic energy at each sample (J), (samples,).
     #[getter]
     fn kinetic_j<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.r.kinetic.clone())
     }
-    /// Elastic energy at each sample (J), `(samples,)`.
+    /// Elastic energy at each sample (J), (samples,).
     #[getter]
     fn elastic_j<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.r.elastic.clone())
     }
-    /// Gravity potential at each sample (J), `(samples,)`.
+    /// Gravity potential at each sample (J), (samples,).
     #[getter]
     fn gravity_j<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.r.gravity.clone())
     }
-    /// Time of every position frame (s), `(frames,)`.
+    /// Time of every position frame (s), (frames,).
     #[getter]
     fn frame_time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.r.frame_time.clone())
     }
-    /// Node positions at each frame, `(frames, nodes, dim)` float64 (m).
+    /// Node positions at each frame, (frames, nodes, dim) float64 (m).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
         cube(py, (self.r.frame_time.len(), self.r.nodes, self.r.dim), self.r.frames.clone())
     }
 
-    /// The summary as a dict with the keys and values of `springbench run --json`
-    /// (`positions_m` as nested lists, so `json.dumps` works).
+    /// The summary as a dict with the keys and values of `springbench run --json`:
+    /// positions_m as nested lists and a number that is not defined as None (JSON null),
+    /// so `json.dumps` writes the CLI's JSON.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.r.summary;
         let d = PyDict::new(py);

@@ -9,7 +9,7 @@ use springbench_core::scene::RopeMass;
 use springbench_core::{AnyScene, Error, Node, Rope, Scene, Spring, Vector};
 
 use crate::convert::{
-    Dense, expect_shape, floats, integers, matrix, node_index, points, points_array, shape_text, vector,
+    Dense, Int, expect_shape, floats, integers, matrix, node_index, points, points_array, shape_text, vector,
 };
 use crate::errors::{Failure, check, scene_error};
 
@@ -25,7 +25,16 @@ macro_rules! with_scene {
 pub(crate) use with_scene;
 
 /// A mass-spring scene (nodes, springs, pinned nodes, gravity) in 2 or 3 dimensions,
-/// validated by the core. Immutable.
+/// validated by the core. Immutable; picklable; scenes compare equal when all their
+/// numbers do.
+///
+/// Scene(positions, masses, springs, rest_lengths, stiffness, pinned=None, gravity=None)
+/// builds one from arrays: positions (n, dim) real, dim 2 or 3 (m); masses (n,) (kg,
+/// > 0 on free nodes); springs (m, 2) integer node indices; rest_lengths (m,) (m);
+/// stiffness (m,) or a scalar (N/m); pinned a boolean mask (n,) or a sequence of node
+/// indices (default none); gravity (dim,) (m/s², default 9.81 along -y). Raises
+/// SceneError for a wrong shape or dtype, a non-finite number, a mass <= 0 on a free
+/// node, a stiffness or rest length <= 0, or a node index out of range.
 #[pyclass(frozen, eq, name = "Scene", module = "springbench")]
 #[derive(Debug, Clone, PartialEq)]
 pub struct PyScene {
@@ -111,7 +120,8 @@ fn per_spring(obj: &Bound<'_, PyAny>, name: &str, springs: usize, scalar_ok: boo
 
 #[pymethods]
 impl PyScene {
-    /// A scene from arrays; see the stub for the shapes. Validated by the core.
+    /// `Scene(...)`: documented in the class docstring, which is what `help(Scene)` and
+    /// the stub show for the constructor.
     #[new]
     #[pyo3(signature = (positions, masses, springs, rest_lengths, stiffness, pinned=None, gravity=None))]
     fn new(
@@ -176,24 +186,37 @@ impl PyScene {
         Ok(Self { inner: check(inner)? })
     }
 
-    /// The study's rope: `nodes` nodes in a straight horizontal line, springs between
-    /// neighbours, `pinned` nodes fixed (default the two ends), gravity along -y.
+    /// The study's rope: `nodes` nodes in a straight horizontal line from the origin to
+    /// (`span`, 0) (default `length`, m), springs between neighbours with rest length
+    /// `length`/(`nodes` - 1) and stiffness `stiffness` (N/m), `mass` kg per node (or
+    /// `total_mass` kg shared equally, if given), `pinned` nodes fixed (default the two
+    /// ends), gravity `gravity` m/s² along -y, in `dim` (2 or 3) dimensions. Raises
+    /// SceneError.
     #[staticmethod]
-    #[pyo3(signature = (nodes=10, length=1.0, mass=0.1, total_mass=None, stiffness=1e3, pinned=None, span=None, gravity=9.81, dim=2))]
+    // The defaults of `Int` arguments are expressions, which pyo3 would show as `...`, so
+    // the signature `help()` and stubtest read is spelled out.
+    #[pyo3(
+        signature = (nodes=Int::new(10), length=1.0, mass=0.1, total_mass=None, stiffness=1e3, pinned=None, span=None, gravity=9.81, dim=Int::new(2)),
+        text_signature = "(nodes=10, length=1.0, mass=0.1, total_mass=None, stiffness=1e3, pinned=None, span=None, gravity=9.81, dim=2)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn rope(
-        nodes: i64,
+        nodes: Int,
         length: f64,
         mass: f64,
         total_mass: Option<f64>,
         stiffness: f64,
-        pinned: Option<Vec<i64>>,
+        pinned: Option<Vec<Int>>,
         span: Option<f64>,
         gravity: f64,
-        dim: i64,
+        dim: Int,
     ) -> PyResult<Self> {
-        let Ok(count) = usize::try_from(nodes) else {
-            return Err(scene_error(format!("invalid scene: rope.nodes = {nodes}: a rope needs at least 2 nodes")));
+        let count = match nodes.to_usize() {
+            Ok(count) => count,
+            Err("negative") => {
+                return Err(scene_error(format!("invalid scene: rope.nodes = {nodes}: a rope needs at least 2 nodes")));
+            }
+            Err(why) => return Err(scene_error(format!("invalid scene: rope.nodes = {nodes}: {why}"))),
         };
         let mut rope = Rope::with_nodes(count);
         rope.length = length;
@@ -205,8 +228,8 @@ impl PyScene {
         if let Some(p) = pinned {
             rope.pinned = p
                 .iter()
-                .map(|&i| {
-                    usize::try_from(i).map_err(|_| {
+                .map(|i| {
+                    i.to_usize().map_err(|_| {
                         scene_error(format!(
                             "invalid scene: rope.pinned = {i}: node index out of range (the rope has {count} nodes)"
                         ))
@@ -216,15 +239,17 @@ impl PyScene {
         }
         rope.span = span;
         rope.gravity = gravity;
-        let inner = match dim {
-            2 => rope.build::<2>().map(AnyScene::from),
-            3 => rope.build::<3>().map(AnyScene::from),
-            d => return Err(scene_error(format!("invalid scene: dimension = {d}: must be 2 or 3"))),
+        let inner = match dim.to_usize() {
+            Ok(2) => rope.build::<2>().map(AnyScene::from),
+            Ok(3) => rope.build::<3>().map(AnyScene::from),
+            _ => return Err(scene_error(format!("invalid scene: dimension = {dim}: must be 2 or 3"))),
         };
         Ok(Self { inner: check(inner)? })
     }
 
-    /// Reads a TOML scene file (the format `springbench scene` writes).
+    /// Reads a TOML scene file (the format `springbench scene` writes). Raises
+    /// SceneError naming the file, the field and the value, or OSError if the file
+    /// cannot be read.
     #[staticmethod]
     fn from_file(path: PathBuf) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path)?;
@@ -233,7 +258,7 @@ impl PyScene {
         Ok(Self { inner })
     }
 
-    /// Parses a TOML scene.
+    /// Parses a TOML scene (the format `springbench scene` writes). Raises SceneError.
     #[staticmethod]
     fn from_toml(text: &str) -> PyResult<Self> {
         Ok(Self { inner: check(AnyScene::from_toml_str(text))? })
@@ -244,13 +269,14 @@ impl PyScene {
         self.inner.to_toml_string()
     }
 
-    /// Writes the scene as a TOML file.
+    /// Writes the scene as a TOML file; `Scene.from_file` reads it back exactly.
     fn to_file(&self, path: PathBuf) -> PyResult<()> {
         std::fs::write(&path, self.inner.to_toml_string())?;
         Ok(())
     }
 
-    /// The same scene with every spring's stiffness set to `stiffness` (N/m).
+    /// The same scene with every spring's stiffness set to `stiffness` (N/m). Raises
+    /// SceneError unless it is finite and > 0.
     fn with_stiffness(&self, stiffness: f64) -> PyResult<Self> {
         let inner = match &self.inner {
             AnyScene::Planar(s) => s.with_stiffness(stiffness).map(AnyScene::from),
@@ -277,25 +303,25 @@ impl PyScene {
         with_scene!(&self.inner, s => s.springs().len())
     }
 
-    /// Initial node positions, `(nodes, dim)` float64 (m).
+    /// Initial node positions, (nodes, dim) float64 (m).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         with_scene!(&self.inner, s => points_array(py, &s.initial_positions()))
     }
 
-    /// Node masses, `(nodes,)` float64 (kg).
+    /// Node masses, (nodes,) float64 (kg).
     #[getter]
     fn masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, with_scene!(&self.inner, s => s.nodes().iter().map(|n| n.mass).collect()))
     }
 
-    /// Which nodes are pinned, `(nodes,)` bool.
+    /// Which nodes are pinned, (nodes,) bool.
     #[getter]
     fn pinned<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
         vector(py, with_scene!(&self.inner, s => s.nodes().iter().map(|n| n.pinned).collect()))
     }
 
-    /// Spring end nodes, `(springs, 2)` int64.
+    /// Spring end nodes, (springs, 2) int64 node indices.
     #[getter]
     fn springs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let flat: Vec<i64> =
@@ -303,19 +329,19 @@ impl PyScene {
         matrix(py, flat.len() / 2, 2, flat)
     }
 
-    /// Spring rest lengths, `(springs,)` float64 (m).
+    /// Spring rest lengths, (springs,) float64 (m).
     #[getter]
     fn rest_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, with_scene!(&self.inner, s => s.springs().iter().map(|s| s.rest_length).collect()))
     }
 
-    /// Spring stiffnesses, `(springs,)` float64 (N/m).
+    /// Spring stiffnesses, (springs,) float64 (N/m).
     #[getter]
     fn stiffness<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, with_scene!(&self.inner, s => s.springs().iter().map(|s| s.stiffness).collect()))
     }
 
-    /// Gravitational acceleration, `(dim,)` float64 (m/s²).
+    /// Gravitational acceleration, (dim,) float64 (m/s²).
     #[getter]
     fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, with_scene!(&self.inner, s => s.gravity().iter().copied().collect()))

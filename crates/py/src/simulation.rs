@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 use springbench_core::energy::Energies;
 use springbench_core::{Integrator, MethodOptions, Scene, State, StepReport, build_integrator, method_info};
 
-use crate::convert::{matrix, method_options, state_points};
+use crate::convert::{Int, matrix, method_options, state_points};
 use crate::errors::{Failure, check, guard, option_error};
 use crate::scene::PyScene;
 
@@ -64,9 +64,15 @@ macro_rules! with_sim {
     };
 }
 
-/// A simulation: one scene, one method with its options and time step, and the current
-/// state (starting at the scene's initial state). `step()` advances it exactly as `run`
-/// does. Thread-safe: calls on one simulation are serialised.
+/// One scene, one method with its options and time step, and the current state
+/// (starting at the scene's initial state); `step()` advances it exactly as `run` does.
+/// Calls on one simulation from several threads are serialised.
+///
+/// Simulation(scene, method="xpbd", dt=0.01, iterations=None, **options): `method` a
+/// registry name (see `methods()`), `dt` the time step (s), `iterations` the iteration
+/// count (None: the method's default), `options` the method's options as keywords
+/// (bool, int, float or str). Raises OptionError for an unknown method or option, a
+/// value out of its domain or dt <= 0; SolverError if the method cannot be built.
 #[pyclass(frozen, name = "Simulation", module = "springbench")]
 pub struct PySimulation {
     scene: Py<PyScene>,
@@ -102,13 +108,14 @@ impl PySimulation {
 
 #[pymethods]
 impl PySimulation {
+    /// `Simulation(...)`: documented in the class docstring (see `Scene::new`).
     #[new]
     #[pyo3(signature = (scene, method="xpbd", dt=0.01, iterations=None, **options))]
     fn new(
         scene: Bound<'_, PyScene>,
         method: &str,
         dt: f64,
-        iterations: Option<i64>,
+        iterations: Option<Int>,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let info = check(method_info(method))?;
@@ -127,13 +134,18 @@ impl PySimulation {
         })
     }
 
-    /// Advances `n` time steps and returns the last step's report
-    /// `{iterations, residual, max_violation_m}`. Releases the GIL for `n > 1`.
-    /// Raises `SolverError` (state left at the last good step) if a step fails.
-    #[pyo3(signature = (n=1))]
-    fn step<'py>(&self, py: Python<'py>, n: i64) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Ok(n) = usize::try_from(n) else {
-            return Err(option_error(format!("invalid n = {n}: must be >= 0")));
+    /// Advances `n` time steps (n >= 0; the GIL is released for n > 1) and returns the
+    /// last step's report {iterations, residual, max_violation_m} (None for n = 0 before
+    /// any step). Raises OptionError for n < 0 or n beyond 64 bits; SolverError if a
+    /// step fails or the state becomes non-finite, the state then being the last good
+    /// one.
+    // `Int` defaults are expressions, shown as `...` unless the signature is spelled out.
+    #[pyo3(signature = (n=Int::new(1)), text_signature = "(self, n=1)")]
+    fn step<'py>(&self, py: Python<'py>, n: Int) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let n = match n.to_usize() {
+            Ok(n) => n,
+            Err("negative") => return Err(option_error(format!("invalid n = {n}: must be >= 0"))),
+            Err(why) => return Err(option_error(format!("invalid n = {n}: {why}"))),
         };
         let nodes = self.scene.get().num_nodes_inner();
         let step = || with_sim!(&mut *self.lock(), s => s.step(n));
@@ -141,8 +153,9 @@ impl PySimulation {
         report_dict(py, report)
     }
 
-    /// Replaces the current state (time and step count are kept). `velocities` defaults
-    /// to zero. Arrays `(nodes, dim)`, finite.
+    /// Replaces the current state (time and step count are kept): `positions` and
+    /// `velocities` (default zero) are real arrays of shape (nodes, dim), finite. Raises
+    /// SceneError otherwise.
     #[pyo3(signature = (positions, velocities=None))]
     fn set_state(&self, positions: &Bound<'_, PyAny>, velocities: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let velocities = velocities.filter(|v| !v.is_none());
@@ -163,14 +176,14 @@ impl PySimulation {
         Ok(())
     }
 
-    /// Current node positions, `(nodes, dim)` float64 copy (m).
+    /// Current node positions, (nodes, dim) float64 copy (m).
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (n, d, flat) = with_sim!(&*self.lock(), s => flatten(&s.current.positions));
         matrix(py, n, d, flat)
     }
 
-    /// Current node velocities, `(nodes, dim)` float64 copy (m/s).
+    /// Current node velocities, (nodes, dim) float64 copy (m/s).
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (n, d, flat) = with_sim!(&*self.lock(), s => flatten(&s.current.velocities));
@@ -189,7 +202,8 @@ impl PySimulation {
         with_sim!(&*self.lock(), s => s.steps)
     }
 
-    /// The last step's report, `None` before the first step.
+    /// The last step's report {iterations, residual, max_violation_m}, None before the
+    /// first step.
     #[getter]
     fn last_report<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let report = with_sim!(&*self.lock(), s => s.last);
@@ -224,13 +238,13 @@ impl PySimulation {
         self.time_step
     }
 
-    /// The iteration count in effect, `None` if the method has none.
+    /// The iteration count in effect, None if the method has none.
     #[getter]
     fn iterations(&self) -> Option<usize> {
         self.iterations
     }
 
-    /// The method options in effect as given (`iterations` included if given), as a dict.
+    /// The method options as given (`iterations` included if given), as a dict.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);

@@ -1,12 +1,14 @@
 //! `springbench.sweep`: the core's sweep, rows as dicts with the CSV's column names.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use springbench_core::sweep::{SweepGrid, sweep as core_sweep};
+use serde_json::{Map, Value};
+use springbench_core::sweep::{SweepGrid, SweepRow, sweep as core_sweep};
 
-use crate::errors::{Failure, guard};
+use crate::convert::Int;
+use crate::errors::{Failure, guard, option_error};
 use crate::scene::PyScene;
 
 /// JSON-like value → Python object (None, bool, int, float, str, list, dict).
@@ -37,8 +39,56 @@ fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyA
     })
 }
 
-/// Runs a sweep like `springbench sweep`; every argument left `None` takes the study's
-/// value. Returns one dict per row with `sweep.csv`'s column names.
+/// The numeric columns of a sweep row. An empty cell says nothing about its column's
+/// type, so the core's row type decides: a column is numeric when `SweepRow` accepts a
+/// number in it (a text column such as `divergence` does not). Probing the type rather
+/// than listing the text columns here keeps this right when the core adds columns.
+fn numeric_columns(row: &Map<String, Value>) -> HashSet<String> {
+    row.iter()
+        .filter(|(key, value)| match value {
+            Value::Number(_) => true,
+            Value::Null => {
+                let mut probe = row.clone();
+                probe.insert((*key).clone(), Value::from(0));
+                serde_json::from_value::<SweepRow>(Value::Object(probe)).is_ok()
+            }
+            _ => false,
+        })
+        .map(|(key, _)| key.clone())
+        .collect()
+}
+
+/// One row as a dict: an empty numeric cell becomes NaN, so that a pandas column of
+/// numbers stays float64 (`None` would make it `object`), an empty text cell `None`.
+fn row_dict<'py>(py: Python<'py>, row: &Map<String, Value>, numeric: &HashSet<String>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (key, value) in row {
+        if value.is_null() && numeric.contains(key) {
+            d.set_item(key, f64::NAN)?;
+        } else {
+            d.set_item(key, to_py(py, value)?)?;
+        }
+    }
+    Ok(d)
+}
+
+/// Counts given as Python ints (`nodes`, `iterations`, `jobs`). They are read as [`Int`]
+/// and checked here because pyo3 would raise `OverflowError` for a negative or huge one;
+/// the core checks their meaning (at least 3 nodes, ...).
+fn counts(field: &str, values: &[Int]) -> PyResult<Vec<usize>> {
+    values
+        .iter()
+        .map(|v| {
+            v.to_usize().map_err(|_| option_error(format!("invalid {field} = {v}: must be an integer >= 0 below 2^64")))
+        })
+        .collect()
+}
+
+/// Runs a sweep like `springbench sweep` (arguments left None take the study's
+/// values; GIL released) and returns one dict per row with sweep.csv's column names,
+/// so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
+/// column is NaN (its pandas column stays float64), of a text column (`divergence`)
+/// None. Raises OptionError for an invalid grid.
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
     rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None))]
@@ -46,17 +96,17 @@ fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyA
 pub(crate) fn sweep<'py>(
     py: Python<'py>,
     methods: Option<Vec<String>>,
-    iterations: Option<BTreeMap<String, Vec<usize>>>,
+    iterations: Option<BTreeMap<String, Vec<Int>>>,
     time_steps: Option<Vec<f64>>,
     stiffnesses: Option<Vec<f64>>,
-    nodes: Option<Vec<usize>>,
+    nodes: Option<Vec<Int>>,
     horizon: Option<f64>,
     rest_threshold: Option<f64>,
     settle: Option<f64>,
     reference_window: Option<f64>,
     static_bias: Option<bool>,
     scene: Option<&Bound<'py, PyScene>>,
-    jobs: Option<usize>,
+    jobs: Option<Int>,
 ) -> PyResult<Bound<'py, PyList>> {
     // The same precedence as the CLI: the study's grid, then the arguments on top.
     let mut grid = SweepGrid::default();
@@ -65,7 +115,10 @@ pub(crate) fn sweep<'py>(
         grid.iterations.retain(|k, _| grid.methods.contains(k));
     }
     if let Some(i) = iterations {
-        grid.iterations.extend(i);
+        for (method, n) in i {
+            let n = counts(&format!("iterations.{method}"), &n)?;
+            grid.iterations.insert(method, n);
+        }
     }
     if let Some(v) = time_steps {
         grid.time_steps = v;
@@ -74,8 +127,12 @@ pub(crate) fn sweep<'py>(
         grid.stiffnesses = v;
     }
     if let Some(v) = nodes {
-        grid.nodes = v;
+        grid.nodes = counts("nodes", &v)?;
     }
+    let jobs = match jobs {
+        Some(j) => Some(counts("jobs", &[j])?[0]),
+        None => None,
+    };
     grid.horizon = horizon.unwrap_or(grid.horizon);
     grid.rest_threshold = rest_threshold.unwrap_or(grid.rest_threshold);
     grid.settle = settle.unwrap_or(grid.settle);
@@ -84,9 +141,15 @@ pub(crate) fn sweep<'py>(
     let scene = scene.map(|s| s.get().inner.clone());
     let rows = py.detach(|| guard(|| Ok(core_sweep(&grid, scene.as_ref(), jobs, &|_, _| {})?)))?;
     let list = PyList::empty(py);
+    let mut numeric = None;
     for row in &rows {
-        let value = serde_json::to_value(row).map_err(|e| PyErr::from(Failure::Panic(e.to_string())))?;
-        list.append(to_py(py, &value)?)?;
+        let Value::Object(row) = serde_json::to_value(row).map_err(|e| PyErr::from(Failure::Panic(e.to_string())))?
+        else {
+            return Err(Failure::Panic("a sweep row did not serialise to a JSON object".into()).into());
+        };
+        // Every row has the same columns, so the first one decides their types.
+        let numeric = numeric.get_or_insert_with(|| numeric_columns(&row));
+        list.append(row_dict(py, &row, numeric)?)?;
     }
     Ok(list)
 }

@@ -1,4 +1,13 @@
-"""Type stub of the compiled module ``springbench._core`` (re-exported by ``springbench``)."""
+"""Type stub of the compiled module ``springbench._core`` (re-exported by ``springbench``).
+
+Every docstring here is also the runtime ``__doc__`` of the same name (the Rust doc
+comments of ``crates/py/src`` carry the same text); ``tests/python/test_docs.py`` checks
+that they agree. A missing numeric value is ``float('nan')``, a missing text ``None``.
+
+Errors are ``SpringbenchError`` subclasses naming the argument and the value; an
+argument of the wrong Python type (a float or a str where an int is expected, a str
+where a list is) raises ``TypeError``, as usual in Python.
+"""
 
 import os
 from typing import Any, Dict, List, Mapping, Optional, Sequence, TypedDict, Union, final
@@ -17,6 +26,7 @@ __all__ = [
     "equilibrium",
     "methods",
     "run",
+    "sweep",
     "__version__",
 ]
 
@@ -31,17 +41,22 @@ class SpringbenchError(Exception):
     """Base class of every error raised by springbench."""
 
 class SceneError(SpringbenchError, ValueError):
-    """An invalid scene, scene file, state or array (wrong shape, dtype, NaN, ...)."""
+    """An invalid scene, scene file, state or array (wrong shape, dtype, NaN, ...).
+
+    Errors found by the core's scene validation carry ``field``, ``value`` and
+    ``reason`` attributes; they are ``None`` otherwise.
+    """
 
     field: Optional[str]
     value: Optional[str]
     reason: Optional[str]
 
 class OptionError(SpringbenchError, ValueError):
-    """An unknown method or method option, or a parameter out of its domain."""
+    """An unknown method or method option, or a parameter out of its domain (dt <= 0, ...)."""
 
 class SolverError(SpringbenchError, RuntimeError):
-    """A numerical failure: factorisation, no equilibrium, non-finite state."""
+    """A numerical failure: a matrix that is not positive definite, no equilibrium
+    found, a simulation whose state became non-finite."""
 
 class _OptionInfo(TypedDict):
     name: str
@@ -67,7 +82,18 @@ class _EnergyDict(TypedDict):
 
 @final
 class Scene:
-    """A validated mass-spring scene in 2 or 3 dimensions. Immutable; picklable."""
+    """A mass-spring scene (nodes, springs, pinned nodes, gravity) in 2 or 3 dimensions,
+    validated by the core. Immutable; picklable; scenes compare equal when all their
+    numbers do.
+
+    Scene(positions, masses, springs, rest_lengths, stiffness, pinned=None, gravity=None)
+    builds one from arrays: positions (n, dim) real, dim 2 or 3 (m); masses (n,) (kg,
+    > 0 on free nodes); springs (m, 2) integer node indices; rest_lengths (m,) (m);
+    stiffness (m,) or a scalar (N/m); pinned a boolean mask (n,) or a sequence of node
+    indices (default none); gravity (dim,) (m/s², default 9.81 along -y). Raises
+    SceneError for a wrong shape or dtype, a non-finite number, a mass <= 0 on a free
+    node, a stiffness or rest length <= 0, or a node index out of range.
+    """
 
     def __new__(
         cls,
@@ -78,14 +104,7 @@ class Scene:
         stiffness: Union[float, _ArrayLike],
         pinned: Optional[_ArrayLike] = None,
         gravity: Optional[_ArrayLike] = None,
-    ) -> Scene:
-        """Build a scene from arrays.
-
-        positions: (n, dim) real, dim 2 or 3 (m); masses: (n,) (kg, > 0 on free nodes);
-        springs: (m, 2) integer node indices; rest_lengths: (m,) (m); stiffness: (m,) or
-        a scalar (N/m); pinned: boolean mask (n,) or sequence of node indices (default
-        none); gravity: (dim,) (m/s², default 9.81 along -y). Raises SceneError.
-        """
+    ) -> Scene: ...
     @staticmethod
     def rope(
         nodes: int = 10,
@@ -98,54 +117,71 @@ class Scene:
         gravity: float = 9.81,
         dim: int = 2,
     ) -> Scene:
-        """The study's rope: straight and horizontal from the origin to (span, 0), springs
-        between neighbours, `pinned` nodes fixed (default the two ends). `total_mass`,
-        if given, replaces the per-node `mass`."""
+        """The study's rope: `nodes` nodes in a straight horizontal line from the origin to
+        (`span`, 0) (default `length`, m), springs between neighbours with rest length
+        `length`/(`nodes` - 1) and stiffness `stiffness` (N/m), `mass` kg per node (or
+        `total_mass` kg shared equally, if given), `pinned` nodes fixed (default the two
+        ends), gravity `gravity` m/s² along -y, in `dim` (2 or 3) dimensions. Raises
+        SceneError."""
     @staticmethod
     def from_file(path: _Path) -> Scene:
-        """Read a TOML scene file (the format `springbench scene` writes)."""
+        """Reads a TOML scene file (the format `springbench scene` writes). Raises
+        SceneError naming the file, the field and the value, or OSError if the file
+        cannot be read."""
     @staticmethod
     def from_toml(text: str) -> Scene:
-        """Parse a TOML scene."""
+        """Parses a TOML scene (the format `springbench scene` writes). Raises SceneError."""
     def to_toml(self) -> str:
         """The scene as TOML; `Scene.from_toml` reads it back exactly."""
     def to_file(self, path: _Path) -> None:
-        """Write the scene as a TOML file."""
+        """Writes the scene as a TOML file; `Scene.from_file` reads it back exactly."""
     def with_stiffness(self, stiffness: float) -> Scene:
-        """The same scene with every spring's stiffness set to `stiffness` (N/m)."""
+        """The same scene with every spring's stiffness set to `stiffness` (N/m). Raises
+        SceneError unless it is finite and > 0."""
     @property
-    def dim(self) -> int: ...
+    def dim(self) -> int:
+        """Dimension, 2 or 3."""
     @property
-    def num_nodes(self) -> int: ...
+    def num_nodes(self) -> int:
+        """Number of nodes."""
     @property
-    def num_springs(self) -> int: ...
+    def num_springs(self) -> int:
+        """Number of springs."""
     @property
     def positions(self) -> _F64Array:
-        """Initial positions, (nodes, dim) float64 (m)."""
+        """Initial node positions, (nodes, dim) float64 (m)."""
     @property
     def masses(self) -> _F64Array:
-        """(nodes,) float64 (kg)."""
+        """Node masses, (nodes,) float64 (kg)."""
     @property
     def pinned(self) -> npt.NDArray[np.bool_]:
-        """(nodes,) bool."""
+        """Which nodes are pinned, (nodes,) bool."""
     @property
     def springs(self) -> npt.NDArray[np.int64]:
-        """(springs, 2) int64 node indices."""
+        """Spring end nodes, (springs, 2) int64 node indices."""
     @property
     def rest_lengths(self) -> _F64Array:
-        """(springs,) float64 (m)."""
+        """Spring rest lengths, (springs,) float64 (m)."""
     @property
     def stiffness(self) -> _F64Array:
-        """(springs,) float64 (N/m)."""
+        """Spring stiffnesses, (springs,) float64 (N/m)."""
     @property
     def gravity(self) -> _F64Array:
-        """(dim,) float64 (m/s²)."""
+        """Gravitational acceleration, (dim,) float64 (m/s²)."""
     def __eq__(self, other: object, /) -> bool: ...
 
 @final
 class Simulation:
-    """One scene, one method and time step, and the current state; `step()` advances it
-    exactly as `run` does. Calls on one simulation from several threads are serialised."""
+    """One scene, one method with its options and time step, and the current state
+    (starting at the scene's initial state); `step()` advances it exactly as `run` does.
+    Calls on one simulation from several threads are serialised.
+
+    Simulation(scene, method="xpbd", dt=0.01, iterations=None, **options): `method` a
+    registry name (see `methods()`), `dt` the time step (s), `iterations` the iteration
+    count (None: the method's default), `options` the method's options as keywords
+    (bool, int, float or str). Raises OptionError for an unknown method or option, a
+    value out of its domain or dt <= 0; SolverError if the method cannot be built.
+    """
 
     def __new__(
         cls,
@@ -154,108 +190,141 @@ class Simulation:
         dt: float = 0.01,
         iterations: Optional[int] = None,
         **options: _OptionValue,
-    ) -> Simulation:
-        """Raises OptionError for an unknown method or option or dt <= 0."""
+    ) -> Simulation: ...
     def step(self, n: int = 1) -> Optional[_StepReport]:
-        """Advance n steps (GIL released for n > 1); the last step's report (None for n=0
-        before any step). Raises SolverError if a step fails or the state becomes
-        non-finite; the state is then the last good one."""
+        """Advances `n` time steps (n >= 0; the GIL is released for n > 1) and returns the
+        last step's report {iterations, residual, max_violation_m} (None for n = 0 before
+        any step). Raises OptionError for n < 0 or n beyond 64 bits; SolverError if a
+        step fails or the state becomes non-finite, the state then being the last good
+        one."""
     def set_state(self, positions: _ArrayLike, velocities: Optional[_ArrayLike] = None) -> None:
-        """Replace the current state; arrays (nodes, dim), finite; velocities default 0."""
+        """Replaces the current state (time and step count are kept): `positions` and
+        `velocities` (default zero) are real arrays of shape (nodes, dim), finite. Raises
+        SceneError otherwise."""
     def energy(self) -> _EnergyDict:
         """Kinetic, elastic and gravity energy of the current state (J)."""
     @property
     def positions(self) -> _F64Array:
-        """(nodes, dim) float64 copy (m)."""
+        """Current node positions, (nodes, dim) float64 copy (m)."""
     @property
     def velocities(self) -> _F64Array:
-        """(nodes, dim) float64 copy (m/s)."""
+        """Current node velocities, (nodes, dim) float64 copy (m/s)."""
     @property
     def time(self) -> float:
-        """Steps taken × dt (s)."""
+        """Simulated time (s): steps taken × dt."""
     @property
-    def steps(self) -> int: ...
+    def steps(self) -> int:
+        """Steps taken."""
     @property
-    def last_report(self) -> Optional[_StepReport]: ...
+    def last_report(self) -> Optional[_StepReport]:
+        """The last step's report {iterations, residual, max_violation_m}, None before the
+        first step."""
     @property
-    def scene(self) -> Scene: ...
+    def scene(self) -> Scene:
+        """The scene."""
     @property
-    def method(self) -> str: ...
+    def method(self) -> str:
+        """The method's registry name."""
     @property
-    def dt(self) -> float: ...
+    def dt(self) -> float:
+        """Time step (s)."""
     @property
     def iterations(self) -> Optional[int]:
         """The iteration count in effect, None if the method has none."""
     @property
-    def options(self) -> Dict[str, _OptionValue]: ...
+    def options(self) -> Dict[str, _OptionValue]:
+        """The method options as given (`iterations` included if given), as a dict."""
 
 @final
 class RunResult:
-    """The result of `run`: the summary of `springbench run --json` as attributes, and the
-    recorded time series as numpy arrays."""
+    """The result of `run`: the summary of `springbench run --json` as attributes (a
+    number that is not defined is NaN here, null in the JSON), and the recorded time
+    series as numpy arrays."""
 
     @property
-    def method(self) -> str: ...
+    def method(self) -> str:
+        """Registry name of the method."""
     @property
-    def time_step_s(self) -> float: ...
+    def time_step_s(self) -> float:
+        """Time step (s)."""
     @property
-    def iterations(self) -> Optional[int]: ...
+    def iterations(self) -> Optional[int]:
+        """The configured iteration count, None if the method has none."""
     @property
-    def steps(self) -> int: ...
+    def steps(self) -> int:
+        """Steps taken."""
     @property
-    def simulated_s(self) -> float: ...
+    def simulated_s(self) -> float:
+        """Simulated time (s)."""
     @property
     def outcome(self) -> str:
         """'rest', 'horizon' or 'diverged'."""
     @property
-    def diverged_at_s(self) -> Optional[float]: ...
+    def diverged_at_s(self) -> float:
+        """When the run diverged (s), NaN if it did not."""
     @property
-    def divergence(self) -> Optional[str]: ...
+    def divergence(self) -> Optional[str]:
+        """Why the run diverged, None if it did not."""
     @property
-    def time_to_rest_s(self) -> Optional[float]: ...
+    def time_to_rest_s(self) -> float:
+        """Start of the final below-threshold window (s), NaN if the run did not come to
+        rest."""
     @property
     def kinetic_energy_j(self) -> float:
         """Final kinetic energy (J); the series is `kinetic_j`."""
     @property
     def positions_m(self) -> _F64Array:
-        """Final positions, (nodes, dim) float64 (m)."""
+        """Final node positions, (nodes, dim) float64 (m)."""
     @property
-    def error_max_m(self) -> Optional[float]: ...
+    def error_max_m(self) -> float:
+        """Max distance of the final shape from the exact equilibrium (m), NaN if that is
+        not defined."""
     @property
-    def error_rms_m(self) -> Optional[float]: ...
+    def error_rms_m(self) -> float:
+        """RMS distance of the final shape from the exact equilibrium (m), NaN if that is
+        not defined."""
     @property
-    def mean_iterations(self) -> float: ...
+    def mean_iterations(self) -> float:
+        """Mean iterations per step."""
     @property
-    def max_residual(self) -> Optional[float]: ...
+    def max_residual(self) -> float:
+        """Largest per-step residual (a method-specific measure), NaN if the method
+        reports none."""
     @property
-    def max_violation_m(self) -> float: ...
+    def max_violation_m(self) -> float:
+        """Largest spring stretch |l - l0| during the run (m)."""
     @property
-    def wall_s(self) -> float: ...
+    def wall_s(self) -> float:
+        """Wall time of the step loop (s)."""
     @property
-    def wall_per_step_s(self) -> float: ...
+    def wall_per_step_s(self) -> float:
+        """Wall time per step (s)."""
     @property
     def time_s(self) -> _F64Array:
-        """(samples,) time of each energy sample (s): 0 and every step."""
+        """Time of every energy sample (s), (samples,): 0 and every step."""
     @property
     def kinetic_j(self) -> _F64Array:
-        """(samples,) kinetic energy (J)."""
+        """Kinetic energy at each sample (J), (samples,)."""
     @property
     def elastic_j(self) -> _F64Array:
-        """(samples,) elastic energy (J)."""
+        """Elastic energy at each sample (J), (samples,)."""
     @property
     def gravity_j(self) -> _F64Array:
-        """(samples,) gravity potential (J)."""
+        """Gravity potential at each sample (J), (samples,)."""
     @property
     def frame_time_s(self) -> _F64Array:
-        """(frames,) time of each position frame (s)."""
+        """Time of every position frame (s), (frames,)."""
     @property
     def positions(self) -> _F64Array:
-        """(frames, nodes, dim) float64 (m)."""
+        """Node positions at each frame, (frames, nodes, dim) float64 (m)."""
     def summary(self) -> Dict[str, Any]:
-        """The keys and values of `springbench run --json` (positions_m as nested lists)."""
+        """The summary as a dict with the keys and values of `springbench run --json`:
+        positions_m as nested lists and a number that is not defined as None (JSON null),
+        so `json.dumps` writes the CLI's JSON."""
 
 def methods() -> List[_MethodInfo]:
-    """The registered methods with their options (defaults as Python values)."""
+    """The registered methods: [{name, summary, reference, options: [{name, default,
+    unit, doc}]}], with each option's default as a Python value (parsed like user input)."""
 
 def run(
     scene: Scene,
@@ -269,10 +338,18 @@ def run(
     stop_at_rest: bool = True,
     **options: _OptionValue,
 ) -> RunResult:
-    """Simulate like `springbench run` (GIL released) and compare with the exact equilibrium."""
+    """Runs `method` on `scene` exactly like `springbench run` (GIL released) and
+    compares the final shape with the exact equilibrium. `dt` time step (s);
+    `iterations` (None: the method's default); `horizon` simulated time limit (s);
+    `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
+    position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
+    the method's options as keywords. Raises OptionError for an unknown method or
+    option or a parameter out of its domain, SolverError for a numerical failure; a run
+    that diverges is a result (outcome 'diverged'), not an error."""
 
 def equilibrium(scene: Scene) -> _F64Array:
-    """The exact static equilibrium, (nodes, dim) float64 (m). GIL released. Raises SolverError."""
+    """The exact static equilibrium of `scene` (no integrator), (nodes, dim) float64 (m).
+    GIL released. Raises SolverError if none is found."""
 
 def sweep(
     methods: Optional[Sequence[str]] = None,
@@ -288,6 +365,8 @@ def sweep(
     scene: Optional[Scene] = None,
     jobs: Optional[int] = None,
 ) -> List[Dict[str, Any]]:
-    """Runs a sweep like ``springbench sweep`` (arguments left None take the study's
-    values) and returns one dict per row with sweep.csv's column names, so
-    ``pandas.DataFrame(springbench.sweep())`` is the table. GIL released."""
+    """Runs a sweep like `springbench sweep` (arguments left None take the study's
+    values; GIL released) and returns one dict per row with sweep.csv's column names,
+    so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
+    column is NaN (its pandas column stays float64), of a text column (`divergence`)
+    None. Raises OptionError for an invalid grid."""

@@ -285,6 +285,17 @@ def test_out_of_range_spring_indices_raise_scene_error(data, index):
 
 
 @FAST
+@given(data=st.data(), index=st.integers(min_value=2**63, max_value=2**64 - 1))
+def test_uint64_indices_beyond_int64_name_their_value(data, index):
+    springs = BASE["springs"].astype(np.uint64)
+    springs[data.draw(st.integers(0, 1)), data.draw(st.integers(0, 1))] = index
+    e = expect_error(lambda: scene_with(springs=springs), sb.SceneError)
+    assert str(index) in str(e)  # not the negative number a cast to int64 would make
+    e = expect_error(lambda: scene_with(pinned=np.array([index], dtype=np.uint64)), sb.SceneError)
+    assert "pinned" in str(e)
+
+
+@FAST
 @given(indices=st.lists(st.integers(0, 2), max_size=2), bad=st.integers(min_value=3) | negative_ints)
 def test_out_of_range_pinned_indices_raise_scene_error(indices, bad):
     e = expect_error(lambda: scene_with(pinned=[*indices, bad]), sb.SceneError)

@@ -63,6 +63,14 @@ pub(crate) fn integers(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Dense<i64
             dtype_text(&array)
         )));
     }
+    if kind == "u" && size > 0 {
+        // astype(int64) would wrap values above i64::MAX to negative ones, and the error
+        // would then name a value the caller never gave.
+        let max: u64 = array.call_method0("max")?.extract()?;
+        if i64::try_from(max).is_err() {
+            return Err(scene_error(format!("invalid scene: {name} contains {max}: index out of range")));
+        }
+    }
     let array = array.call_method1("astype", ("int64",))?.cast_into::<PyArrayDyn<i64>>()?;
     let view = array.readonly();
     let view = view.as_array();

@@ -410,13 +410,7 @@ def test_set_state_with_pins_in_place_then_stepping_keeps_them(rope, data):
     assert_pins_fixed(scene, sim.positions, sim.velocities)
 
 
-@pytest.mark.xfail(
-    reason="Simulation.set_state accepts moved pinned nodes today; the core check that "
-    "refuses them is being added by another change (crates/core), not here",
-    strict=False,
-)
-# Expected to fail for now: no shrinking, which would only spend time on a known failure.
-@settings(max_examples=3, deadline=None, database=None, phases=[Phase.generate])
+@settings(max_examples=10, deadline=None, database=None)
 @given(rope=ropes(), shift=st.floats(1e-6, 1.0) | st.floats(-1.0, -1e-6))
 def test_set_state_refuses_moved_pinned_nodes(rope, shift):
     scene, dt = rope

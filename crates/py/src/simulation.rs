@@ -11,7 +11,7 @@ use springbench_core::{
 };
 
 use crate::convert::{Int, matrix, method_options, state_points};
-use crate::errors::{Failure, check, guard, option_error};
+use crate::errors::{Failure, check, guard, option_error, scene_error};
 use crate::scene::PyScene;
 
 /// Scenes above this many nodes release the GIL even for a single step.
@@ -287,7 +287,7 @@ fn read_state<const D: usize>(
         Some(v) => State { positions: x, velocities: state_points::<D>(v, "velocities", nodes)? },
         None => State::at_rest(x),
     };
-    check(StepCheck::validate(scene, &state, "state"))?;
+    StepCheck::validate(scene, &state, "state").map_err(|e| scene_error(e.to_string()))?;
     Ok(state)
 }
 

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashSet};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::{Map, Value};
-use springbench_core::sweep::{SweepGrid, SweepRow, sweep as core_sweep};
+use springbench_core::sweep::{GridOverrides, SweepGrid, SweepRow, sweep as core_sweep};
 
 use crate::convert::Int;
 use crate::errors::{Failure, guard, option_error};
@@ -109,35 +109,37 @@ pub(crate) fn sweep<'py>(
     jobs: Option<Int>,
 ) -> PyResult<Bound<'py, PyList>> {
     // The same precedence as the CLI: the study's grid, then the arguments on top.
-    let mut grid = SweepGrid::default();
-    if let Some(m) = methods {
-        grid.methods = m;
-        grid.iterations.retain(|k, _| grid.methods.contains(k));
-    }
-    if let Some(i) = iterations {
-        for (method, n) in i {
-            let n = counts(&format!("iterations.{method}"), &n)?;
-            grid.iterations.insert(method, n);
-        }
-    }
-    if let Some(v) = time_steps {
-        grid.time_steps = v;
-    }
-    if let Some(v) = stiffnesses {
-        grid.stiffnesses = v;
-    }
-    if let Some(v) = nodes {
-        grid.nodes = counts("nodes", &v)?;
-    }
+    // The same rule as sweep files and the CLI's flags: core's GridOverrides on the preset.
+    let iterations = match iterations {
+        None => None,
+        Some(i) => Some(
+            i.into_iter()
+                .map(|(method, n)| Ok((method.clone(), counts(&format!("iterations.{method}"), &n)?)))
+                .collect::<PyResult<std::collections::BTreeMap<_, _>>>()?,
+        ),
+    };
+    let nodes = match nodes {
+        Some(v) => Some(counts("nodes", &v)?),
+        None => None,
+    };
     let jobs = match jobs {
         Some(j) => Some(counts("jobs", &[j])?[0]),
         None => None,
     };
-    grid.horizon = horizon.unwrap_or(grid.horizon);
-    grid.rest_threshold = rest_threshold.unwrap_or(grid.rest_threshold);
-    grid.settle = settle.unwrap_or(grid.settle);
-    grid.reference_window = reference_window.unwrap_or(grid.reference_window);
-    grid.static_bias = static_bias.unwrap_or(grid.static_bias);
+    let grid = GridOverrides {
+        methods,
+        iterations,
+        time_steps,
+        stiffnesses,
+        nodes,
+        horizon,
+        rest_threshold,
+        settle,
+        reference_window,
+        static_bias,
+        ..GridOverrides::default()
+    }
+    .apply(SweepGrid::default());
     let scene = scene.map(|s| s.get().inner.clone());
     let rows = py.detach(|| guard(|| Ok(core_sweep(&grid, scene.as_ref(), jobs, &|_, _| {})?)))?;
     let list = PyList::empty(py);

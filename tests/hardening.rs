@@ -130,3 +130,18 @@ fn the_checked_step_refuses_states_run_refuses() {
     let e = StepCheck::validate(&scene, &nan, "state").unwrap_err().to_string();
     assert!(e.contains("state velocities[3]") && e.contains("finite"), "{e}");
 }
+
+#[test]
+fn pbd_critical_time_step_does_not_fall_with_the_stiffness_it_ignores() {
+    // The old bound made PBD's critical dt fall with k (critical_dt.csv).
+    let found: Vec<_> = [1e2, 1e5, 1e8]
+        .iter()
+        .map(|&k| {
+            springbench::stability::critical_time_step(&rope(k), "pbd", &iterations(1, &[]), (1e-3, 10.0), 500, 1e-3)
+                .unwrap()
+        })
+        .collect();
+    for c in &found[1..] {
+        assert_eq!((c.stable_s, c.diverged_s), (found[0].stable_s, found[0].diverged_s), "{found:?}");
+    }
+}

@@ -15,7 +15,8 @@ import springbench as sb
 
 SUMMARY_FIELDS = [
     "method", "time_step_s", "iterations", "steps", "simulated_s", "outcome", "diverged_at_s", "divergence",
-    "time_to_rest_s", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "mean_iterations",
+    "time_to_rest_s", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "equilibrium_error",
+    "mean_iterations",
     "max_residual", "max_violation_m", "wall_s", "wall_per_step_s",
 ]  # fmt: skip
 WALL = {"wall_s", "wall_per_step_s"}

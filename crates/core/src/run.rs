@@ -127,9 +127,10 @@ impl Default for Limits {
 
 impl Limits {
     /// Bytes an integrator and its scene need, estimated generously for the largest
-    /// (Newton's sparse factor of D × D blocks): 64 doubles per degree of freedom and per spring.
+    /// (Newton's sparse matrix, its factor and scratch, D × D blocks per node and spring):
+    /// 16 doubles per degree of freedom and per spring coordinate.
     pub fn integrator_bytes(nodes: usize, springs: usize, dimension: usize) -> f64 {
-        64.0 * 8.0 * (nodes as f64 * dimension as f64 + springs as f64 * dimension as f64)
+        16.0 * 8.0 * (nodes as f64 * dimension as f64 + springs as f64 * dimension as f64)
     }
 
     /// Refuses `steps` above the limit.

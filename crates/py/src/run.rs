@@ -195,6 +195,12 @@ impl PyRunResult {
     fn error_rms_m(&self) -> f64 {
         missing_as_nan(self.r.summary.error_rms_m)
     }
+    /// Why the exact equilibrium (and so the error attributes) is missing, None if it is
+    /// not (a scene with nothing pinned has none).
+    #[getter]
+    fn equilibrium_error(&self) -> Option<String> {
+        self.r.summary.equilibrium_error.clone()
+    }
     /// Mean iterations per step.
     #[getter]
     fn mean_iterations(&self) -> f64 {
@@ -272,6 +278,7 @@ impl PyRunResult {
         d.set_item("positions_m", positions_list(py, s)?)?;
         d.set_item("error_max_m", s.error_max_m)?;
         d.set_item("error_rms_m", s.error_rms_m)?;
+        d.set_item("equilibrium_error", s.equilibrium_error.as_deref())?;
         d.set_item("mean_iterations", s.mean_iterations)?;
         d.set_item("max_residual", s.max_residual)?;
         d.set_item("max_violation_m", s.max_violation_m)?;

@@ -284,6 +284,10 @@ class RunResult:
         """RMS distance of the final shape from the exact equilibrium (m), NaN if that is
         not defined."""
     @property
+    def equilibrium_error(self) -> Optional[str]:
+        """Why the exact equilibrium (and so the error attributes) is missing, None if it is
+        not (a scene with nothing pinned has none)."""
+    @property
     def mean_iterations(self) -> float:
         """Mean iterations per step."""
     @property

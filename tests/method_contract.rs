@@ -86,6 +86,12 @@ fn symmetric_rope_stays_symmetric() {
         if m.name == "pbd" || m.name == "xpbd" {
             eprintln!("{}: mirror asymmetry after 1 s at dt = 0.01: {asymmetry:.3e} m (Gauss-Seidel order)", m.name);
             assert!(asymmetry > 1e-9, "{}: the sweep order should show", m.name);
+        } else if m.name == "vbd" {
+            // Gauss–Seidel too, colour by colour: mirror nodes sit in different colours, but
+            // 20 sweeps converge each step to ~1e-12 m of the implicit step, so the order
+            // shows only at that level (1.7e-12 m measured).
+            eprintln!("vbd: mirror asymmetry after 1 s at dt = 0.01: {asymmetry:.3e} m (colour order)");
+            assert!(asymmetry <= 1e-10, "vbd: asymmetry {asymmetry:.3e} m");
         } else {
             assert!(asymmetry <= 1e-12, "{}: asymmetry {asymmetry:.3e} m", m.name);
         }

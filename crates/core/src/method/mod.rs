@@ -202,6 +202,7 @@ pub mod fast_mass_spring;
 pub mod pbd;
 pub mod reference;
 pub mod symplectic_euler;
+pub mod vbd;
 pub mod xpbd;
 
 /// Builds the table of methods and the dispatch of [`build_integrator`] from a list of
@@ -227,7 +228,7 @@ macro_rules! registry {
 }
 
 // The registry: adding a method is one file, its `pub mod` line above and its name here.
-registry!(backward_euler, pbd, xpbd, fast_mass_spring, admm_pd, symplectic_euler, reference);
+registry!(backward_euler, pbd, xpbd, fast_mass_spring, admm_pd, symplectic_euler, reference, vbd);
 
 /// Every registered method, in presentation order.
 pub fn methods() -> &'static [MethodInfo] {

@@ -200,6 +200,7 @@ pub mod admm_pd;
 pub mod backward_euler;
 pub mod fast_mass_spring;
 pub mod pbd;
+pub mod quasi_newton;
 pub mod reference;
 pub mod symplectic_euler;
 pub mod vbd;
@@ -228,7 +229,7 @@ macro_rules! registry {
 }
 
 // The registry: adding a method is one file, its `pub mod` line above and its name here.
-registry!(backward_euler, pbd, xpbd, fast_mass_spring, admm_pd, symplectic_euler, reference, vbd);
+registry!(backward_euler, pbd, xpbd, fast_mass_spring, admm_pd, symplectic_euler, reference, vbd, quasi_newton);
 
 /// Every registered method, in presentation order.
 pub fn methods() -> &'static [MethodInfo] {

@@ -1,0 +1,93 @@
+//! L-BFGS with the Projective-Dynamics initial Hessian converges to the backward-Euler
+//! step, and its line search never lets the incremental potential rise.
+
+mod common;
+
+use common::{iterations, max_distance};
+use springbench::energy::elastic_energy;
+use springbench::{OptionValue, Rope, Scene, State, build_integrator, equilibrium};
+
+const DT: f64 = 0.01;
+/// A longer history than the default 5: at k = 1e6 the straight start is far from H₀.
+const HISTORY: i64 = 20;
+
+fn rope(k: f64) -> Scene<2> {
+    Rope { stiffness: k, ..Rope::default() }.build().unwrap()
+}
+
+fn states(scene: &Scene<2>) -> [State<2>; 2] {
+    let initial = State::initial(scene);
+    let mut be =
+        build_integrator("backward-euler", scene, DT, &iterations(50, &[("tolerance", OptionValue::Float(0.0))]))
+            .unwrap();
+    let mid = common::advance(be.as_mut(), &initial, 30);
+    [initial, mid]
+}
+
+fn one_step(method: &str, scene: &Scene<2>, state: &State<2>, o: &springbench::MethodOptions) -> State<2> {
+    let mut it = build_integrator(method, scene, DT, o).unwrap();
+    let mut next = state.clone();
+    it.step(state, &mut next).unwrap();
+    next
+}
+
+/// dt²·G(x) for the step from `state`.
+fn potential(scene: &Scene<2>, state: &State<2>, x: &[springbench::Vector<2>]) -> f64 {
+    let inertia: f64 = scene
+        .free_nodes()
+        .iter()
+        .map(|&n| {
+            let y = state.positions[n] + state.velocities[n] * DT + scene.gravity() * (DT * DT);
+            0.5 * scene.mass(n) * (x[n] - y).norm_squared()
+        })
+        .sum();
+    inertia + DT * DT * elastic_energy(scene, x)
+}
+
+#[test]
+fn quasi_newton_converges_to_the_backward_euler_step() {
+    for k in [1e3, 1e6] {
+        let scene = rope(k);
+        for (name, state) in ["initial", "mid-fall"].iter().zip(states(&scene)) {
+            let exact =
+                one_step("backward-euler", &scene, &state, &iterations(100, &[("tolerance", OptionValue::Float(0.0))]));
+            let errors: Vec<(i64, f64)> = [1, 10, 100, 1000, 3000]
+                .iter()
+                .map(|&n| {
+                    let o = iterations(n, &[("history", OptionValue::Int(HISTORY))]);
+                    let x = one_step("quasi-newton", &scene, &state, &o).positions;
+                    (n, max_distance(&x, &exact.positions))
+                })
+                .collect();
+            eprintln!("k = {k:e}, {name}: L-BFGS error against the backward-Euler step {errors:?}");
+            assert!(errors.last().unwrap().1 <= 1e-9, "k = {k:e}, {name}: {errors:?}");
+        }
+    }
+}
+
+#[test]
+fn the_incremental_potential_never_rises_across_iterations() {
+    for k in [1e3, 1e6] {
+        let scene = rope(k);
+        for state in states(&scene) {
+            let values: Vec<f64> = (1..=30)
+                .map(|n| {
+                    potential(&scene, &state, &one_step("quasi-newton", &scene, &state, &iterations(n, &[])).positions)
+                })
+                .collect();
+            for w in values.windows(2) {
+                assert!(w[1] <= w[0] + 1e-15 * w[0].abs(), "k = {k:e}: Φ rose: {values:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_exact_equilibrium_is_a_fixed_point_with_the_previous_guess() {
+    let scene = rope(1e6);
+    let exact = equilibrium(&scene).unwrap().positions;
+    let o = iterations(10, &[("initial_guess", OptionValue::Text("previous".into()))]);
+    let mut it = build_integrator("quasi-newton", &scene, DT, &o).unwrap();
+    let (x, _) = springbench::metrics::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 1000).unwrap();
+    assert!(max_distance(&x, &exact) <= 1e-10, "{}", max_distance(&x, &exact));
+}

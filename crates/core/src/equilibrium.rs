@@ -69,6 +69,13 @@ pub fn equilibrium_with<const D: usize>(
 
     let weight = free.iter().map(|&n| (scene.gravity() * scene.mass(n)).norm_squared()).sum::<f64>().sqrt();
     let force_scale: f64 = scene.springs().iter().map(|s| s.stiffness * s.rest_length).sum();
+    // With forces near f64's limit these sums overflow, and an infinite scale would make
+    // the convergence tests below pass at once (∞ ≤ ∞) with a meaningless result.
+    for (name, value) in [("weight ‖Σ m·g‖ (N)", weight), ("force scale Σ k·l (N)", force_scale)] {
+        if !value.is_finite() {
+            return Err(Error::parameter(name, value, "overflows f64: the scene's forces are too large"));
+        }
+    }
     let floor = 64.0 * f64::EPSILON * force_scale.max(weight);
     let scale = if weight > 0.0 { weight } else { force_scale.max(f64::MIN_POSITIVE) };
 
@@ -85,7 +92,7 @@ pub fn equilibrium_with<const D: usize>(
     let mut v = potential(&x);
     let mut gnorm = gradient(&x, &mut grad);
     for iteration in 0..options.max_iterations {
-        if gnorm <= options.relative_tolerance * scale || gnorm <= floor {
+        if gnorm.is_finite() && (gnorm <= options.relative_tolerance * scale || gnorm <= floor) {
             return Ok(Equilibrium { positions: x, iterations: iteration, relative_gradient: gnorm / scale });
         }
         let values = system.values_mut();

@@ -1,0 +1,27 @@
+//! Arbitrary bytes as a sweep file: parsing and validating must return `Ok` or a clean
+//! `Err`, never panic. The sweep itself is never run (seconds per cell).
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use springbench_core::sweep::SweepGrid;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    match SweepGrid::from_toml_str(text) {
+        Ok(grid) => {
+            if let Err(e) = grid.validate() {
+                assert!(!e.to_string().is_empty());
+            } else {
+                // A valid grid must also expand into its cells without trouble; the
+                // count is bounded by the axes, so cap it to keep each input fast.
+                let axes = grid.methods.len() * grid.time_steps.len() * grid.stiffnesses.len() * grid.nodes.len();
+                if axes <= 10_000 {
+                    assert!(!grid.cells(None).is_empty(), "a valid grid has at least one cell");
+                }
+            }
+        }
+        Err(e) => assert!(!e.to_string().is_empty()),
+    }
+});

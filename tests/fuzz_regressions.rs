@@ -17,7 +17,8 @@ fn equilibrium_rejects_forces_that_overflow() {
         stiffness: 1.368963144302895e-309,
         pinned: vec![],
         span: None,
-        gravity: -5.48612429353959e303,
+        gravity: 5.48612429353959e303,
+        gravity_vector: None,
     };
     fn check<const D: usize>(scene: &Scene<D>) {
         match equilibrium(scene) {

@@ -24,6 +24,7 @@ struct Input {
     pinned: Vec<u8>,
     span: Option<f64>,
     gravity: f64,
+    gravity_vector: Option<[f64; 3]>,
 }
 
 fuzz_target!(|input: Input| {
@@ -35,6 +36,7 @@ fuzz_target!(|input: Input| {
         pinned: input.pinned.iter().map(|&p| usize::from(p)).collect(),
         span: input.span,
         gravity: input.gravity,
+        gravity_vector: input.gravity_vector,
     };
     match rope.build::<2>() {
         Ok(scene) => check_equilibrium(&scene),

@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod builders;
 pub mod conclusions;
 pub mod energy;
 pub mod equilibrium;
@@ -25,6 +26,7 @@ pub mod spectrum;
 pub mod stability;
 pub mod sweep;
 
+pub use builders::{Block, Cloth, ClothPins};
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};
 pub use error::{Error, SceneError};
 pub use method::{

@@ -1,7 +1,5 @@
 //! Scene selection shared by every subcommand: a scene file, or the rope builder's flags.
 
-use std::path::PathBuf;
-
 use clap::Args;
 use springbench_core::scene::RopeMass;
 use springbench_core::{AnyScene, Limits, Rope};
@@ -18,10 +16,14 @@ pub fn load_scene_file(path: &std::path::Path) -> Result<AnyScene, Failure> {
 /// Which scene to use.
 #[derive(Args, Debug, Clone)]
 pub struct SceneArgs {
-    /// Scene file (TOML; `springbench scene` writes one). Rope flags other than
-    /// --stiffness cannot be combined with it; --stiffness overrides every spring.
-    #[arg(long, value_name = "FILE")]
-    pub scene: Option<PathBuf>,
+    /// A scene file (TOML; `springbench scene` writes one) or a builder spec: `rope`,
+    /// `rope:nodes=20,pins=0;19`, `cloth` (10 × 10, 1 m, 1 kg, corners pinned),
+    /// `cloth:nx=20,ny=20,pins=edge|boundary|corners,shear=1,bend=0.1`, `block` (5³, 0.5 m,
+    /// top face pinned), `block:n=8`. Rope flags other than --stiffness cannot be combined
+    /// with it. --stiffness sets a builder's structural stiffness (other kinds keep their
+    /// ratios) and overrides every spring of a file.
+    #[arg(long, value_name = "FILE|SPEC")]
+    pub scene: Option<String>,
     /// Rope: number of nodes [default: 10].
     #[arg(long, allow_negative_numbers = true)]
     pub nodes: Option<usize>,
@@ -113,7 +115,17 @@ impl SceneArgs {
                 if let Some((flag, _)) = rope_flags.iter().find(|(_, set)| *set) {
                     return Err(Failure::input(format!("{flag} builds a rope and cannot be combined with --scene")));
                 }
-                load_scene_file(path)?
+                if springbench_core::spec::is_builder_spec(path) {
+                    return Ok(springbench_core::spec::build_spec(path, self.stiffness, &self.limits()?)?);
+                }
+                let file = std::path::Path::new(path);
+                if !file.exists() {
+                    return Err(Failure::input(format!(
+                        "--scene {path}: no such scene file, and not a scene builder (known: {}; e.g. cloth:nx=20)",
+                        springbench_core::spec::BUILDERS.join(", ")
+                    )));
+                }
+                load_scene_file(file)?
             }
             None => {
                 let mut rope = Rope::with_nodes(self.nodes.unwrap_or(10));

@@ -22,6 +22,7 @@ pub mod metrics;
 pub mod run;
 pub mod scene;
 pub mod simulation;
+pub mod spec;
 pub mod spectrum;
 pub mod stability;
 pub mod sweep;

@@ -1,0 +1,50 @@
+//! Scenes named by builder specs (`cloth`, `block:n=3`, `rope:nodes=20`) work in `run`,
+//! `equilibrium` and `scene`; bad specs are exit code 2 naming the builder or parameter.
+
+use std::process::{Command, Output};
+
+fn springbench(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_springbench")).args(args).output().expect("run springbench")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = springbench(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn builder_specs_name_scenes_everywhere() {
+    let cloth = json(&["equilibrium", "--scene", "cloth", "--stiffness", "1e3", "--json"]);
+    let low = cloth["lowest_y_m"].as_f64().unwrap();
+    assert!(low < -0.05 && low > -0.2, "{low}");
+    assert_eq!(cloth["positions_m"].as_array().unwrap().len(), 100);
+    let block = json(&["equilibrium", "--scene", "block:n=3", "--json"]);
+    assert_eq!(block["positions_m"].as_array().unwrap().len(), 27);
+    let run = json(&["run", "--scene", "cloth:nx=4,ny=4", "--method", "backward-euler", "--dt", "0.01", "--json"]);
+    assert_eq!(run["outcome"], "rest", "{run}");
+    let rope = json(&["equilibrium", "--scene", "rope:nodes=20", "--json"]);
+    assert_eq!(rope["positions_m"].as_array().unwrap().len(), 20);
+    let out = springbench(&["scene", "--scene", "block:n=2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("dimension = 3"));
+}
+
+#[test]
+fn bad_specs_are_refused_naming_what_is_wrong() {
+    for (args, needle) in [
+        (vec!["run", "--scene", "clth"], "not a scene builder (known: rope, cloth, block"),
+        (vec!["run", "--scene", "cloth:nz=3"], "cloth.nz"),
+        (vec!["run", "--scene", "cloth:nx=1"], "cloth.nx = 1"),
+        (vec!["run", "--scene", "block:n=two"], "block.n = two"),
+        (vec!["run", "--scene", "cloth:pins=0;400"], "cloth.pins = 400"),
+        (vec!["run", "--scene", "cloth:nx"], "expected KEY=VALUE"),
+        (vec!["run", "--scene", "rope:dim=4"], "rope.dim = 4"),
+        (vec!["run", "--scene", "cloth", "--nodes", "5"], "--nodes builds a rope"),
+    ] {
+        let out = springbench(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}

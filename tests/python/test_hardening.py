@@ -57,3 +57,10 @@ def test_resource_limits_are_errors_within_seconds():
     with pytest.raises(springbench.SpringbenchError, match="steps"):
         springbench.sweep(time_steps=[1e-12])
     assert time.monotonic() - start < 10
+    # The override lets a user through.
+    with pytest.raises(springbench.OptionError, match="2.000e4"):
+        springbench.run(springbench.Scene.rope(), "symplectic-euler", dt=0.001, horizon=20, max_steps=1e4)
+    r = springbench.run(springbench.Scene.rope(), "symplectic-euler", dt=0.001, horizon=2, max_steps=1e5)
+    assert r.steps == 2000
+    with pytest.raises(springbench.OptionError, match="max_memory = 0"):
+        springbench.run(springbench.Scene.rope(), "xpbd", dt=0.01, max_memory=0)

@@ -139,7 +139,7 @@ impl Limits {
             return Err(Error::Limit {
                 what: format!("steps (horizon {horizon} s / time step {dt} s)"),
                 estimate: format!("{steps:.3e}"),
-                limit: format!("{:.3e} (raise with --max-steps / max_steps)", self.max_steps),
+                limit: format!("{:.3e} (raise with --max-steps, or max_steps= in Python)", self.max_steps),
             });
         }
         Ok(())
@@ -151,7 +151,7 @@ impl Limits {
             return Err(Error::Limit {
                 what: format!("memory of the {what}"),
                 estimate: format_bytes(bytes),
-                limit: format!("{} (raise with --max-memory / max_memory)", format_bytes(self.max_memory)),
+                limit: format!("{} (raise with --max-memory, or max_memory= in Python)", format_bytes(self.max_memory)),
             });
         }
         Ok(())

@@ -265,3 +265,23 @@ pub(crate) fn method_options(
     let in_effect = springbench_core::iterations_in_effect(info.name, &options);
     Ok((options, in_effect))
 }
+
+/// `max_steps` and `max_memory` (GiB) as resource limits, the defaults where None.
+pub(crate) fn limits(max_steps: Option<f64>, max_memory: Option<f64>) -> PyResult<springbench_core::Limits> {
+    let mut limits = springbench_core::Limits::default();
+    if let Some(n) = max_steps {
+        if !(n.is_finite() && n >= 1.0) {
+            return Err(crate::errors::option_error(format!("invalid max_steps = {n}: must be a finite number >= 1")));
+        }
+        limits.max_steps = n;
+    }
+    if let Some(g) = max_memory {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(crate::errors::option_error(format!(
+                "invalid max_memory = {g}: must be a finite number of GiB > 0"
+            )));
+        }
+        limits.max_memory = g * (1u64 << 30) as f64;
+    }
+    Ok(limits)
+}

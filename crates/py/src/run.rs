@@ -51,11 +51,12 @@ fn simulate<const D: usize>(
 /// `iterations` (None: the method's default); `horizon` simulated time limit (s);
 /// `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
 /// position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
-/// the method's options as keywords. Raises OptionError for an unknown method or
-/// option or a parameter out of its domain, SolverError for a numerical failure; a run
-/// that diverges is a result (outcome 'diverged'), not an error.
+/// the method's options as keywords; `max_steps` and `max_memory` (GiB) raise the
+/// resource limits (None: 1e8 steps, 8 GiB). Raises OptionError for an unknown method or
+/// option, a parameter out of its domain or a run over the limits, SolverError for a
+/// numerical failure; a run that diverges is a result (outcome 'diverged'), not an error.
 #[pyfunction]
-#[pyo3(signature = (scene, method, dt, iterations=None, horizon=60.0, rest_threshold=1e-3, settle=1.0, record_every=None, stop_at_rest=true, **options))]
+#[pyo3(signature = (scene, method, dt, iterations=None, horizon=60.0, rest_threshold=1e-3, settle=1.0, record_every=None, stop_at_rest=true, max_steps=None, max_memory=None, **options))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     py: Python<'_>,
@@ -68,8 +69,11 @@ pub(crate) fn run(
     settle: f64,
     record_every: Option<Int>,
     stop_at_rest: bool,
+    max_steps: Option<f64>,
+    max_memory: Option<f64>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRunResult> {
+    let limits = crate::convert::limits(max_steps, max_memory)?;
     let info = check(method_info(method))?;
     let (options, _) = method_options(info, iterations, options)?;
     let record_every = match &record_every {
@@ -83,7 +87,7 @@ pub(crate) fn run(
         },
     };
     let run_options =
-        RunOptions { horizon, rest_threshold, settle, record_every, stop_at_rest, ..RunOptions::default() };
+        RunOptions { horizon, rest_threshold, settle, record_every, stop_at_rest, limits, ..RunOptions::default() };
     let scene = &scene.get().inner;
     let recorded =
         py.detach(|| guard(|| Ok(with_scene!(scene, s => simulate(s, method, dt, &options, &run_options))?)))?;

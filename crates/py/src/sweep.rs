@@ -88,10 +88,12 @@ fn counts(field: &str, values: &[Int]) -> PyResult<Vec<usize>> {
 /// values; GIL released) and returns one dict per row with sweep.csv's column names,
 /// so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
 /// column is NaN (its pandas column stays float64), of a text column (`divergence`)
-/// None. Raises OptionError for an invalid grid.
+/// None. `max_steps` and `max_memory` (GiB) raise the resource limits (None: 1e8 steps
+/// per run, 8 GiB). Raises OptionError for an invalid grid or one over the limits.
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
-    rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None))]
+    rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, max_steps=None,
+    max_memory=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<'py>(
     py: Python<'py>,
@@ -107,8 +109,10 @@ pub(crate) fn sweep<'py>(
     static_bias: Option<bool>,
     scene: Option<&Bound<'py, PyScene>>,
     jobs: Option<Int>,
+    max_steps: Option<f64>,
+    max_memory: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
-    // The same precedence as the CLI: the study's grid, then the arguments on top.
+    let limits = crate::convert::limits(max_steps, max_memory)?;
     // The same rule as sweep files and the CLI's flags: core's GridOverrides on the preset.
     let iterations = match iterations {
         None => None,
@@ -140,6 +144,7 @@ pub(crate) fn sweep<'py>(
         ..GridOverrides::default()
     }
     .apply(SweepGrid::default());
+    let grid = SweepGrid { limits, ..grid };
     let scene = scene.map(|s| s.get().inner.clone());
     let rows = py.detach(|| guard(|| Ok(core_sweep(&grid, scene.as_ref(), jobs, &|_, _| {})?)))?;
     let list = PyList::empty(py);

@@ -11,7 +11,9 @@ use crate::scene_args::SceneArgs;
 /// --scene spec builds (e.g. `--scene cloth:nx=20`). Edit it and pass it to other
 /// subcommands with --scene.
 #[derive(ClapArgs, Debug)]
-#[command(after_help = "Examples:\n  springbench scene --nodes 20 --stiffness 1e6 --out rope.toml\n  springbench scene --scene cloth:nx=20,ny=20,pins=edge --out cloth.toml")]
+#[command(
+    after_help = "Examples:\n  springbench scene --nodes 20 --stiffness 1e6 --out rope.toml\n  springbench scene --scene cloth:nx=20,ny=20,pins=edge --out cloth.toml"
+)]
 pub struct Args {
     #[command(flatten)]
     scene: SceneArgs,

@@ -340,6 +340,8 @@ def run(
     settle: float = 1.0,
     record_every: Optional[int] = None,
     stop_at_rest: bool = True,
+    max_steps: Optional[float] = None,
+    max_memory: Optional[float] = None,
     **options: _OptionValue,
 ) -> RunResult:
     """Runs `method` on `scene` exactly like `springbench run` (GIL released) and
@@ -347,9 +349,10 @@ def run(
     `iterations` (None: the method's default); `horizon` simulated time limit (s);
     `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
     position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
-    the method's options as keywords. Raises OptionError for an unknown method or
-    option or a parameter out of its domain, SolverError for a numerical failure; a run
-    that diverges is a result (outcome 'diverged'), not an error."""
+    the method's options as keywords; `max_steps` and `max_memory` (GiB) raise the
+    resource limits (None: 1e8 steps, 8 GiB). Raises OptionError for an unknown method or
+    option, a parameter out of its domain or a run over the limits, SolverError for a
+    numerical failure; a run that diverges is a result (outcome 'diverged'), not an error."""
 
 def equilibrium(scene: Scene) -> _F64Array:
     """The exact static equilibrium of `scene` (no integrator), (nodes, dim) float64 (m).
@@ -368,9 +371,12 @@ def sweep(
     static_bias: Optional[bool] = None,
     scene: Optional[Scene] = None,
     jobs: Optional[int] = None,
+    max_steps: Optional[float] = None,
+    max_memory: Optional[float] = None,
 ) -> List[Dict[str, Any]]:
     """Runs a sweep like `springbench sweep` (arguments left None take the study's
     values; GIL released) and returns one dict per row with sweep.csv's column names,
     so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
     column is NaN (its pandas column stays float64), of a text column (`divergence`)
-    None. Raises OptionError for an invalid grid."""
+    None. `max_steps` and `max_memory` (GiB) raise the resource limits (None: 1e8 steps
+    per run, 8 GiB). Raises OptionError for an invalid grid or one over the limits."""

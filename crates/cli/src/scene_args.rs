@@ -121,7 +121,7 @@ impl SceneArgs {
                 let file = std::path::Path::new(path);
                 if !file.exists() {
                     return Err(Failure::input(format!(
-                        "--scene {path}: no such scene file, and not a scene builder (known: {}; e.g. cloth:nx=20)",
+                        "cannot read scene file {path}: no such file, and not a scene builder (known: {}; e.g. cloth:nx=20)",
                         springbench_core::spec::BUILDERS.join(", ")
                     )));
                 }

@@ -1,6 +1,6 @@
 //! Metrics: pure functions of recorded runs. They never know which method ran.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::run::{Divergence, OutcomeKind, RunOptions, RunResult, StepCheck};
 use crate::scene::{Scene, Vector};
@@ -141,7 +141,7 @@ pub fn static_fixed_point<const D: usize>(
 }
 
 /// A local maximum of a sampled signal, refined by parabolic interpolation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Peak {
     /// Time of the maximum (s).
     pub time: f64,

@@ -227,8 +227,18 @@ pub fn stability_map(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<StabilityRow>, Error> {
     grid.validate()?;
-    let facts = grid.stiffnesses.iter().map(|&k| scene_facts(grid, k)).collect::<Result<Vec<_>, _>>()?;
     let rows = sweep(&grid.sweep_grid(), None, jobs, progress)?;
+    classify_rows(grid, rows)
+}
+
+/// Classifies the rows of `grid.sweep_grid()`'s cells, however they were run (locally by
+/// [`stability_map`], or by other processes from [`crate::sweep::SweepPlan`]).
+pub fn classify_rows(grid: &StabilityGrid, rows: Vec<SweepRow>) -> Result<Vec<StabilityRow>, Error> {
+    grid.validate()?;
+    let facts = grid.stiffnesses.iter().map(|&k| scene_facts(grid, k)).collect::<Result<Vec<_>, _>>()?;
+    if let Some(r) = rows.iter().find(|r| !grid.stiffnesses.contains(&r.stiffness_n_per_m)) {
+        return Err(Error::parameter("stiffness_n_per_m", r.stiffness_n_per_m, "not a stiffness of the grid"));
+    }
     Ok(rows
         .into_iter()
         .map(|r| {

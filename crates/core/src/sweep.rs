@@ -1,12 +1,16 @@
 //! Sweeps: a grid of methods × iterations × time steps × stiffnesses × rope sizes, run
 //! in parallel, rows in a deterministic order that does not depend on the thread count.
 //!
-//! For each (stiffness, scene) the sweep first computes what every row is compared with:
-//! the exact equilibrium, the study's base solution (backward Euler, 5 iterations,
-//! dt = 0.001 s, run to rest) and a `reference` trajectory over `reference_window`.
+//! A grid expands to a [`SweepPlan`]: independent [`Cell`]s (one row each) and the
+//! [`ContextSpec`]s they are compared with, one per (stiffness, scene): the exact
+//! equilibrium, the study's base solution (backward Euler, 5 iterations, dt = 0.001 s,
+//! run to rest) and a `reference` trajectory over `reference_window`. Contexts and cells
+//! are plain serialisable data, and a row depends only on its cell and its computed
+//! [`SweepContext`], so whoever runs them (the rayon pool of [`run_plan`], a CLI that
+//! resumes, Dask workers) gets the same rows.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -176,9 +180,16 @@ impl GridOverrides {
     }
 }
 
-/// One cell of the grid.
-#[derive(Debug, Clone, PartialEq)]
+/// One cell of the grid: what varies between rows. Plain data, so that it can be sent
+/// to another thread, process or machine and run there against its context
+/// ([`run_cell`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Cell {
+    /// Position in grid order: the row's index in `sweep.csv`.
+    pub index: usize,
+    /// Index of the context the row is compared with ([`SweepPlan::contexts`]).
+    pub context: usize,
     /// Method name.
     pub method: String,
     /// Iteration count, for methods that have one.
@@ -189,6 +200,49 @@ pub struct Cell {
     pub stiffness: f64,
     /// Nodes of the scene.
     pub nodes: usize,
+}
+
+/// The settings of a grid that its contexts and cells read (everything but the axes),
+/// carried by every context so that a context and a cell are all a remote run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSettings {
+    /// Simulated time limit of each run (s).
+    pub horizon: f64,
+    /// Rest threshold on Ek (J).
+    pub rest_threshold: f64,
+    /// Settle window (s).
+    pub settle: f64,
+    /// Divergence bound (scene energy scales).
+    pub blow_up_factor: f64,
+    /// Reference window (s); 0: no reference.
+    pub reference_window: f64,
+    /// Compute the static bias.
+    pub static_bias: bool,
+    /// Compute the study's base solution.
+    pub study_base: bool,
+    /// The grid's time steps, at which the reference is sampled.
+    pub time_steps: Vec<f64>,
+    /// [`Limits::max_steps`].
+    pub max_steps: f64,
+    /// [`Limits::max_memory`] (bytes).
+    pub max_memory: f64,
+}
+
+impl CellSettings {
+    /// The run options every cell uses.
+    pub fn run_options(&self) -> RunOptions {
+        RunOptions {
+            horizon: self.horizon,
+            rest_threshold: self.rest_threshold,
+            settle: self.settle,
+            blow_up_factor: self.blow_up_factor,
+            // Rows read the final state and the energies only.
+            record_frames: false,
+            limits: Limits { max_steps: self.max_steps, max_memory: self.max_memory },
+            ..RunOptions::default()
+        }
+    }
 }
 
 impl SweepGrid {
@@ -265,24 +319,33 @@ impl SweepGrid {
 
     /// The run options every cell uses.
     pub fn run_options(&self) -> RunOptions {
-        RunOptions {
+        self.settings().run_options()
+    }
+
+    /// The settings contexts and cells read.
+    pub fn settings(&self) -> CellSettings {
+        CellSettings {
             horizon: self.horizon,
             rest_threshold: self.rest_threshold,
             settle: self.settle,
             blow_up_factor: self.blow_up_factor,
-            // Rows read the final state and the energies only.
-            record_frames: false,
-            limits: self.limits,
-            ..RunOptions::default()
+            reference_window: self.reference_window,
+            static_bias: self.static_bias,
+            study_base: self.study_base,
+            time_steps: self.time_steps.clone(),
+            max_steps: self.limits.max_steps,
+            max_memory: self.limits.max_memory,
         }
     }
 
-    /// The cells in row order: stiffness, nodes, method, iterations, time step.
+    /// The cells in row order: stiffness, nodes, method, iterations, time step. Their
+    /// contexts are the (stiffness, nodes) pairs in the same order.
     pub fn cells(&self, scene_nodes: Option<usize>) -> Vec<Cell> {
         let nodes = scene_nodes.map_or_else(|| self.nodes.clone(), |n| vec![n]);
         let mut cells = Vec::new();
-        for &stiffness in &self.stiffnesses {
-            for &n in &nodes {
+        for (si, &stiffness) in self.stiffnesses.iter().enumerate() {
+            for (ni, &n) in nodes.iter().enumerate() {
+                let context = si * nodes.len() + ni;
                 for method in &self.methods {
                     let counts: Vec<Option<usize>> = match self.iterations.get(method) {
                         Some(c) => c.iter().map(|&c| Some(c)).collect(),
@@ -290,7 +353,15 @@ impl SweepGrid {
                     };
                     for &iterations in &counts {
                         for &time_step in &self.time_steps {
-                            cells.push(Cell { method: method.clone(), iterations, time_step, stiffness, nodes: n });
+                            cells.push(Cell {
+                                index: cells.len(),
+                                context,
+                                method: method.clone(),
+                                iterations,
+                                time_step,
+                                stiffness,
+                                nodes: n,
+                            });
                         }
                     }
                 }
@@ -378,21 +449,156 @@ pub struct SweepRow {
     pub wall_per_simulated_s: f64,
 }
 
-/// The comparison data of one (stiffness, scene).
+/// What one context is computed from: a scene and the grid's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContextSpec {
+    /// Position among the plan's contexts ([`Cell::context`]).
+    pub index: usize,
+    /// The stiffness applied to every spring (N/m).
+    pub stiffness: f64,
+    /// Nodes of the scene.
+    pub nodes: usize,
+    /// The scene as a scene file (TOML, which reads back bit for bit), stiffness applied.
+    pub scene: String,
+    /// The grid's settings.
+    pub settings: CellSettings,
+}
+
+/// The reference trajectory's metrics at one time step (sampled at that step, so that
+/// sampling errors cancel in the comparison).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceData {
+    /// The time step the reference is sampled at (s).
+    pub time_step: f64,
+    /// Its first Ek maximum.
+    pub first_peak: Option<Peak>,
+    /// Its Ek period over the window (s).
+    pub period: Option<f64>,
+    /// Its energy loss per oscillation.
+    pub loss: Option<f64>,
+}
+
+/// A computed context: what every row of one (stiffness, scene) is compared with.
+/// Serialisable, so that it is computed once and sent to whoever runs the cells.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepContext {
+    /// What it was computed from.
+    pub spec: ContextSpec,
+    /// The exact equilibrium, node by node (m).
+    pub exact: Vec<Vec<f64>>,
+    /// The potential energy of the exact equilibrium (J).
+    pub exact_potential: f64,
+    /// The study's base solution, when asked for and at rest (m).
+    pub base: Option<Vec<Vec<f64>>>,
+    /// The reference's metrics at each of the grid's time steps.
+    pub references: Vec<ReferenceData>,
+}
+
+/// A [`SweepContext`] made ready to run cells: scene parsed, positions as vectors.
+pub struct PreparedContext(Prepared);
+
+enum Prepared {
+    Planar(Context<2>),
+    Spatial(Context<3>),
+}
+
 struct Context<const D: usize> {
+    index: usize,
+    settings: CellSettings,
     scene: Scene<D>,
     exact: Vec<Vector<D>>,
     exact_potential: f64,
     base: Option<Vec<Vector<D>>>,
-    /// The reference trajectory's metrics, sampled at each of the grid's time steps (so
-    /// that sampling errors cancel in the comparison).
-    references: Vec<(f64, ReferenceData)>,
+    references: Vec<ReferenceData>,
 }
 
-struct ReferenceData {
-    first_peak: Option<Peak>,
-    period: Option<f64>,
-    loss: Option<f64>,
+fn to_lists<const D: usize>(x: &[Vector<D>]) -> Vec<Vec<f64>> {
+    x.iter().map(|p| p.iter().copied().collect()).collect()
+}
+
+fn to_vectors<const D: usize>(field: &str, x: &[Vec<f64>], nodes: usize) -> Result<Vec<Vector<D>>, Error> {
+    if x.len() != nodes || x.iter().any(|p| p.len() != D) {
+        return Err(Error::parameter(
+            field,
+            format!("{} positions", x.len()),
+            format!("expected {nodes} of {D} coordinates"),
+        ));
+    }
+    Ok(x.iter().map(|p| Vector::<D>::from_column_slice(p)).collect())
+}
+
+impl SweepContext {
+    /// Parses the scene and checks the positions against it.
+    pub fn prepare(&self) -> Result<PreparedContext, Error> {
+        fn typed<const D: usize>(c: &SweepContext, scene: Scene<D>) -> Result<Context<D>, Error> {
+            let n = scene.len();
+            Ok(Context {
+                index: c.spec.index,
+                settings: c.spec.settings.clone(),
+                exact: to_vectors("context.exact", &c.exact, n)?,
+                base: c.base.as_ref().map(|b| to_vectors("context.base", b, n)).transpose()?,
+                exact_potential: c.exact_potential,
+                references: c.references.clone(),
+                scene,
+            })
+        }
+        Ok(PreparedContext(match AnyScene::from_toml_str(&self.spec.scene)? {
+            AnyScene::Planar(s) => Prepared::Planar(typed(self, s)?),
+            AnyScene::Spatial(s) => Prepared::Spatial(typed(self, s)?),
+        }))
+    }
+}
+
+/// A sweep expanded: its contexts and its cells in grid order. Equal plans give equal rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepPlan {
+    /// One per (stiffness, scene), in grid order.
+    pub contexts: Vec<ContextSpec>,
+    /// One per row, in grid order (`cells[i].index == i`).
+    pub cells: Vec<Cell>,
+}
+
+impl SweepPlan {
+    /// Validates the grid and expands it, on ropes (the grid's `nodes` axis) or on `scene`.
+    pub fn new(grid: &SweepGrid, scene: Option<&AnyScene>) -> Result<Self, Error> {
+        grid.validate()?;
+        let settings = grid.settings();
+        let scene_nodes = scene.map(|s| match s {
+            AnyScene::Planar(s) => s.len(),
+            AnyScene::Spatial(s) => s.len(),
+        });
+        let nodes = scene_nodes.map_or_else(|| grid.nodes.clone(), |n| vec![n]);
+        let mut contexts = Vec::new();
+        for &stiffness in &grid.stiffnesses {
+            for &n in &nodes {
+                let scene = match scene {
+                    Some(AnyScene::Planar(s)) => AnyScene::Planar(s.with_stiffness(stiffness)?),
+                    Some(AnyScene::Spatial(s)) => AnyScene::Spatial(s.with_stiffness(stiffness)?),
+                    None => AnyScene::Planar(Rope { stiffness, ..Rope::with_nodes(n) }.build()?),
+                };
+                contexts.push(ContextSpec {
+                    index: contexts.len(),
+                    stiffness,
+                    nodes: n,
+                    scene: scene.to_toml_string(),
+                    settings: settings.clone(),
+                });
+            }
+        }
+        Ok(Self { contexts, cells: grid.cells(scene_nodes) })
+    }
+
+    /// Cell indices costliest first (a rough estimate, [`expected_cost`]): started first,
+    /// no worker is left with a long run at the end.
+    pub fn cost_order(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.cells.len()).collect();
+        order.sort_by(|&a, &b| expected_cost(&self.cells[b]).total_cmp(&expected_cost(&self.cells[a])));
+        order
+    }
 }
 
 /// Kinetic-energy maxima have at least this fraction of the largest as prominence.
@@ -420,43 +626,69 @@ fn options_for(method: &str, iterations: Option<usize>) -> Result<MethodOptions,
     Ok(o)
 }
 
-fn context<const D: usize>(grid: &SweepGrid, scene: Scene<D>) -> Result<Context<D>, Error> {
-    let exact = crate::equilibrium(&scene)?.positions;
-    let exact_potential = elastic_energy(&scene, &exact) + gravity_energy(&scene, &exact);
-    let base = if !grid.study_base {
-        None
-    } else {
-        let mut be = build_integrator("backward-euler", &scene, 0.001, &options_for("backward-euler", Some(5))?)?;
-        let r = run(&scene, be.as_mut(), None, &grid.run_options())?;
-        (r.outcome == crate::Outcome::Rest).then_some(r.final_state.positions)
-    };
-    let mut references = Vec::new();
-    if grid.reference_window > 0.0 {
-        for &dt in &grid.time_steps {
-            let mut it = build_integrator("reference", &scene, dt, &MethodOptions::new())?;
-            let opts = RunOptions { horizon: grid.reference_window, stop_at_rest: false, ..grid.run_options() };
-            let r = run(&scene, it.as_mut(), None, &opts)?;
-            let p = ek_peaks(&r, r.time.len());
-            let data = ReferenceData {
-                first_peak: p.first().copied(),
-                period: mean_period(&p),
-                loss: loss(&r, exact_potential, &p),
-            };
-            references.push((dt, data));
+/// Computes a context: the exact equilibrium, the study's base solution and the
+/// reference metrics. Deterministic: the same spec gives the same context anywhere.
+pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
+    fn typed<const D: usize>(spec: &ContextSpec, scene: &Scene<D>) -> Result<SweepContext, Error> {
+        let settings = &spec.settings;
+        let exact = crate::equilibrium(scene)?.positions;
+        let exact_potential = elastic_energy(scene, &exact) + gravity_energy(scene, &exact);
+        let base = if !settings.study_base {
+            None
+        } else {
+            let mut be = build_integrator("backward-euler", scene, 0.001, &options_for("backward-euler", Some(5))?)?;
+            let r = run(scene, be.as_mut(), None, &settings.run_options())?;
+            (r.outcome == crate::Outcome::Rest).then(|| to_lists(&r.final_state.positions))
+        };
+        let mut references = Vec::new();
+        if settings.reference_window > 0.0 {
+            for &dt in &settings.time_steps {
+                let mut it = build_integrator("reference", scene, dt, &MethodOptions::new())?;
+                let opts =
+                    RunOptions { horizon: settings.reference_window, stop_at_rest: false, ..settings.run_options() };
+                let r = run(scene, it.as_mut(), None, &opts)?;
+                let p = ek_peaks(&r, r.time.len());
+                references.push(ReferenceData {
+                    time_step: dt,
+                    first_peak: p.first().copied(),
+                    period: mean_period(&p),
+                    loss: loss(&r, exact_potential, &p),
+                });
+            }
         }
+        Ok(SweepContext { spec: spec.clone(), exact: to_lists(&exact), exact_potential, base, references })
     }
-    Ok(Context { scene, exact, exact_potential, base, references })
+    match AnyScene::from_toml_str(&spec.scene)? {
+        AnyScene::Planar(s) => typed(spec, &s),
+        AnyScene::Spatial(s) => typed(spec, &s),
+    }
 }
 
-fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Result<SweepRow, Error> {
+/// Runs one cell against its (prepared) context: the cell's row.
+pub fn run_cell(ctx: &PreparedContext, cell: &Cell) -> Result<SweepRow, Error> {
+    match &ctx.0 {
+        Prepared::Planar(c) => row(c, cell),
+        Prepared::Spatial(c) => row(c, cell),
+    }
+}
+
+fn row<const D: usize>(ctx: &Context<D>, cell: &Cell) -> Result<SweepRow, Error> {
+    if cell.context != ctx.index {
+        return Err(Error::parameter(
+            "cell.context",
+            cell.context,
+            format!("cell {} was given context {} instead", cell.index, ctx.index),
+        ));
+    }
+    let settings = &ctx.settings;
     let scene = &ctx.scene;
     let options = options_for(&cell.method, cell.iterations)?;
     let mut integrator = build_integrator(&cell.method, scene, cell.time_step, &options)?;
-    let r = run(scene, integrator.as_mut(), None, &grid.run_options())?;
+    let r = run(scene, integrator.as_mut(), None, &settings.run_options())?;
     let last = &r.final_state.positions;
     let (error_max, error_rms) = shape_error(last, &ctx.exact);
     let base_error = ctx.base.as_ref().map(|b| shape_error(last, b));
-    let static_bias = if grid.static_bias {
+    let static_bias = if settings.static_bias {
         let mut fresh = build_integrator(&cell.method, scene, cell.time_step, &options)?;
         static_fixed_point(scene, fresh.as_mut(), &ctx.exact, 1e-14, 100_000)
             .ok()
@@ -470,10 +702,10 @@ fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Resul
         None => all.clone(),
     };
     // The row's own trajectory cut to the reference window, its peaks found as the reference's.
-    let in_window = ek_peaks(&r, r.time.partition_point(|&t| t <= grid.reference_window * (1.0 + 1e-12)));
+    let in_window = ek_peaks(&r, r.time.partition_point(|&t| t <= settings.reference_window * (1.0 + 1e-12)));
     let peak = |k: usize| before_rest.get(k).copied();
     let window_period = mean_period(&in_window);
-    let reference = ctx.references.iter().find(|(dt, _)| *dt == cell.time_step).map(|(_, r)| r);
+    let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step);
     let reference_period = reference.and_then(|x| x.period);
     let reference_first = reference.and_then(|x| x.first_peak);
     let (diverged_at_s, divergence) = r.outcome.divergence();
@@ -517,79 +749,108 @@ fn row<const D: usize>(grid: &SweepGrid, ctx: &Context<D>, cell: &Cell) -> Resul
     })
 }
 
+/// How [`run_plan`] runs a plan on this machine.
+pub struct LocalRun<'a> {
+    /// Worker threads (all cores if `None`).
+    pub jobs: Option<usize>,
+    /// Cells already done (e.g. a resumed sweep's), by grid index: not run again; an
+    /// empty slice means none.
+    pub done: &'a [bool],
+    /// Once set (e.g. by Ctrl-C), no new context or cell starts; running ones finish.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called with each row as its cell finishes, in completion order.
+    pub on_row: &'a (dyn Fn(&Cell, &SweepRow) + Sync),
+    /// Called with (done, total) after each context and cell.
+    pub progress: &'a (dyn Fn(usize, usize) + Sync),
+}
+
+/// Runs a plan's cells (but those done) in a rayon pool: each needed context first, then
+/// the cells, costliest first. Returns the rows in grid order, `None` for a cell skipped
+/// (done, or not started before `cancel`). The first error in grid order wins.
+pub fn run_plan(plan: &SweepPlan, local: &LocalRun) -> Result<Vec<Option<SweepRow>>, Error> {
+    if local.jobs == Some(0) {
+        return Err(Error::parameter("jobs", 0, "must be at least 1"));
+    }
+    if !local.done.is_empty() && local.done.len() != plan.cells.len() {
+        return Err(Error::parameter("done", local.done.len(), format!("expected {} cells", plan.cells.len())));
+    }
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = local.jobs {
+        builder = builder.num_threads(j);
+    }
+    let pool = builder.build().map_err(|e| Error::parameter("jobs", local.jobs.unwrap_or(0), e.to_string()))?;
+    let is_done = |c: usize| local.done.get(c).copied().unwrap_or(false);
+    let cancelled = || local.cancel.is_some_and(|c| c.load(Ordering::SeqCst));
+    let todo: Vec<usize> = plan.cost_order().into_iter().filter(|&c| !is_done(c)).collect();
+    let mut needed = vec![false; plan.contexts.len()];
+    for &c in &todo {
+        needed[plan.cells[c].context] = true;
+    }
+    let total = todo.len() + needed.iter().filter(|&&n| n).count();
+    let count = AtomicUsize::new(0);
+    let tick = || (local.progress)(count.fetch_add(1, Ordering::Relaxed) + 1, total);
+    pool.install(|| {
+        let contexts: Vec<Option<PreparedContext>> = plan
+            .contexts
+            .par_iter()
+            .with_max_len(1)
+            .map(|spec| {
+                if !needed[spec.index] || cancelled() {
+                    return Ok(None);
+                }
+                let c = compute_context(spec)?.prepare()?;
+                tick();
+                Ok(Some(c))
+            })
+            .collect::<Result<_, Error>>()?;
+        // One job per cell: run times differ by orders of magnitude, and rayon's default
+        // splitting would leave a long sequential chunk that the idle thread cannot steal.
+        let mut rows: Vec<(usize, Result<Option<SweepRow>, Error>)> = todo
+            .par_iter()
+            .with_max_len(1)
+            .map(|&c| {
+                let cell = &plan.cells[c];
+                let Some(ctx) = contexts[cell.context].as_ref() else {
+                    return (c, Ok(None)); // cancelled before its context was computed
+                };
+                if cancelled() {
+                    return (c, Ok(None));
+                }
+                let r = run_cell(ctx, cell);
+                if let Ok(row) = &r {
+                    (local.on_row)(cell, row);
+                }
+                tick();
+                (c, r.map(Some))
+            })
+            .collect();
+        rows.sort_by_key(|(c, _)| *c);
+        let mut out: Vec<Option<SweepRow>> = vec![None; plan.cells.len()];
+        for (c, r) in rows {
+            out[c] = r?;
+        }
+        Ok(out)
+    })
+}
+
 /// Runs the sweep on ropes (the grid's `nodes` axis) or on a given scene, with `jobs`
-/// threads (all cores if `None`), calling `progress(done, total)` after each row.
+/// threads (all cores if `None`), calling `progress(done, total)` after each context
+/// and row: [`SweepPlan::new`] then [`run_plan`].
 pub fn sweep(
     grid: &SweepGrid,
     scene: Option<&AnyScene>,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SweepRow>, Error> {
-    grid.validate()?;
-    if jobs == Some(0) {
-        return Err(Error::parameter("jobs", 0, "must be at least 1"));
-    }
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(j) = jobs {
-        builder = builder.num_threads(j);
-    }
-    let pool = builder.build().map_err(|e| Error::parameter("jobs", jobs.unwrap_or(0), e.to_string()))?;
-    pool.install(|| match scene {
-        Some(AnyScene::Planar(s)) => sweep_scenes(grid, Some(s.len()), |k, _| s.with_stiffness(k), progress),
-        Some(AnyScene::Spatial(s)) => sweep_scenes(grid, Some(s.len()), |k, _| s.with_stiffness(k), progress),
-        None => sweep_scenes::<2>(grid, None, |k, n| Rope { stiffness: k, ..Rope::with_nodes(n) }.build(), progress),
-    })
-}
-
-fn sweep_scenes<const D: usize>(
-    grid: &SweepGrid,
-    scene_nodes: Option<usize>,
-    make: impl Fn(f64, usize) -> Result<Scene<D>, Error> + Sync,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<SweepRow>, Error> {
-    let cells = grid.cells(scene_nodes);
-    let mut keys: Vec<(f64, usize)> = Vec::new();
-    for c in &cells {
-        if !keys.contains(&(c.stiffness, c.nodes)) {
-            keys.push((c.stiffness, c.nodes));
-        }
-    }
-    let total = cells.len() + keys.len();
-    let done = AtomicUsize::new(0);
-    let tick = || progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-    let contexts: Vec<Context<D>> = keys
-        .par_iter()
-        .with_max_len(1)
-        .map(|&(k, n)| {
-            let c = context(grid, make(k, n)?);
-            tick();
-            c
-        })
-        .collect::<Result<_, Error>>()?;
-    // Start the costliest runs first so that no thread is left with a long one at the end;
-    // the rows are put back in grid order afterwards.
-    let mut order: Vec<usize> = (0..cells.len()).collect();
-    order.sort_by(|&a, &b| expected_cost(&cells[b]).total_cmp(&expected_cost(&cells[a])));
-    // One job per cell: run times differ by orders of magnitude, and rayon's default
-    // splitting would leave a long sequential chunk that the idle thread cannot steal.
-    let mut rows: Vec<(usize, Result<SweepRow, Error>)> = order
-        .par_iter()
-        .with_max_len(1)
-        .map(|&c| {
-            let cell = &cells[c];
-            let i = keys.iter().position(|&key| key == (cell.stiffness, cell.nodes)).expect("context of every cell");
-            let r = row(grid, &contexts[i], cell);
-            tick();
-            (c, r)
-        })
-        .collect();
-    rows.sort_by_key(|(c, _)| *c);
-    rows.into_iter().map(|(_, r)| r).collect()
+    let plan = SweepPlan::new(grid, scene)?;
+    let local = LocalRun { jobs, done: &[], cancel: None, on_row: &|_, _| {}, progress };
+    let rows = run_plan(&plan, &local)?;
+    Ok(rows.into_iter().map(|r| r.expect("every cell runs without cancel")).collect())
 }
 
 /// A rough relative cost of a cell, for scheduling only: steps × iterations, and for the
 /// reference its internal RK4 steps (dt·ω̂/accuracy per step).
-fn expected_cost(cell: &Cell) -> f64 {
+pub fn expected_cost(cell: &Cell) -> f64 {
     let steps = 1.0 / cell.time_step;
     if cell.method == "reference" {
         // ω̂ ≈ 2√(k/m) for a chain of 0.1 kg nodes; accuracy 0.02 (the default).

@@ -1,6 +1,7 @@
 //! `springbench`: simulate mass-spring scenes with the integrators of physics-based
 //! animation and compare them against exact references.
 
+mod cell_log;
 mod charts;
 mod commands;
 mod html;
@@ -57,6 +58,10 @@ impl Failure {
     /// Bad input: exit code 2.
     pub fn input(message: impl ToString) -> Self {
         Self { code: 2, message: message.to_string() }
+    }
+    /// Stopped by Ctrl-C: exit code 130, the shell's for SIGINT.
+    pub fn interrupted(message: impl ToString) -> Self {
+        Self { code: 130, message: message.to_string() }
     }
     /// An I/O failure: exit code 1.
     pub fn io(context: &str, e: impl std::fmt::Display) -> Self {

@@ -1,24 +1,34 @@
 //! `springbench sweep`: the study's grid (or any other) in one command.
 
 use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
-use springbench_core::sweep::{GridOverrides, SweepGrid, SweepRow, sweep};
+use springbench_core::sweep::{GridOverrides, LocalRun, SweepGrid, SweepPlan, SweepRow, run_plan};
 
 use crate::Failure;
+use crate::cell_log::{CellLog, FILE_NAME};
 use crate::output::{create_dir, write_csv, write_json};
 
 /// Run a grid of methods × iterations × time steps × stiffnesses × rope sizes and write
 /// one row per run: static error (against the exact equilibrium and the study's base
 /// solution), static bias, Ek peaks and period (against a reference trajectory), energy
 /// lost per oscillation, time to rest and cost. With no flags: the study's preset.
+///
+/// Rows are streamed: each is appended to OUT/sweep-cells.jsonl (with its cell's grid
+/// index) as its run finishes, and sweep.csv/sweep.json are written in grid order at the
+/// end. Ctrl-C stops cleanly: no new run starts, the running ones finish (Ctrl-C again
+/// stops at once), every finished row stays in sweep-cells.jsonl, and `--resume OUT` with
+/// the same flags runs only the missing cells.
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
     springbench sweep                                  # the study, into out/\n  \
     springbench sweep --methods xpbd,admm-pd --iterations xpbd=1,20,50 --dt 0.01,0.001 --stiffness 1e3\n  \
-    springbench sweep --file my-sweep.toml --jobs 2 --out out/mine")]
+    springbench sweep --file my-sweep.toml --jobs 2 --out out/mine\n  \
+    springbench sweep --file my-sweep.toml --resume out/mine     # after Ctrl-C: the missing cells only")]
 pub struct Args {
     /// Sweep file (TOML with the fields methods, iterations, time_steps, stiffnesses,
     /// nodes, horizon, rest_threshold, settle, reference_window, static_bias); flags
@@ -61,9 +71,15 @@ pub struct Args {
     /// Worker threads [default: all cores]. Results do not depend on it.
     #[arg(long)]
     jobs: Option<usize>,
-    /// Output folder for sweep.csv, sweep.json, the charts (PNG, SVG) and report.html/report.md.
+    /// Output folder for sweep.csv, sweep.json, sweep-cells.jsonl (the rows as they
+    /// finish), the charts (PNG, SVG) and report.html/report.md.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Resume the interrupted sweep in DIR (its output folder): the rows already in
+    /// DIR/sweep-cells.jsonl are kept, only the other cells run. The grid (flags, file,
+    /// scene) must be the one it was started with, or this is an error.
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    resume: Option<PathBuf>,
     /// Also print the rows as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -140,11 +156,73 @@ impl Args {
     }
 }
 
+/// Set by Ctrl-C (SIGINT): no new cell starts.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Runs the plan's missing cells, streaming each row into the side file; the rows of every
+/// cell in grid order, or the interruption as a failure that says how to resume.
+fn run_streamed(
+    args: &Args,
+    plan: &SweepPlan,
+    out: &std::path::Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<SweepRow>, Failure> {
+    let path = out.join(FILE_NAME);
+    let (log, mut rows) = match &args.resume {
+        Some(_) => CellLog::resume(&path, plan)?,
+        None => (CellLog::create(&path, plan)?, vec![None; plan.cells.len()]),
+    };
+    let kept = rows.iter().filter(|r| r.is_some()).count();
+    if args.resume.is_some() {
+        eprintln!("springbench: resuming: {kept} of {} rows already in {}", rows.len(), path.display());
+    }
+    // The first Ctrl-C stops scheduling; a second one exits at once (the side file is
+    // written through line by line, so it still holds every finished row).
+    ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\nspringbench: interrupted: letting the running cells finish (Ctrl-C again to stop now)");
+    })
+    .map_err(|e| Failure::io("cannot install the Ctrl-C handler", e))?;
+    let write_error: Mutex<Option<Failure>> = Mutex::new(None);
+    let on_row = |cell: &springbench_core::sweep::Cell, row: &SweepRow| {
+        if let Err(e) = log.append(cell.index, row) {
+            // A row that cannot be kept must not be computed in vain: stop like Ctrl-C.
+            write_error.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
+            INTERRUPTED.store(true, Ordering::SeqCst);
+        }
+    };
+    let done: Vec<bool> = rows.iter().map(Option::is_some).collect();
+    let local = LocalRun { jobs: args.jobs, done: &done, cancel: Some(&INTERRUPTED), on_row: &on_row, progress };
+    let fresh = run_plan(plan, &local)?;
+    if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    for (slot, row) in rows.iter_mut().zip(fresh) {
+        if row.is_some() {
+            *slot = row;
+        }
+    }
+    let have = rows.iter().filter(|r| r.is_some()).count();
+    if have < rows.len() {
+        return Err(Failure::interrupted(format!(
+            "interrupted: {have} of {} rows are in {}; run the same command with --resume {} to finish",
+            rows.len(),
+            log.path().display(),
+            out.display()
+        )));
+    }
+    Ok(rows.into_iter().flatten().collect())
+}
+
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let grid = args.grid()?;
     let scene = args.scene.as_deref().map(crate::scene_args::load_scene_file).transpose()?;
-    create_dir(&args.out)?;
+    let plan = SweepPlan::new(&grid, scene.as_ref())?;
+    let out = args.resume.clone().unwrap_or_else(|| args.out.clone());
+    create_dir(&out)?;
     let bar = crate::output::progress_bar("sweep {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
     let start = Instant::now();
     let progress = |done: usize, total: usize| {
@@ -153,10 +231,12 @@ pub fn main(args: Args) -> Result<(), Failure> {
             bar.set_position(done as u64);
         }
     };
-    let rows = sweep(&grid, scene.as_ref(), args.jobs, &progress)?;
+    let rows = run_streamed(&args, &plan, &out, &progress);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
+    let rows = rows?;
+    let args = Args { out, ..args };
     write_csv(&args.out.join("sweep.csv"), &rows)?;
     let json = SweepJson { grid: &grid, scene_file: args.scene.as_ref().map(|p| p.display().to_string()), rows: &rows };
     write_json(&args.out.join("sweep.json"), &json)?;

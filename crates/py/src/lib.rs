@@ -50,6 +50,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(run::py_equilibrium, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::stability_map, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep_context, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_sweep_cell, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,11 +1,17 @@
-//! `springbench.sweep`: the core's sweep, rows as dicts with the CSV's column names.
+//! `springbench.sweep` and `springbench.stability_map`: the core's sweep, rows as dicts
+//! with the CSV's column names, run here (rayon) or, given a `dask.distributed` client,
+//! as tasks on its workers (`springbench._dask`), which call `_sweep_context` and
+//! `_sweep_cell` on JSON of the core's plan, contexts and cells.
 
 use std::collections::{BTreeMap, HashSet};
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::{Map, Value};
-use springbench_core::sweep::{GridOverrides, SweepGrid, SweepRow, sweep as core_sweep};
+use springbench_core::stability::{StabilityGrid, StabilityRow, classify_rows, stability_map as core_stability_map};
+use springbench_core::sweep::{
+    Cell, GridOverrides, SweepContext, SweepGrid, SweepPlan, SweepRow, compute_context, run_cell, sweep as core_sweep,
+};
 
 use crate::convert::Int;
 use crate::errors::{Failure, guard, option_error};
@@ -84,14 +90,72 @@ fn counts(field: &str, values: &[Int]) -> PyResult<Vec<usize>> {
         .collect()
 }
 
+/// Rows as a list of dicts (NaN for an empty numeric cell, None for an empty text cell).
+fn rows_to_py<'py, T: serde::Serialize>(py: Python<'py>, rows: &[T]) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    let mut numeric = None;
+    for row in rows {
+        let Value::Object(row) = serde_json::to_value(row).map_err(|e| PyErr::from(Failure::Panic(e.to_string())))?
+        else {
+            return Err(Failure::Panic("a sweep row did not serialise to a JSON object".into()).into());
+        };
+        // Every row has the same columns, so the first one decides their types.
+        let numeric = numeric.get_or_insert_with(|| numeric_columns(&row));
+        list.append(row_dict(py, &row, numeric)?)?;
+    }
+    Ok(list)
+}
+
+fn json_error(what: &str, e: serde_json::Error) -> PyErr {
+    option_error(format!("invalid {what} JSON: {e}"))
+}
+
+/// Runs `plan` on a `dask.distributed` client (`springbench._dask.run_plan`): contexts
+/// first, then the cells that depend on them; the rows in grid order.
+fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> PyResult<Vec<SweepRow>> {
+    let contexts: Vec<String> =
+        plan.contexts.iter().map(|c| serde_json::to_string(c).expect("JSON of plain data")).collect();
+    // Costliest first: Dask runs earlier submissions first, as the local pool does.
+    let order = plan.cost_order();
+    let cells: Vec<(usize, usize, String)> = order
+        .iter()
+        .map(|&i| {
+            let c = &plan.cells[i];
+            (c.index, c.context, serde_json::to_string(c).expect("JSON of plain data"))
+        })
+        .collect();
+    let module = py.import("springbench._dask")?;
+    let rows: Vec<String> = module.getattr("run_plan")?.call1((client, contexts, cells))?.extract()?;
+    if rows.len() != plan.cells.len() {
+        return Err(Failure::Panic(format!("Dask returned {} rows for {} cells", rows.len(), plan.cells.len())).into());
+    }
+    rows.iter()
+        .zip(&plan.cells)
+        .map(|(text, cell)| {
+            let row: SweepRow = serde_json::from_str(text).map_err(|e| json_error("row", e))?;
+            // A row is put back by its cell's index; check it is that cell's.
+            if row.method != cell.method || row.time_step_s != cell.time_step || row.stiffness_n_per_m != cell.stiffness
+            {
+                return Err(
+                    Failure::Panic(format!("Dask returned a row of another cell at index {}", cell.index)).into()
+                );
+            }
+            Ok(row)
+        })
+        .collect()
+}
+
 /// Runs a sweep like `springbench sweep` (arguments left None take the study's
 /// values; GIL released) and returns one dict per row with sweep.csv's column names,
 /// so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
 /// column is NaN (its pandas column stays float64), of a text column (`divergence`)
-/// None. Raises OptionError for an invalid grid.
+/// None. Raises OptionError for an invalid grid. With `client` (a
+/// `dask.distributed.Client`), the cells run as Dask tasks on its workers (each context
+/// once, the cells that need it after it; a killed worker's cells are rerun) and the
+/// rows are the same as a local run's; `jobs` is then ignored.
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
-    rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None))]
+    rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, client=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<'py>(
     py: Python<'py>,
@@ -107,8 +171,8 @@ pub(crate) fn sweep<'py>(
     static_bias: Option<bool>,
     scene: Option<&Bound<'py, PyScene>>,
     jobs: Option<Int>,
+    client: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
-    // The same precedence as the CLI: the study's grid, then the arguments on top.
     // The same rule as sweep files and the CLI's flags: core's GridOverrides on the preset.
     let iterations = match iterations {
         None => None,
@@ -141,17 +205,97 @@ pub(crate) fn sweep<'py>(
     }
     .apply(SweepGrid::default());
     let scene = scene.map(|s| s.get().inner.clone());
-    let rows = py.detach(|| guard(|| Ok(core_sweep(&grid, scene.as_ref(), jobs, &|_, _| {})?)))?;
-    let list = PyList::empty(py);
-    let mut numeric = None;
-    for row in &rows {
-        let Value::Object(row) = serde_json::to_value(row).map_err(|e| PyErr::from(Failure::Panic(e.to_string())))?
-        else {
-            return Err(Failure::Panic("a sweep row did not serialise to a JSON object".into()).into());
-        };
-        // Every row has the same columns, so the first one decides their types.
-        let numeric = numeric.get_or_insert_with(|| numeric_columns(&row));
-        list.append(row_dict(py, &row, numeric)?)?;
+    let rows = match client {
+        Some(client) if !client.is_none() => {
+            let plan = py.detach(|| guard(|| Ok(SweepPlan::new(&grid, scene.as_ref())?)))?;
+            run_on_dask(py, &plan, client)?
+        }
+        _ => py.detach(|| guard(|| Ok(core_sweep(&grid, scene.as_ref(), jobs, &|_, _| {})?)))?,
+    };
+    rows_to_py(py, &rows)
+}
+
+/// Maps where each method is stable and accurate, like `springbench stability` (arguments
+/// left None take its defaults: every method but `reference`, iterations 1, 5, 20, 100,
+/// dt and k 7 log-spaced values over 1e-4…1e-1 s and 1e2…1e8 N/m, a 10-node rope,
+/// horizon 20 s, tolerance 0.05; GIL released) and returns one dict per cell with
+/// stability.csv's column names, `class` one of ok, inaccurate, no-rest, diverged. With
+/// `client` (a `dask.distributed.Client`) the cells run as Dask tasks, with the same rows
+/// as a local run; `jobs` is then ignored. Raises OptionError for an invalid grid.
+#[pyfunction]
+#[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
+    tolerance=None, jobs=None, client=None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn stability_map<'py>(
+    py: Python<'py>,
+    methods: Option<Vec<String>>,
+    iterations: Option<Vec<Int>>,
+    time_steps: Option<Vec<f64>>,
+    stiffnesses: Option<Vec<f64>>,
+    nodes: Option<Int>,
+    horizon: Option<f64>,
+    tolerance: Option<f64>,
+    jobs: Option<Int>,
+    client: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let mut grid = StabilityGrid::default();
+    if let Some(m) = methods {
+        grid.methods = m;
     }
-    Ok(list)
+    if let Some(i) = iterations {
+        grid.iterations = counts("iterations", &i)?;
+    }
+    if let Some(t) = time_steps {
+        grid.time_steps = t;
+    }
+    if let Some(k) = stiffnesses {
+        grid.stiffnesses = k;
+    }
+    if let Some(n) = nodes {
+        grid.nodes = counts("nodes", &[n])?[0];
+    }
+    if let Some(h) = horizon {
+        grid.horizon = h;
+    }
+    if let Some(t) = tolerance {
+        grid.tolerance = t;
+    }
+    let jobs = match jobs {
+        Some(j) => Some(counts("jobs", &[j])?[0]),
+        None => None,
+    };
+    let rows: Vec<StabilityRow> = match client {
+        Some(client) if !client.is_none() => {
+            let plan = py.detach(|| {
+                guard(|| {
+                    grid.validate()?;
+                    Ok(SweepPlan::new(&grid.sweep_grid(), None)?)
+                })
+            })?;
+            let rows = run_on_dask(py, &plan, client)?;
+            py.detach(|| guard(|| Ok(classify_rows(&grid, rows)?)))?
+        }
+        _ => py.detach(|| guard(|| Ok(core_stability_map(&grid, jobs, &|_, _| {})?)))?,
+    };
+    rows_to_py(py, &rows)
+}
+
+/// Computes one sweep context from its spec (JSON of the core's ContextSpec) and returns
+/// it as JSON: the task a Dask worker runs once per (stiffness, scene). GIL released.
+#[pyfunction]
+pub(crate) fn _sweep_context(py: Python<'_>, spec: &str) -> PyResult<String> {
+    let spec = serde_json::from_str(spec).map_err(|e| json_error("context spec", e))?;
+    let ctx = py.detach(|| guard(|| Ok(compute_context(&spec)?)))?;
+    Ok(serde_json::to_string(&ctx).expect("JSON of plain data"))
+}
+
+/// Runs one sweep cell (JSON of the core's Cell) against its computed context (JSON from
+/// `_sweep_context`) and returns its row as JSON: the task a Dask worker runs per cell.
+/// GIL released.
+#[pyfunction]
+pub(crate) fn _sweep_cell(py: Python<'_>, context: &str, cell: &str) -> PyResult<String> {
+    let context: SweepContext = serde_json::from_str(context).map_err(|e| json_error("context", e))?;
+    let cell: Cell = serde_json::from_str(cell).map_err(|e| json_error("cell", e))?;
+    let row = py.detach(|| guard(|| Ok(run_cell(&context.prepare()?, &cell)?)))?;
+    Ok(serde_json::to_string(&row).expect("JSON of plain data"))
 }

@@ -22,6 +22,7 @@ from ._core import (
     equilibrium,
     methods,
     run,
+    stability_map,
     sweep,
 )
 
@@ -37,5 +38,6 @@ __all__ = [
     "equilibrium",
     "methods",
     "run",
+    "stability_map",
     "sweep",
 ]

@@ -26,8 +26,12 @@ __all__ = [
     "equilibrium",
     "methods",
     "run",
+    "stability_map",
     "sweep",
     "__version__",
+    # Tasks of springbench._dask (JSON in, JSON out), not part of the public API.
+    "_sweep_context",
+    "_sweep_cell",
 ]
 
 __version__: str
@@ -364,9 +368,41 @@ def sweep(
     static_bias: Optional[bool] = None,
     scene: Optional[Scene] = None,
     jobs: Optional[int] = None,
+    client: Optional[Any] = None,
 ) -> List[Dict[str, Any]]:
     """Runs a sweep like `springbench sweep` (arguments left None take the study's
     values; GIL released) and returns one dict per row with sweep.csv's column names,
     so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
     column is NaN (its pandas column stays float64), of a text column (`divergence`)
-    None. Raises OptionError for an invalid grid."""
+    None. Raises OptionError for an invalid grid. With `client` (a
+    `dask.distributed.Client`), the cells run as Dask tasks on its workers (each context
+    once, the cells that need it after it; a killed worker's cells are rerun) and the
+    rows are the same as a local run's; `jobs` is then ignored."""
+
+def stability_map(
+    methods: Optional[Sequence[str]] = None,
+    iterations: Optional[Sequence[int]] = None,
+    time_steps: Optional[Sequence[float]] = None,
+    stiffnesses: Optional[Sequence[float]] = None,
+    nodes: Optional[int] = None,
+    horizon: Optional[float] = None,
+    tolerance: Optional[float] = None,
+    jobs: Optional[int] = None,
+    client: Optional[Any] = None,
+) -> List[Dict[str, Any]]:
+    """Maps where each method is stable and accurate, like `springbench stability` (arguments
+    left None take its defaults: every method but `reference`, iterations 1, 5, 20, 100,
+    dt and k 7 log-spaced values over 1e-4…1e-1 s and 1e2…1e8 N/m, a 10-node rope,
+    horizon 20 s, tolerance 0.05; GIL released) and returns one dict per cell with
+    stability.csv's column names, `class` one of ok, inaccurate, no-rest, diverged. With
+    `client` (a `dask.distributed.Client`) the cells run as Dask tasks, with the same rows
+    as a local run; `jobs` is then ignored. Raises OptionError for an invalid grid."""
+
+def _sweep_context(spec: str) -> str:
+    """Computes one sweep context from its spec (JSON of the core's ContextSpec) and returns
+    it as JSON: the task a Dask worker runs once per (stiffness, scene). GIL released."""
+
+def _sweep_cell(context: str, cell: str) -> str:
+    """Runs one sweep cell (JSON of the core's Cell) against its computed context (JSON from
+    `_sweep_context`) and returns its row as JSON: the task a Dask worker runs per cell.
+    GIL released."""

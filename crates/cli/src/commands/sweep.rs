@@ -24,7 +24,11 @@ use crate::output::{create_dir, write_csv, write_json};
 /// stops at once), every finished row stays in sweep-cells.jsonl, and `--resume OUT` with
 /// the same flags runs only the missing cells.
 #[derive(ClapArgs, Debug)]
-#[command(after_help = "Examples:\n  \
+#[command(after_help = "Rows are streamed to OUT/sweep-cells.jsonl (with each cell's grid index) as runs \
+    finish; sweep.csv and sweep.json are written in grid order at the end. Ctrl-C stops cleanly: no new run \
+    starts, running ones finish (Ctrl-C again: at once), finished rows are kept, exit code 130; then \
+    `--resume OUT` with the same flags runs only the missing cells.\n\n\
+    Examples:\n  \
     springbench sweep                                  # the study, into out/\n  \
     springbench sweep --methods xpbd,admm-pd --iterations xpbd=1,20,50 --dt 0.01,0.001 --stiffness 1e3\n  \
     springbench sweep --file my-sweep.toml --jobs 2 --out out/mine\n  \

@@ -101,16 +101,19 @@ def test_a_worker_killed_mid_cell_loses_and_duplicates_nothing(client):
     killed = {}
 
     def kill_one_busy_worker():
-        # Wait until a worker is running a cell, then SIGKILL its process.
+        # Wait until a worker is running a cell, and still running it a moment later
+        # (mid-cell, not at its start or end), then SIGKILL its process.
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not killed:
-            for address, keys in client.processing().items():
-                if address in pids and any("springbench-cell" in str(k) for k in keys):
-                    time.sleep(0.2)  # into the cell, not at its start
-                    os.kill(pids[address], signal.SIGKILL)
-                    killed[address] = pids[address]
-                    return
-            time.sleep(0.02)
+        while time.monotonic() < deadline:
+            busy = {a: [k for k in keys if "springbench-cell" in str(k)] for a, keys in client.processing().items()}
+            for address, keys in busy.items():
+                if address in pids and keys:
+                    time.sleep(0.05)
+                    if keys[0] in client.processing().get(address, ()):
+                        os.kill(pids[address], signal.SIGKILL)
+                        killed[address] = keys[0]
+                        return
+            time.sleep(0.01)
 
     killer = threading.Thread(target=kill_one_busy_worker)
     killer.start()
@@ -119,5 +122,9 @@ def test_a_worker_killed_mid_cell_loses_and_duplicates_nothing(client):
     assert killed, "no worker was killed: the test did not test anything"
     # Every cell once, in grid order, with the local rows.
     _assert_rows_equal(got, want)
+    # The killed cell really ran again: the scheduler moved it to processing twice.
+    (key,) = killed.values()
+    story = client.run_on_scheduler(lambda dask_scheduler: [list(t) for t in dask_scheduler.story(key)])
+    assert sum(1 for t in story if t[2] == "processing") >= 2, story
     # The nanny restarts the killed worker: the cluster still has 2 workers for later tests.
     client.wait_for_workers(2, timeout=60)

@@ -55,7 +55,7 @@ def test_result_attributes_shapes_and_dtypes():
         if k in NAN_WHEN_MISSING and s[k] is None:
             # An undefined number is NaN as an attribute, null (None) in the JSON summary.
             assert math.isnan(getattr(r, k)), k
-        elif k != "positions_m":
+        elif k not in ("positions_m", "equilibrium_error"):  # the JSON's only, no attribute
             assert getattr(r, k) == s[k], k
     json.dumps(s)
     assert r.wall_s >= 0 and r.mean_iterations == 20

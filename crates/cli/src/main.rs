@@ -21,7 +21,8 @@ use clap::{Parser, Subcommand};
     springbench run --method backward-euler --iterations 5 --dt 0.001 --stiffness 1e6 --json\n  \
     springbench equilibrium --stiffness 1e3 --json\n  \
     springbench scene > rope.toml && springbench run --scene rope.toml --out out/run\n  \
-    springbench methods")]
+    springbench methods\n  \
+    springbench animate --out out                      # out/dynamics.gif, the study's dynamics")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -45,6 +46,8 @@ enum Command {
     Chart(commands::chart::Args),
     /// Write report.html and report.md: charts, the study's conclusions checked, the table.
     Report(commands::report::Args),
+    /// Animate runs side by side beside the reference motion (animated GIF or PNG).
+    Animate(commands::animate::Args),
 }
 
 /// An error with its exit code: 2 for bad input, 1 for failures of the machine (I/O).
@@ -81,6 +84,7 @@ fn main() -> ExitCode {
         Command::Chart(args) => commands::chart::main(args),
         Command::Report(args) => commands::report::main(args),
         Command::Stability(args) => commands::stability::main(args),
+        Command::Animate(args) => commands::animate::main(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -143,3 +143,134 @@ pub fn remove_stale_charts(dir: &Path) -> Result<Vec<String>, Failure> {
     }
     Ok(stale)
 }
+
+/// A file format of trajectory frames for other tools (`run --frames`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FrameFormat {
+    /// VTK XML unstructured grids, one `.vtu` per frame, and a `.pvd` time series
+    /// (ParaView; Blender and Houdini through their VTK importers).
+    Vtu,
+    /// Wavefront OBJ, one per frame: vertices and line elements (Blender, Houdini).
+    Obj,
+    /// ASCII PLY, one per frame: vertices and edges (Blender, Houdini, MeshLab).
+    Ply,
+}
+
+/// Writes the recorded frames of `run` in `format` under `dir/<format>/`, springs as line
+/// cells, 3 coordinates per point (z = 0 in the plane), frame files numbered with the
+/// same width so tools sort them. Returns the files' folder.
+///
+/// Written by hand rather than through a crate: these are three plain text formats of a
+/// few lines each, and the VTK crates pull in an XML stack for what is `format!` here.
+pub fn write_frames<const D: usize>(
+    dir: &Path,
+    scene: &springbench_core::Scene<D>,
+    run: &RunResult<D>,
+    format: FrameFormat,
+) -> Result<PathBuf, Failure> {
+    use std::fmt::Write as _;
+    let name = match format {
+        FrameFormat::Vtu => "vtu",
+        FrameFormat::Obj => "obj",
+        FrameFormat::Ply => "ply",
+    };
+    let folder = dir.join(name);
+    create_dir(&folder)?;
+    let digits = run.frames.len().to_string().len().max(4);
+    let point =
+        |p: &springbench_core::Vector<D>| -> [f64; 3] { std::array::from_fn(|c| if c < D { p[c] } else { 0.0 }) };
+    let springs = scene.springs();
+    let pinned: Vec<u8> = (0..scene.len()).map(|n| scene.is_pinned(n) as u8).collect();
+    let write = |path: &Path, text: &str| {
+        fs::write(path, text).map_err(|e| Failure::io(&format!("cannot write {}", path.display()), e))
+    };
+    let mut pvd = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n",
+    );
+    for (f, (t, frame)) in run.frame_time.iter().zip(&run.frames).enumerate() {
+        let file = format!("trajectory_{f:0digits$}.{name}");
+        let mut s = String::new();
+        match format {
+            FrameFormat::Vtu => {
+                let _ = writeln!(s, "<?xml version=\"1.0\"?>");
+                let _ = writeln!(s, "<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">");
+                let _ = writeln!(s, "  <UnstructuredGrid>");
+                let _ = writeln!(
+                    s,
+                    "    <FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{t}</DataArray></FieldData>"
+                );
+                let _ =
+                    writeln!(s, "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", frame.len(), springs.len());
+                let _ = writeln!(
+                    s,
+                    "      <PointData Scalars=\"pinned\"><DataArray type=\"UInt8\" Name=\"pinned\" format=\"ascii\">"
+                );
+                let _ = writeln!(s, "        {}", pinned.iter().map(|p| p.to_string()).collect::<Vec<_>>().join(" "));
+                let _ = writeln!(s, "      </DataArray></PointData>");
+                let _ =
+                    writeln!(s, "      <Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">");
+                for p in frame {
+                    let [x, y, z] = point(p);
+                    let _ = writeln!(s, "        {x} {y} {z}");
+                }
+                let _ = writeln!(s, "      </DataArray></Points>");
+                let _ = writeln!(s, "      <Cells>");
+                let _ = writeln!(s, "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">");
+                for sp in springs {
+                    let _ = writeln!(s, "          {} {}", sp.i, sp.j);
+                }
+                let _ = writeln!(s, "        </DataArray>");
+                let offsets: Vec<String> = (1..=springs.len()).map(|k| (2 * k).to_string()).collect();
+                let _ = writeln!(
+                    s,
+                    "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">{}</DataArray>",
+                    offsets.join(" ")
+                );
+                // 3 is VTK_LINE.
+                let types = vec!["3"; springs.len()].join(" ");
+                let _ = writeln!(
+                    s,
+                    "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">{types}</DataArray>"
+                );
+                let _ = writeln!(s, "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>");
+                let _ = writeln!(pvd, "    <DataSet timestep=\"{t}\" part=\"0\" file=\"{name}/{file}\"/>");
+            }
+            FrameFormat::Obj => {
+                let _ = writeln!(s, "# springbench {} t = {t} s", run.method);
+                for p in frame {
+                    let [x, y, z] = point(p);
+                    let _ = writeln!(s, "v {x} {y} {z}");
+                }
+                for sp in springs {
+                    let _ = writeln!(s, "l {} {}", sp.i + 1, sp.j + 1);
+                }
+            }
+            FrameFormat::Ply => {
+                let _ = writeln!(s, "ply\nformat ascii 1.0\ncomment springbench {} t = {t} s", run.method);
+                let _ = writeln!(
+                    s,
+                    "element vertex {}\nproperty double x\nproperty double y\nproperty double z",
+                    frame.len()
+                );
+                let _ = writeln!(
+                    s,
+                    "element edge {}\nproperty int vertex1\nproperty int vertex2\nend_header",
+                    springs.len()
+                );
+                for p in frame {
+                    let [x, y, z] = point(p);
+                    let _ = writeln!(s, "{x} {y} {z}");
+                }
+                for sp in springs {
+                    let _ = writeln!(s, "{} {}", sp.i, sp.j);
+                }
+            }
+        }
+        write(&folder.join(&file), &s)?;
+    }
+    if format == FrameFormat::Vtu {
+        pvd += "  </Collection>\n</VTKFile>\n";
+        write(&dir.join("trajectory.pvd"), &pvd)?;
+    }
+    Ok(folder)
+}

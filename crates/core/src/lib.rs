@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod animation;
 pub mod conclusions;
 pub mod energy;
 pub mod equilibrium;

@@ -15,7 +15,8 @@ use crate::scene_args::SceneArgs;
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
     springbench run --method backward-euler --iterations 5 --dt 0.001 --stiffness 1e6 --json\n  \
-    springbench run --method xpbd --iterations 20 --dt 0.01 --out out/xpbd")]
+    springbench run --method xpbd --iterations 20 --dt 0.01 --out out/xpbd\n  \
+    springbench run --dim 3 --out out/rope3d --frames vtu,obj   # open out/rope3d/trajectory.pvd in ParaView")]
 pub struct Args {
     #[command(flatten)]
     method: MethodArgs,
@@ -42,6 +43,10 @@ pub struct Args {
     /// Write trajectory.csv, energy.csv and summary.json into this folder.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// With --out, also write the recorded frames for other tools, comma separated: vtu
+    /// (ParaView time series, DIR/trajectory.pvd + DIR/vtu/), obj, ply (DIR/obj/, DIR/ply/).
+    #[arg(long, value_delimiter = ',', requires = "out")]
+    frames: Vec<crate::output::FrameFormat>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -91,6 +96,9 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
         write_trajectory(&dir.join("trajectory.csv"), &result)?;
         write_energy(&dir.join("energy.csv"), &result)?;
         write_json(&dir.join("summary.json"), &summary)?;
+        for &format in &args.frames {
+            crate::output::write_frames(dir, scene, &result, format)?;
+        }
     }
     if args.json {
         println!("{}", serde_json::to_string(&summary).expect("JSON of plain data"));

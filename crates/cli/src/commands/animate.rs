@@ -1,0 +1,251 @@
+//! `springbench animate`: runs side by side as an animated GIF or PNG (core renders and
+//! encodes; this writes the bytes).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args as ClapArgs;
+use springbench_core::animation::{self, AnimationOptions, Format, PanelSpec};
+use springbench_core::{AnyScene, Scene};
+
+use crate::Failure;
+use crate::scene_args::SceneArgs;
+
+/// Render one run or several side by side (a grid of panels, one per method × iteration
+/// count × time step, each with its label, simulated time and Ek), with the `reference`
+/// motion as a faint grey ghost in each panel, to an animated GIF or PNG (APNG). Ropes in
+/// 2-D are drawn in their plane; 3-D scenes (`--dim 3`, 3-D scene files) through a fixed
+/// orthographic camera, far springs thinner and paler. With no flags: the study's dynamics
+/// (rope, k 1e3, dt 0.01, every method at its middle iteration count, the reference among
+/// them) to out/dynamics.gif. Same inputs, same bytes.
+#[derive(ClapArgs, Debug)]
+#[command(after_help = "Examples:\n  \
+    springbench animate --out docs                              # docs/dynamics.gif, the study's dynamics\n  \
+    springbench animate --stiffness 1e6 --out out/dynamics-k1e6.gif\n  \
+    springbench animate --methods xpbd,pbd --iterations xpbd=5,20 --dt 0.01,0.001 --format png --out out/xpbd.png\n  \
+    springbench animate --dim 3 --methods backward-euler --speed 0.5 --fps 30 --out out/rope3d.gif")]
+pub struct Args {
+    /// Methods, comma separated [default: the study's seven, the reference among them].
+    #[arg(long, visible_alias = "method", value_delimiter = ',')]
+    methods: Option<Vec<String>>,
+    /// Iteration counts: METHOD=N,N,… for one method (repeatable) or N,N,… for every method
+    /// that takes iterations [default: the study's middle count of each].
+    #[arg(long, value_name = "[METHOD=]N,N")]
+    iterations: Vec<String>,
+    /// Time steps (s), comma separated; one panel per method, count and time step.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_value = "0.01")]
+    dt: Vec<f64>,
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Frames per second of playback (at most 100: GIF delays are centiseconds).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 25.0)]
+    fps: f64,
+    /// Playback duration (s).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
+    duration: f64,
+    /// Simulated seconds per second of playback (0.5 = half speed).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    speed: f64,
+    /// Image size WIDTHxHEIGHT (px) of the whole grid [default: 960x480].
+    #[arg(long, default_value = "960x480")]
+    size: String,
+    /// Panels per row [default: a near 3:2 grid].
+    #[arg(long, allow_negative_numbers = true)]
+    columns: Option<usize>,
+    /// Leave out the reference ghost.
+    #[arg(long)]
+    no_ghost: bool,
+    /// gif or png (animated PNG); comma separated for both [default: from --out's
+    /// extension, else gif].
+    #[arg(long, value_delimiter = ',')]
+    format: Option<Vec<String>>,
+    /// Output file (.gif or .png), or a folder to write dynamics.gif (or .png) into.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Refuse runs of more steps than this (duration × speed / dt) [default: 1e8].
+    #[arg(long, allow_negative_numbers = true)]
+    max_steps: Option<f64>,
+}
+
+/// `WIDTHxHEIGHT`.
+fn parse_size(text: &str) -> Result<(u32, u32), Failure> {
+    let bad = || Failure::input(format!("--size {text}: expected WIDTHxHEIGHT in pixels, e.g. 960x480"));
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    let parse = |s: &str| s.trim().parse::<i64>().map_err(|_| bad());
+    let (w, h) = (parse(w)?, parse(h)?);
+    if w <= 0 || h <= 0 {
+        return Err(Failure::input(format!("--size {text}: width and height must be > 0 pixels")));
+    }
+    Ok((u32::try_from(w).map_err(|_| bad())?, u32::try_from(h).map_err(|_| bad())?))
+}
+
+/// The panels these flags describe (one rule with Python: [`animation::panels`]).
+fn panels(args: &Args) -> Result<Vec<PanelSpec>, Failure> {
+    let mut per_method = BTreeMap::new();
+    let mut all = None;
+    for text in &args.iterations {
+        let (method, counts) = match text.split_once('=') {
+            Some((m, c)) => (Some(m.trim().to_string()), c),
+            None => (None, text.as_str()),
+        };
+        let counts = counts
+            .split(',')
+            .map(|c| {
+                c.trim()
+                    .parse::<usize>()
+                    .map_err(|_| Failure::input(format!("--iterations {text}: `{c}` is not a whole number")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        match method {
+            Some(m) => {
+                per_method.insert(m, counts);
+            }
+            None => all = Some(counts),
+        }
+    }
+    let methods = match &args.methods {
+        Some(m) => m.iter().map(|s| s.trim().to_string()).collect(),
+        None => springbench_core::study_methods().map(|m| m.name.to_string()).collect::<Vec<_>>(),
+    };
+    Ok(animation::panels(&methods, &per_method, all.as_deref(), &args.dt)?)
+}
+
+/// The files to write: (path, format).
+fn targets(args: &Args) -> Result<Vec<(PathBuf, Format)>, Failure> {
+    let extension = args.out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let is_file = matches!(extension.as_deref(), Some("gif" | "png" | "apng"));
+    let formats = match &args.format {
+        Some(list) => list
+            .iter()
+            .map(|f| Format::parse(f).map_err(|_| Failure::input(format!("--format {f}: expected gif or png"))))
+            .collect::<Result<Vec<_>, _>>()?,
+        None if is_file => vec![Format::parse(extension.as_deref().unwrap_or("gif"))?],
+        None => vec![Format::Gif],
+    };
+    Ok(formats
+        .into_iter()
+        .map(|f| {
+            let path = if is_file {
+                args.out.with_extension(f.extension())
+            } else {
+                args.out.join(format!("dynamics.{}", f.extension()))
+            };
+            (path, f)
+        })
+        .collect())
+}
+
+/// Creates the folder and the file now, so an unwritable path is refused (exit 2) before
+/// any simulation.
+fn open(path: &Path) -> Result<std::fs::File, Failure> {
+    let refuse = |e: std::io::Error| Failure::input(format!("--out {}: cannot write there: {e}", path.display()));
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(refuse)?;
+    }
+    std::fs::File::create(path).map_err(refuse)
+}
+
+/// Runs the subcommand.
+pub fn main(args: Args) -> Result<(), Failure> {
+    let (width, height) = parse_size(&args.size)?;
+    let options = AnimationOptions {
+        width,
+        height,
+        fps: args.fps,
+        duration: args.duration,
+        speed: args.speed,
+        columns: args.columns,
+        ghost: !args.no_ghost,
+        format: Format::Gif,
+        limits: crate::scene_args::limits_from(args.scene.max_memory, args.max_steps)?,
+    };
+    options.validate().map_err(|e| Failure::input(flag_names(&e.to_string())))?;
+    let panels = panels(&args)?;
+    let scene = args.scene.load()?;
+    let targets = targets(&args)?;
+    // Every file is opened before any run: a bad path fails at once.
+    let files = targets.iter().map(|(p, _)| open(p)).collect::<Result<Vec<_>, _>>()?;
+    let start = Instant::now();
+    let result = match &scene {
+        AnyScene::Planar(s) => render_all(s, &panels, &options, &targets),
+        AnyScene::Spatial(s) => render_all(s, &panels, &options, &targets),
+    };
+    let encoded = match result {
+        Ok(e) => e,
+        Err(f) => {
+            drop(files);
+            for (p, _) in &targets {
+                let _ = std::fs::remove_file(p);
+            }
+            return Err(f);
+        }
+    };
+    for ((mut file, (path, _)), bytes) in files.into_iter().zip(&targets).zip(&encoded) {
+        use std::io::Write;
+        file.write_all(bytes).map_err(|e| Failure::io(&format!("cannot write {}", path.display()), e))?;
+        eprintln!("springbench: wrote {} ({:.0} kB)", path.display(), bytes.len() as f64 / 1e3);
+    }
+    eprintln!(
+        "springbench: {} panels, {} frames of {}x{} in {:.1} s",
+        panels.len(),
+        options.frame_count(),
+        width,
+        height,
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Core's parameter names as the flags that set them.
+fn flag_names(message: &str) -> String {
+    message
+        .replace("invalid width", "invalid --size width")
+        .replace("invalid height", "invalid --size height")
+        .replace("invalid fps", "invalid --fps")
+        .replace("invalid duration", "invalid --duration")
+        .replace("invalid speed", "invalid --speed")
+        .replace("invalid columns", "invalid --columns")
+}
+
+fn render_all<const D: usize>(
+    scene: &Scene<D>,
+    panels: &[PanelSpec],
+    options: &AnimationOptions,
+    targets: &[(PathBuf, Format)],
+) -> Result<Vec<Vec<u8>>, Failure> {
+    let seconds = options.simulated_seconds();
+    for p in panels {
+        let run = springbench_core::RunOptions { horizon: seconds, limits: options.limits, ..Default::default() };
+        run.check_limits(scene, p.time_step)?;
+    }
+    let (columns, rows) = options.grid(panels.len());
+    if options.width as usize / columns < 48 || options.height as usize / rows < 48 {
+        return Err(Failure::input(format!(
+            "--size {}x{}: too small for {} panels in {columns} columns and {rows} rows (48 px each at least)",
+            options.width,
+            options.height,
+            panels.len()
+        )));
+    }
+    let (tracks, reference) = animation::tracks(scene, panels, options)?;
+    let mut out = Vec::new();
+    for (_, format) in targets {
+        let bar = crate::output::progress_bar(&format!(
+            "animate {} {{bar:40}} {{pos}}/{{len}} frames, {{elapsed}} elapsed, ~{{eta}} left",
+            format.extension()
+        ));
+        let progress = |done: usize, total: usize| {
+            if let Some(bar) = &bar {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            }
+        };
+        let options = AnimationOptions { format: *format, ..options.clone() };
+        out.push(animation::render(scene, &tracks, reference.as_ref(), &options, &progress)?);
+        if let Some(bar) = &bar {
+            bar.finish_and_clear();
+        }
+    }
+    Ok(out)
+}

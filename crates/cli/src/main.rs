@@ -5,6 +5,7 @@ mod charts;
 mod commands;
 mod html;
 mod output;
+mod player;
 mod scene_args;
 
 use std::process::ExitCode;

@@ -73,7 +73,9 @@ fn assert_report(dir: &Path, ks: &[&str]) -> (String, String) {
     let stems = chart_stems(ks);
     assert_eq!(html.matches("src=\"data:image/png;base64,").count(), stems.len());
     assert_eq!(html.matches("src=\"").count(), stems.len(), "only embedded images");
-    assert!(!html.contains("href=\"http") && !html.contains("<link") && !html.contains("<script"));
+    // Inline scripts only (the player, the table): nothing fetched.
+    assert!(!html.contains("href=\"http") && !html.contains("<link") && !html.contains("<script src"));
+    assert!(!html.contains("http://") && !html.contains("https://") && !html.contains("fetch("));
     for stem in &stems {
         assert!(md.contains(&format!("]({stem}.png)")), "report.md lacks {stem}.png");
     }

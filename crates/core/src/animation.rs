@@ -380,9 +380,9 @@ pub fn animate<const D: usize>(
     render(scene, &tracks, reference.as_ref(), options, progress)
 }
 
-/// A 2-D drawing position of a point: the plane itself for `D = 2`; for `D = 3` a fixed
-/// orthographic camera 35° round y and 25° above, with the depth towards the camera.
-fn project<const D: usize>(p: &Vector<D>) -> (f64, f64, f64) {
+/// A 2-D drawing position of a point and its depth: the plane itself for `D = 2`; for
+/// `D = 3` a fixed orthographic camera 35° round y and 25° above, the depth towards it.
+pub fn project<const D: usize>(p: &Vector<D>) -> (f64, f64, f64) {
     if D < 3 {
         return (p[0], if D > 1 { p[1] } else { 0.0 }, 0.0);
     }

@@ -36,9 +36,15 @@ pub(crate) fn scene_at(rows: &[SweepRow], options: &ChartOptions, k: f64) -> Res
 }
 
 /// The methods re-run for the dynamics and rest-shape charts (the sweep's, minus the
-/// reference, which is drawn on its own).
-pub(crate) fn rerun_methods(style: &Style) -> Vec<String> {
-    style.methods().iter().filter(|m| m.as_str() != "reference").cloned().collect()
+/// reference, which is drawn on its own), with their iteration counts
+/// ([`dynamics_iterations`]).
+pub(crate) fn rerun_methods(rows: &[SweepRow], style: &Style) -> Vec<(String, Option<usize>)> {
+    style
+        .methods()
+        .iter()
+        .filter(|m| m.as_str() != "reference")
+        .map(|m| (m.clone(), dynamics_iterations(rows, m)))
+        .collect()
 }
 
 /// One recorded run.
@@ -81,7 +87,7 @@ fn trace<const D: usize>(
 #[allow(clippy::type_complexity)]
 fn traces<const D: usize>(
     scene: &Scene<D>,
-    methods: &[String],
+    methods: &[(String, Option<usize>)],
     dt: f64,
     seconds: f64,
 ) -> Result<(Trace, Vec<Trace>, Vec<(String, String)>), Failure> {
@@ -90,8 +96,8 @@ fn traces<const D: usize>(
     let reference = trace(scene, "reference", None, dt, seconds, rest).map_err(Failure::input)?;
     let mut out = Vec::new();
     let mut failed = Vec::new();
-    for m in methods {
-        let it = dynamics_iterations(m);
+    for (m, it) in methods {
+        let it = *it;
         match trace(scene, m, it, dt, seconds, rest) {
             Ok(t) => out.push(t),
             Err(e) => failed.push((series_label(m, it), e)),
@@ -113,7 +119,7 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
         return Err(Failure::input(format!("dynamics charts: {seconds} s at dt {dt} s is more than 2e6 steps")));
     }
     let scene = scene_at(rows, options, k)?;
-    let methods = rerun_methods(style);
+    let methods = rerun_methods(rows, style);
     let (nodes, (reference, traces, failed)) = match &scene {
         AnyScene::Planar(s) => (s.len(), traces(s, &methods, dt, seconds)?),
         AnyScene::Spatial(s) => (s.len(), traces(s, &methods, dt, seconds)?),

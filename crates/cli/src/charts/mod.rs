@@ -3,7 +3,7 @@
 //! SVG. Colours are fixed per method and markers per iteration count across every chart.
 
 mod cost;
-mod dynamics;
+pub(crate) mod dynamics;
 pub mod plot;
 mod shapes;
 pub mod stability;
@@ -126,11 +126,18 @@ impl Built {
     }
 }
 
-/// The iteration count of the dynamics and rest-shape runs: the study's middle count from
-/// the registry (xpbd 20, fast mass-spring 30, ADMM 20, PBD 20, backward Euler 5), the
-/// method's default for other methods with iterations, `None` for methods without.
-pub fn dynamics_iterations(method: &str) -> Option<usize> {
-    method_info(method).ok()?.study_middle_iterations()
+/// The iteration count of the dynamics and rest-shape runs: the middle of the counts the
+/// sweep ran `method` with (so a sweep over 3 and 7 shows 7, not the study's 20), else the
+/// study's middle count from the registry (xpbd 20, fast mass-spring 30, ADMM 20, PBD 20,
+/// backward Euler 5) or the method's default; `None` for methods without iterations.
+pub fn dynamics_iterations(rows: &[SweepRow], method: &str) -> Option<usize> {
+    let info = method_info(method).ok()?;
+    info.default_iterations()?;
+    let mut counts: Vec<usize> = rows.iter().filter(|r| r.method == method).filter_map(|r| r.iterations).collect();
+    counts.sort_unstable();
+    counts.dedup();
+    // The same "middle" as the registry's study_middle_iterations: the upper of two.
+    counts.get(counts.len() / 2).copied().or_else(|| info.study_middle_iterations())
 }
 
 /// Colours and markers shared by every chart of one sweep.
@@ -177,7 +184,7 @@ impl Style {
             }
         }
         for m in &methods {
-            counts.extend(dynamics_iterations(m));
+            counts.extend(dynamics_iterations(rows, m));
         }
         counts.sort_unstable();
         counts.dedup();

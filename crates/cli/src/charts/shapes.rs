@@ -10,7 +10,7 @@ use springbench_core::{AnyScene, Scene, build_integrator, equilibrium};
 use super::dynamics::{options_for, rerun_methods, scene_at};
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel};
 use super::static_error::FLOOR_M;
-use super::{Built, ChartOptions, Style, dynamics_iterations, log_range, series_label, short, stiffnesses};
+use super::{Built, ChartOptions, Style, log_range, series_label, short, stiffnesses};
 use crate::Failure;
 
 struct Shape2 {
@@ -33,12 +33,12 @@ fn xy<const D: usize>(p: &springbench_core::Vector<D>) -> (f64, f64) {
     (p[0], if D > 1 { p[1] } else { 0.0 })
 }
 
-fn shapes<const D: usize>(scene: &Scene<D>, methods: &[String], dt: f64) -> Result<Shapes, Failure> {
+fn shapes<const D: usize>(scene: &Scene<D>, methods: &[(String, Option<usize>)], dt: f64) -> Result<Shapes, Failure> {
     let exact = equilibrium(scene)?.positions;
     let mut out = Vec::new();
     let mut failed = Vec::new();
-    for m in methods {
-        let it = dynamics_iterations(m);
+    for (m, it) in methods {
+        let it = *it;
         let label = series_label(m, it);
         let result = build_integrator(m, scene, dt, &options_for(it))
             .and_then(|mut integrator| static_fixed_point(scene, integrator.as_mut(), &exact, 1e-14, 100_000));
@@ -76,7 +76,7 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     if !(dt.is_finite() && dt > 0.0) {
         return Err(Failure::input(format!("rest-shape charts: dt {dt} must be finite and > 0")));
     }
-    let methods = rerun_methods(style);
+    let methods = rerun_methods(rows, style);
     let mut out = Vec::new();
     for k in stiffnesses(rows) {
         let s = match scene_at(rows, options, k)? {

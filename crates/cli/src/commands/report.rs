@@ -57,7 +57,8 @@ pub fn main(args: Args) -> Result<(), Failure> {
         }
         None => None,
     };
-    write_report(&rows, charts.as_deref(), &args.out, &args.csv.display().to_string(), stability.as_ref())?;
+    let dynamics = (!args.no_charts).then_some(&options);
+    write_report(&rows, charts.as_deref(), &args.out, &args.csv.display().to_string(), stability.as_ref(), dynamics)?;
     eprintln!(
         "springbench: wrote {} and {}{}",
         args.out.join("report.html").display(),
@@ -68,21 +69,27 @@ pub fn main(args: Args) -> Result<(), Failure> {
     Ok(())
 }
 
-/// Writes `report.md` and `report.html` into `dir` (charts, if any, already there).
+/// Writes `report.md` and `report.html` into `dir` (charts, if any, already there);
+/// with `dynamics`, report.html gets the player of the dynamics runs.
 pub fn write_report(
     rows: &[SweepRow],
     charts: Option<&[Chart]>,
     dir: &Path,
     source: &str,
     stability: Option<&super::stability_report::Section>,
+    dynamics: Option<&crate::charts::ChartOptions>,
 ) -> Result<(), Failure> {
     let mut md = markdown(rows, charts, source);
-    let mut html = html(rows, charts, dir, source)?;
+    // The header line goes under the title.
+    let title_end = md.find('\n').map_or(md.len(), |i| i + 1);
+    md.insert_str(title_end, &format!("\n{}\n", crate::player::header_line()));
+    let player = dynamics.map(|d| crate::player::player(rows, d)).transpose()?;
+    let mut html = html(rows, charts, dir, source, player.as_deref(), stability.is_some())?;
     if let Some(section) = stability {
         md += "\n";
         md += &section.markdown;
         let end = html.rfind("</body>").unwrap_or(html.len());
-        html.insert_str(end, &section.html);
+        html.insert_str(end, &format!("<div id=\"stability\">{}</div>", section.html));
     }
     let write = |name: &str, text: &str| {
         let path = dir.join(name);
@@ -335,20 +342,47 @@ fn badge(v: Verdict) -> String {
     format!("<span class=\"v {}\">{}</span>", verdict_class(v), esc(verdict_mark(v)))
 }
 
-fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -> Result<String, Failure> {
+fn html(
+    rows: &[SweepRow],
+    charts: Option<&[Chart]>,
+    dir: &Path,
+    source: &str,
+    player: Option<&str>,
+    stability: bool,
+) -> Result<String, Failure> {
     let measure = default_measure(rows);
     let conclusions = check_all(rows);
     let mut s = String::new();
     let _ = writeln!(
         s,
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>springbench report</title>\
-         <style>{CSS}</style></head><body>\n<h1>springbench report</h1>\n<p class=\"small\">From <code>{}</code>. {}</p>",
+         <style>{CSS}{}</style></head><body>\n<h1>springbench report</h1>\n<p class=\"small\" id=\"run-info\">{}</p>\n\
+         <p class=\"small\">From <code>{}</code>. {}</p>",
+        crate::player::CSS,
+        esc(&crate::player::header_line()),
         esc(source),
         esc(&summary(rows).join("; "))
     );
+    // The table of contents: every section has an anchor.
+    let mut toc = vec![("conclusions", "The study's conclusions, checked")];
+    if player.is_some() {
+        toc.push(("dynamics", "Dynamics (player)"));
+    }
+    if charts.is_some() {
+        toc.push(("charts", "Charts"));
+    }
+    toc.extend([("diverged", "Diverged runs"), ("table", "Table")]);
+    if stability {
+        toc.push(("stability", "Stability"));
+    }
     let _ = writeln!(
         s,
-        "<h2>The study's conclusions, checked</h2>\n<p class=\"small\">Static accuracy is read from <code>{}</code>: {}. {}</p>",
+        "<nav id=\"toc\"><b>Contents</b><ol>{}</ol></nav>",
+        toc.iter().map(|(id, t)| format!("<li><a href=\"#{id}\">{}</a></li>", esc(t))).collect::<String>()
+    );
+    let _ = writeln!(
+        s,
+        "<h2 id=\"conclusions\">The study's conclusions, checked</h2>\n<p class=\"small\">Static accuracy is read from <code>{}</code>: {}. {}</p>",
         measure.column(),
         esc(measure.explain()),
         esc(&rules_text())
@@ -396,8 +430,11 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
         );
     }
     let _ = writeln!(s, "</table>");
+    if let Some(player) = player {
+        s += player;
+    }
     if let Some(charts) = charts {
-        let _ = writeln!(s, "<h2>Charts</h2>");
+        let _ = writeln!(s, "<h2 id=\"charts\">Charts</h2>");
         for c in charts {
             let path = c.png(dir);
             let bytes =
@@ -412,7 +449,7 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
             );
         }
     }
-    let _ = writeln!(s, "<h2>Diverged runs</h2>");
+    let _ = writeln!(s, "<h2 id=\"diverged\">Diverged runs</h2>");
     let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == OutcomeKind::Diverged).collect();
     if diverged.is_empty() {
         let _ = writeln!(s, "<p>None.</p>");
@@ -430,12 +467,15 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
     }
     let _ = write!(
         s,
-        "<h2>Table</h2>\n<p class=\"small\">Selected columns; every column is in <code>sweep.csv</code>.</p>\n<table><tr>"
+        "<h2 id=\"table\">Table</h2>\n<p class=\"small\">Selected columns; every column is in <code>sweep.csv</code>. \
+         Click a column's header to sort by it (again to reverse); type to keep the rows that contain every word.</p>\n\
+         <p><input id=\"table-filter\" type=\"search\" placeholder=\"filter rows, e.g. xpbd diverged\" size=\"40\"></p>\n\
+         <div class=\"scroll\"><table id=\"sweep-table\" class=\"sortable\"><thead><tr>"
     );
     for h in TABLE_HEADER {
         let _ = write!(s, "<th>{}</th>", esc(h));
     }
-    let _ = writeln!(s, "</tr>");
+    let _ = writeln!(s, "</tr></thead><tbody>");
     for r in rows {
         let class = if r.outcome == OutcomeKind::Diverged { " class=\"diverged\"" } else { "" };
         let _ = writeln!(
@@ -444,6 +484,6 @@ fn html(rows: &[SweepRow], charts: Option<&[Chart]>, dir: &Path, source: &str) -
             table_row(r).iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>()
         );
     }
-    let _ = writeln!(s, "</table>\n</body></html>");
+    let _ = writeln!(s, "</tbody></table></div>\n<script>{}</script>\n</body></html>", crate::player::TABLE_JS);
     Ok(s)
 }

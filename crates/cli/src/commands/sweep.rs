@@ -71,6 +71,17 @@ pub struct Args {
     /// only.
     #[arg(long)]
     no_charts: bool,
+    /// Stiffness of the dynamics charts' and the report player's runs (N/m) [default: 1e3
+    /// if the grid has it, else its first stiffness].
+    #[arg(long, allow_negative_numbers = true)]
+    dynamics_stiffness: Option<f64>,
+    /// Time step of the dynamics and rest-shape runs (s) [default: 0.01 if the grid has it,
+    /// else its middle time step].
+    #[arg(long, allow_negative_numbers = true)]
+    dynamics_dt: Option<f64>,
+    /// Simulated time shown by the dynamics charts and the player (s) [default: 5].
+    #[arg(long, allow_negative_numbers = true)]
+    dynamics_seconds: Option<f64>,
     /// Refuse runs of more steps than this (horizon / dt) [default: 1e8].
     #[arg(long, allow_negative_numbers = true)]
     max_steps: Option<f64>,
@@ -143,6 +154,18 @@ impl Args {
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let grid = args.grid()?;
+    // Checked before the sweep runs, with the flag's name.
+    for (name, v) in [
+        ("--dynamics-stiffness", args.dynamics_stiffness),
+        ("--dynamics-dt", args.dynamics_dt),
+        ("--dynamics-seconds", args.dynamics_seconds),
+    ] {
+        if let Some(v) = v
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(Failure::input(format!("{name} {v}: must be finite and > 0")));
+        }
+    }
     let scene = args.scene.as_deref().map(crate::scene_args::load_scene_file).transpose()?;
     create_dir(&args.out)?;
     let bar = crate::output::progress_bar("sweep {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
@@ -172,21 +195,18 @@ pub fn main(args: Args) -> Result<(), Failure> {
     );
     // The charts and the report. Dynamics at the study's k = 1e3 and dt = 0.01 when the
     // grid has them, otherwise at its first stiffness and middle time step.
-    let charts = if args.no_charts {
-        None
-    } else {
-        let k = if grid.stiffnesses.contains(&1e3) { 1e3 } else { grid.stiffnesses[0] };
-        let dt = if grid.time_steps.contains(&0.01) { 0.01 } else { grid.time_steps[grid.time_steps.len() / 2] };
-        let options = crate::charts::ChartOptions {
-            dynamics_stiffness: k,
-            dynamics_dt: dt,
-            dynamics_seconds: 5.0,
-            scene: scene.clone(),
-        };
-        Some(crate::charts::render_all(&rows, &args.out, &options)?)
+    let k = if grid.stiffnesses.contains(&1e3) { 1e3 } else { grid.stiffnesses[0] };
+    let dt = if grid.time_steps.contains(&0.01) { 0.01 } else { grid.time_steps[grid.time_steps.len() / 2] };
+    let options = crate::charts::ChartOptions {
+        dynamics_stiffness: args.dynamics_stiffness.unwrap_or(k),
+        dynamics_dt: args.dynamics_dt.unwrap_or(dt),
+        dynamics_seconds: args.dynamics_seconds.unwrap_or(5.0),
+        scene: scene.clone(),
     };
+    let charts = if args.no_charts { None } else { Some(crate::charts::render_all(&rows, &args.out, &options)?) };
     let source = args.out.join("sweep.csv").display().to_string();
-    super::report::write_report(&rows, charts.as_deref(), &args.out, &source, None)?;
+    let dynamics = (!args.no_charts).then_some(&options);
+    super::report::write_report(&rows, charts.as_deref(), &args.out, &source, None, dynamics)?;
     eprintln!(
         "springbench: wrote {}report.html and report.md to {}",
         charts.as_ref().map_or(String::new(), |c| format!("{} charts (PNG and SVG), ", c.len())),

@@ -48,7 +48,7 @@ pub struct Args {
     #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     speed: f64,
     /// Image size WIDTHxHEIGHT (px) of the whole grid [default: 960x480].
-    #[arg(long, default_value = "960x480")]
+    #[arg(long, default_value = "960x480", allow_hyphen_values = true)]
     size: String,
     /// Panels per row [default: a near 3:2 grid].
     #[arg(long, allow_negative_numbers = true)]

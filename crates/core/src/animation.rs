@@ -394,6 +394,9 @@ pub fn project<const D: usize>(p: &Vector<D>) -> (f64, f64, f64) {
     (sx, sy, depth)
 }
 
+/// A spring to draw: (depth, one end, the other end) in pixels.
+type Segment = (f64, (f64, f64), (f64, f64));
+
 /// An RGB canvas with anti-aliased drawing.
 struct Canvas {
     width: usize,
@@ -460,8 +463,7 @@ impl Canvas {
         &mut self,
         font: &FontRef<'_>,
         size: f32,
-        x: f64,
-        y: f64,
+        (x, y): (f64, f64),
         text: &str,
         color: [u8; 3],
         clip: (i64, i64, i64, i64),
@@ -625,7 +627,7 @@ pub fn render<const D: usize>(
                                 color: [u8; 3],
                                 width: f64,
                                 alpha: f32| {
-                let mut order: Vec<(f64, (f64, f64), (f64, f64))> = springs
+                let mut order: Vec<Segment> = springs
                     .iter()
                     .map(|&(i, j)| {
                         let ((a, da), (b, db)) = (to_px(&positions[i]), to_px(&positions[j]));
@@ -658,13 +660,13 @@ pub fn render<const D: usize>(
                     canvas.line((x, y), (x, y), 2.0 * r, if pinned.contains(&n) { TEXT } else { color }, 1.0, clip);
                 }
             }
-            canvas.text(&font, font_size, ox + 8.0, oy + font_size as f64 * 1.2, &track.label, color, clip);
+            canvas.text(&font, font_size, (ox + 8.0, oy + font_size as f64 * 1.2), &track.label, color, clip);
             let shown = track.shown_time(t);
             let status = match track.diverged_at {
                 Some(at) if t >= at => (format!("diverged at t = {at:.2} s"), RED),
                 _ => (format!("t = {shown:.2} s   Ek = {} J", sci(track.kinetic_at(shown))), TEXT),
             };
-            canvas.text(&font, font_size * 0.9, ox + 8.0, oy + font_size as f64 * 2.35, &status.0, status.1, clip);
+            canvas.text(&font, font_size * 0.9, (ox + 8.0, oy + font_size as f64 * 2.35), &status.0, status.1, clip);
         }
         let pixels = canvas
             .pixels

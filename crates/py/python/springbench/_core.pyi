@@ -370,3 +370,30 @@ def sweep(
     so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
     column is NaN (its pandas column stays float64), of a text column (`divergence`)
     None. Raises OptionError for an invalid grid."""
+
+def animate(
+    path: _Path,
+    scene: Optional[Scene] = None,
+    methods: Optional[Sequence[str]] = None,
+    iterations: Optional[Mapping[str, Sequence[int]]] = None,
+    time_steps: Optional[Sequence[float]] = None,
+    fps: float = 25.0,
+    duration: float = 5.0,
+    speed: float = 1.0,
+    width: int = 960,
+    height: int = 480,
+    columns: Optional[int] = None,
+    ghost: bool = True,
+    format: Optional[str] = None,
+) -> str:
+    """Renders runs side by side like `springbench animate` (GIL released) and writes
+    them to `path` (.gif or .png: an animated GIF or APNG), returning the path as a
+    str. One panel per method × iteration count × time step, each with its label,
+    simulated time and Ek, the reference motion a grey ghost in each (`ghost`).
+    `scene` (None: the study's rope, k = 1e3 N/m); `methods` (None: the study's seven,
+    the reference among them); `iterations` {method: [counts]} (None: the study's middle
+    count of each); `time_steps` (s, None: [0.01]); `fps` (<= 100), `duration` (s of
+    playback), `speed` (simulated s per s), `width` and `height` (px of the whole grid),
+    `columns` (None: a near 3:2 grid); `format` 'gif' or 'png' (None: from the path's
+    extension). Same inputs, same bytes. Raises OptionError for an invalid argument or
+    a path that cannot be written."""

@@ -67,6 +67,13 @@ fn map_tables_charts_and_report_section() {
     assert!(md.contains("## Stability") && md.contains("stability-backward-euler.png"), "{md}");
     let html = std::fs::read_to_string(dir.join("stability.html")).unwrap();
     assert!(html.contains("data:image/png;base64,"));
+    // Styled like the report, with its header line and the critical time steps.
+    assert!(html.contains("<style>body{") && html.contains("id=\"run-info\">springbench "), "styled page");
+    assert!(
+        html.contains("<h2 id=\"critical-dt\">Critical time steps</h2>") && html.contains("<td>symplectic-euler</td>")
+    );
+    assert!(md.contains("## Critical time steps"), "{md}");
+    assert!(!html.contains("<figcaption>"), "the maps draw their notes; no caption repeats them");
     // Symplectic Euler's critical time step is 2/ω_max to within 5 %.
     let critical = std::fs::read_to_string(dir.join("critical_dt.csv")).unwrap();
     let h: Vec<&str> = critical.lines().next().unwrap().split(',').collect();

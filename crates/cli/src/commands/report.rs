@@ -318,7 +318,8 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String
 // ---------------------------------------------------------------------------------------
 // HTML
 
-const CSS: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1400px;margin:2em auto;\
+/// The report's style sheet (stability.html uses it too, so the pages look alike).
+pub(crate) const CSS: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;max-width:1400px;margin:2em auto;\
 padding:0 1em;color:#222;line-height:1.45}h1,h2{border-bottom:1px solid #ddd;padding-bottom:.2em}\
 .v{font-weight:bold;padding:.1em .45em;border-radius:4px;color:#fff;font-size:.85em}\
 .supported{background:#1b7f3b}.not-supported{background:#b3261e}.mixed{background:#b36b00}.untested{background:#777}\
@@ -439,13 +440,13 @@ fn html(
             let path = c.png(dir);
             let bytes =
                 std::fs::read(&path).map_err(|e| Failure::io(&format!("cannot read chart {}", path.display()), e))?;
+            // No caption under the image: every chart draws its notes itself.
             let _ = writeln!(
                 s,
-                "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\"><figcaption>{}</figcaption></figure>",
+                "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\"></figure>",
                 esc(&c.stem),
                 esc(&c.title),
-                base64(&bytes),
-                esc(&c.caption)
+                base64(&bytes)
             );
         }
     }

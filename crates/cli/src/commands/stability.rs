@@ -151,25 +151,14 @@ pub fn main(args: Args) -> Result<(), Failure> {
     write_json(&args.out.join("stability.json"), &Json { grid: &grid, rows: &rows })?;
     let maps = if args.no_charts { Vec::new() } else { crate::charts::stability::render(&rows, &args.out)? };
     let section = super::stability_report::section(&rows, &maps, &args.out)?;
-    let write = |name: &str, text: &str| {
-        let path = args.out.join(name);
-        std::fs::write(&path, text).map_err(|e| Failure::io(&format!("cannot write {}", path.display()), e))
-    };
-    write("stability.md", &format!("# springbench stability map\n\n{}", section.markdown))?;
-    write(
-        "stability.html",
-        &format!(
-            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>springbench stability</title></head><body>\n{}</body></html>\n",
-            section.html
-        ),
-    )?;
     eprintln!(
         "springbench: {} runs in {:.1} s; wrote {}",
         rows.len(),
         start.elapsed().as_secs_f64(),
         args.out.join("stability.csv").display()
     );
-    if args.critical_dt {
+    // Bisected before the pages are written, so that they hold its results too.
+    let critical = if args.critical_dt {
         let start = Instant::now();
         let critical = critical_time_steps(&grid, args.critical_steps)?;
         write_csv(&args.out.join("critical_dt.csv"), &critical)?;
@@ -179,7 +168,84 @@ pub fn main(args: Args) -> Result<(), Failure> {
             start.elapsed().as_secs_f64(),
             args.out.join("critical_dt.csv").display()
         );
-    }
+        Some(critical)
+    } else {
+        None
+    };
+    let (critical_md, critical_html) = critical.as_deref().map_or((String::new(), String::new()), critical_section);
+    let write = |name: &str, text: &str| {
+        let path = args.out.join(name);
+        std::fs::write(&path, text).map_err(|e| Failure::io(&format!("cannot write {}", path.display()), e))
+    };
+    let header = crate::player::header_line();
+    write("stability.md", &format!("# springbench stability map\n\n{header}\n\n{}{critical_md}", section.markdown))?;
+    // Styled like report.html (its style sheet), with the same header line.
+    write(
+        "stability.html",
+        &format!(
+            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>springbench stability</title>\
+             <style>{}{}</style></head><body>\n<h1>springbench stability map</h1>\n<p class=\"small\" id=\"run-info\">{}</p>\n\
+             {}{critical_html}</body></html>\n",
+            super::report::CSS,
+            crate::player::CSS,
+            crate::html::esc(&header),
+            section.html
+        ),
+    )?;
     crate::output::remove_stale_charts(&args.out)?;
     Ok(())
+}
+
+/// The critical time steps as a Markdown and an HTML table.
+fn critical_section(rows: &[springbench_core::stability::CriticalRow]) -> (String, String) {
+    use std::fmt::Write as _;
+    let header = [
+        "method",
+        "iterations",
+        "stiffness (N/m)",
+        "critical dt (s)",
+        "largest stable dt (s)",
+        "2/ω_max (s)",
+        "ratio",
+        "runs",
+    ];
+    let intro = "Critical time step of every (method, stiffness, iterations) from the scene's initial state, by \
+                 bisection in log dt (critical_dt.csv): the geometric mean of the largest stable and the smallest \
+                 diverging dt; – where nothing in range diverged. Ratio: to the explicit limit 2/ω_max.";
+    let fmt = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.3e}"));
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.method.clone(),
+                r.iterations.map_or("–".into(), |n| n.to_string()),
+                crate::charts::short(r.stiffness_n_per_m),
+                fmt(r.critical_dt_s),
+                fmt(Some(r.stable_dt_s)),
+                fmt(Some(r.explicit_limit_dt_s)),
+                r.ratio_to_explicit_limit.map_or("–".into(), |v| format!("{v:.3}")),
+                r.runs.to_string(),
+            ]
+        })
+        .collect();
+    let mut md = format!(
+        "\n## Critical time steps\n\n{intro}\n\n| {} |\n|{}\n",
+        header.join(" | "),
+        "---|".repeat(header.len())
+    );
+    let mut html = format!(
+        "<h2 id=\"critical-dt\">Critical time steps</h2>\n<p class=\"small\">{}</p>\n<div class=\"scroll\"><table><thead><tr>{}</tr></thead><tbody>\n",
+        crate::html::esc(intro),
+        header.iter().map(|h| format!("<th>{}</th>", crate::html::esc(h))).collect::<String>()
+    );
+    for row in &table {
+        let _ = writeln!(md, "| {} |", row.join(" | "));
+        let _ = writeln!(
+            html,
+            "<tr>{}</tr>",
+            row.iter().map(|c| format!("<td>{}</td>", crate::html::esc(c))).collect::<String>()
+        );
+    }
+    html += "</tbody></table></div>\n";
+    (md, html)
 }

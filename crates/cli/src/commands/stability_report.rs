@@ -83,13 +83,13 @@ pub fn section(rows: &[StabilityRow], charts: &[Chart], dir: &Path) -> Result<Se
         let path = c.png(dir);
         let bytes =
             std::fs::read(&path).map_err(|e| Failure::io(&format!("cannot read chart {}", path.display()), e))?;
+        // No caption under the image: every map draws its notes itself.
         let _ = writeln!(
             html,
-            "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\"><figcaption>{}</figcaption></figure>",
+            "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\"></figure>",
             esc(&c.stem),
             esc(&c.title),
-            base64(&bytes),
-            esc(&c.caption)
+            base64(&bytes)
         );
     }
     Ok(Section { markdown: md, html })

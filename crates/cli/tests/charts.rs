@@ -254,3 +254,41 @@ fn chart_and_report_refuse_bad_input() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dynamics-dt"));
 }
+
+/// The dynamics charts and the report's player re-run each method at the middle of the
+/// sweep's own counts (xpbd 3 and 7 → 7, not the study's 20), at sweep's --dynamics-*
+/// flags; a bad flag is refused before the sweep runs.
+#[test]
+fn dynamics_use_the_sweeps_iteration_counts_and_flags() {
+    let dir = temp_dir("dyn-counts");
+    let args = [
+        "sweep",
+        "--methods",
+        "xpbd,reference",
+        "--iterations",
+        "xpbd=3,7",
+        "--dt",
+        "0.01",
+        "--stiffness",
+        "1e3",
+        "--horizon",
+        "3",
+        "--reference-window",
+        "1",
+        "--dynamics-dt",
+        "0.005",
+        "--dynamics-seconds",
+        "1",
+    ];
+    springbench(&args, &dir);
+    let ek = std::fs::read_to_string(dir.join("dynamics-ek.svg")).unwrap();
+    assert!(ek.contains("xpbd 7 it") && !ek.contains("xpbd 20 it"), "the sweep's middle count");
+    assert!(ek.contains("dt = 0.005 s"), "--dynamics-dt reached the chart");
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("id=\"player\"") && html.contains("\"label\":\"xpbd 7 it\""), "the player's run");
+    assert!(html.contains("<nav id=\"toc\">") && html.contains("id=\"run-info\">springbench "), "contents, header");
+    assert!(!html.contains("<figcaption>"), "charts draw their notes; no caption repeats them");
+    let o = Command::new(binary()).args(["sweep", "--dynamics-dt", "0"]).arg("--out").arg(&dir).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--dynamics-dt 0"));
+}

@@ -27,8 +27,13 @@ fn count(field: &str, v: &Int) -> PyResult<usize> {
 /// extension). Same inputs, same bytes. Raises OptionError for an invalid argument or
 /// a path that cannot be written.
 #[pyfunction]
-#[pyo3(signature = (path, scene=None, methods=None, iterations=None, time_steps=None, fps=25.0, duration=5.0,
-    speed=1.0, width=Int::new(960), height=Int::new(480), columns=None, ghost=true, format=None))]
+// The defaults of `Int` arguments are expressions, which pyo3 would show as `...`, so the
+// signature `help()` and stubtest read is spelled out.
+#[pyo3(
+    signature = (path, scene=None, methods=None, iterations=None, time_steps=None, fps=25.0, duration=5.0,
+        speed=1.0, width=Int::new(960), height=Int::new(480), columns=None, ghost=true, format=None),
+    text_signature = "(path, scene=None, methods=None, iterations=None, time_steps=None, fps=25.0, duration=5.0, speed=1.0, width=960, height=480, columns=None, ghost=True, format=None)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn animate(
     py: Python<'_>,

@@ -23,6 +23,7 @@ __all__ = [
     "Simulation",
     "SolverError",
     "SpringbenchError",
+    "animate",
     "equilibrium",
     "methods",
     "run",

@@ -153,7 +153,7 @@ def test_scene_error_attributes_from_core():
         (dict(total_mass=0.0), "rope.total_mass = 0"),
         (dict(pinned=[0, 10]), "rope.pinned = 10: node index out of range (the rope has 10 nodes)"),
         (dict(pinned=[-1]), "rope.pinned = -1"),
-        (dict(gravity=float("inf")), "rope.gravity = inf: must be finite"),
+        (dict(gravity=float("inf")), "rope.gravity = inf: a magnitude (pointing to −y) must be finite"),
         (dict(dim=4), "dimension = 4: must be 2 or 3"),
     ],
 )

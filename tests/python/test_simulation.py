@@ -136,7 +136,8 @@ def test_option_value_types():
 
 def test_divergence_raises_solver_error_and_keeps_last_good_state():
     sim = sb.Simulation(sb.Scene.rope(stiffness=1e6), "symplectic-euler", dt=0.1)
-    with pytest.raises(sb.SolverError, match="diverged at t = .* s: non-finite state"):
+    # The energy bound (README: "It diverges when …") stops it before the state overflows.
+    with pytest.raises(sb.SolverError, match="diverged at t = .* s: energy above blow-up bound"):
         sim.step(100_000)
     assert isinstance(sb.SolverError("x"), RuntimeError)
     assert 0 < sim.steps < 100_000

@@ -272,6 +272,7 @@ impl PyRunResult {
         d.set_item("positions_m", positions_list(py, s)?)?;
         d.set_item("error_max_m", s.error_max_m)?;
         d.set_item("error_rms_m", s.error_rms_m)?;
+        d.set_item("equilibrium_error", &s.equilibrium_error)?;
         d.set_item("mean_iterations", s.mean_iterations)?;
         d.set_item("max_residual", s.max_residual)?;
         d.set_item("max_violation_m", s.max_violation_m)?;

@@ -15,7 +15,8 @@ import springbench as sb
 
 SUMMARY_FIELDS = [
     "method", "time_step_s", "iterations", "steps", "simulated_s", "outcome", "diverged_at_s", "divergence",
-    "time_to_rest_s", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "mean_iterations",
+    "time_to_rest_s", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "equilibrium_error",
+    "mean_iterations",
     "max_residual", "max_violation_m", "wall_s", "wall_per_step_s",
 ]  # fmt: skip
 WALL = {"wall_s", "wall_per_step_s"}
@@ -54,6 +55,10 @@ def test_result_attributes_shapes_and_dtypes():
         if k in NAN_WHEN_MISSING and s[k] is None:
             # An undefined number is NaN as an attribute, null (None) in the JSON summary.
             assert math.isnan(getattr(r, k)), k
+        elif k == "equilibrium_error":
+            # Why there is no exact equilibrium to compare with (None: there is one); the
+            # JSON's field, not an attribute.
+            assert s[k] is None, s[k]
         elif k != "positions_m":
             assert getattr(r, k) == s[k], k
     json.dumps(s)

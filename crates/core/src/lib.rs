@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod animation;
 pub mod builders;
 pub mod conclusions;
 pub mod energy;

@@ -8,6 +8,7 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+mod animate;
 mod convert;
 mod errors;
 mod run;
@@ -53,6 +54,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::stability_map, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::_sweep_context, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::_sweep_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(animate::animate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -7,7 +7,13 @@ use springbench_core::{AnyScene, Limits, Rope};
 use crate::Failure;
 
 /// Reads and validates a scene file; errors name the file.
+///
+/// A builder spec (`cloth`, `block:n=4`, see [`springbench_core::spec`]) given where a file
+/// is expected builds that scene, so `sweep --scene cloth` and `chart --scene cloth` work.
 pub fn load_scene_file(path: &std::path::Path) -> Result<AnyScene, Failure> {
+    if let Some(spec) = path.to_str().filter(|p| springbench_core::spec::is_builder_spec(p) && !path.exists()) {
+        return Ok(springbench_core::spec::build_spec(spec, None, &Limits::default())?);
+    }
     let text = std::fs::read_to_string(path)
         .map_err(|e| Failure::input(format!("cannot read scene file {}: {e}", path.display())))?;
     AnyScene::from_toml_str(&text).map_err(|e| Failure::input(format!("scene file {}: {e}", path.display())))

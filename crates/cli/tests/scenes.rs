@@ -48,3 +48,32 @@ fn bad_specs_are_refused_naming_what_is_wrong() {
         assert!(stderr.contains(needle) && !stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn sweep_and_chart_take_a_spec_where_a_file_was_expected() {
+    let dir = std::env::temp_dir().join(format!("springbench-scenes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = springbench(&[
+        "sweep",
+        "--scene",
+        "cloth:nx=3,ny=3",
+        "--methods",
+        "backward-euler",
+        "--dt",
+        "0.01",
+        "--stiffness",
+        "1e3",
+        "--horizon",
+        "1",
+        "--reference-window",
+        "0",
+        "--no-charts",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let row = csv.lines().nth(1).unwrap();
+    assert!(row.starts_with("backward-euler,") && row.split(',').nth(4) == Some("9"), "{row}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -54,10 +54,10 @@ pub fn build_spec(spec: &str, stiffness: Option<f64>, limits: &Limits) -> Result
             return Err(SceneError::new("scene", other, reason).into());
         }
     };
-    for (k, _) in &pairs {
+    for (k, v) in &pairs {
         if !known.contains(k) {
             let reason = format!("unknown parameter of `{name}` (known: {})", known.join(", "));
-            return Err(SceneError::new(format!("{name}.{k}"), k, reason).into());
+            return Err(SceneError::new(format!("{name}.{k}"), v, reason).into());
         }
     }
     match name {

@@ -69,8 +69,9 @@ pub struct Args {
     /// Skip the static-bias column (saves time on large grids).
     #[arg(long)]
     no_static_bias: bool,
-    /// Sweep this scene file instead of ropes (--stiffness overrides every spring).
-    #[arg(long, value_name = "FILE")]
+    /// Sweep this scene file or builder spec (e.g. `cloth:nx=20`, see `run --help`) instead
+    /// of ropes (--stiffness overrides every spring).
+    #[arg(long, value_name = "FILE|SPEC")]
     scene: Option<PathBuf>,
     /// Worker threads [default: all cores]. Results do not depend on it.
     #[arg(long)]

@@ -3,33 +3,13 @@
 
 mod common;
 
-use common::{iterations, max_distance};
+use common::{iterations, max_distance, rope};
 use springbench::energy::elastic_energy;
-use springbench::{OptionValue, Rope, Scene, State, build_integrator, equilibrium};
+use springbench::{OptionValue, Scene, State, build_integrator, equilibrium};
 
 const DT: f64 = 0.01;
 /// A longer history than the default 5: at k = 1e6 the straight start is far from H₀.
 const HISTORY: i64 = 20;
-
-fn rope(k: f64) -> Scene<2> {
-    Rope { stiffness: k, ..Rope::default() }.build().unwrap()
-}
-
-fn states(scene: &Scene<2>) -> [State<2>; 2] {
-    let initial = State::initial(scene);
-    let mut be =
-        build_integrator("backward-euler", scene, DT, &iterations(50, &[("tolerance", OptionValue::Float(0.0))]))
-            .unwrap();
-    let mid = common::advance(be.as_mut(), &initial, 30);
-    [initial, mid]
-}
-
-fn one_step(method: &str, scene: &Scene<2>, state: &State<2>, o: &springbench::MethodOptions) -> State<2> {
-    let mut it = build_integrator(method, scene, DT, o).unwrap();
-    let mut next = state.clone();
-    it.step(state, &mut next).unwrap();
-    next
-}
 
 /// dt²·G(x) for the step from `state`.
 fn potential(scene: &Scene<2>, state: &State<2>, x: &[springbench::Vector<2>]) -> f64 {
@@ -48,14 +28,19 @@ fn potential(scene: &Scene<2>, state: &State<2>, x: &[springbench::Vector<2>]) -
 fn quasi_newton_converges_to_the_backward_euler_step() {
     for k in [1e3, 1e6] {
         let scene = rope(k);
-        for (name, state) in ["initial", "mid-fall"].iter().zip(states(&scene)) {
-            let exact =
-                one_step("backward-euler", &scene, &state, &iterations(100, &[("tolerance", OptionValue::Float(0.0))]));
+        for (name, state) in ["initial", "mid-fall"].iter().zip(common::initial_and_mid_fall(&scene, DT)) {
+            let exact = common::one_step(
+                "backward-euler",
+                &scene,
+                DT,
+                &state,
+                &iterations(100, &[("tolerance", OptionValue::Float(0.0))]),
+            );
             let errors: Vec<(i64, f64)> = [1, 10, 100, 1000, 3000]
                 .iter()
                 .map(|&n| {
                     let o = iterations(n, &[("history", OptionValue::Int(HISTORY))]);
-                    let x = one_step("quasi-newton", &scene, &state, &o).positions;
+                    let x = common::one_step("quasi-newton", &scene, DT, &state, &o).positions;
                     (n, max_distance(&x, &exact.positions))
                 })
                 .collect();
@@ -69,10 +54,14 @@ fn quasi_newton_converges_to_the_backward_euler_step() {
 fn the_incremental_potential_never_rises_across_iterations() {
     for k in [1e3, 1e6] {
         let scene = rope(k);
-        for state in states(&scene) {
+        for state in common::initial_and_mid_fall(&scene, DT) {
             let values: Vec<f64> = (1..=30)
                 .map(|n| {
-                    potential(&scene, &state, &one_step("quasi-newton", &scene, &state, &iterations(n, &[])).positions)
+                    potential(
+                        &scene,
+                        &state,
+                        &common::one_step("quasi-newton", &scene, DT, &state, &iterations(n, &[])).positions,
+                    )
                 })
                 .collect();
             for w in values.windows(2) {

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{iterations, max_distance};
+use common::{iterations, max_distance, rope};
 use springbench::energy::elastic_energy;
 use springbench::method::vbd::colour_vertices;
 use springbench::run::{RunOptions, run};
@@ -12,38 +12,28 @@ use springbench::{OptionValue, Rope, Scene, State, build_integrator, equilibrium
 
 const DT: f64 = 0.01;
 
-fn rope(k: f64) -> Scene<2> {
-    Rope { stiffness: k, ..Rope::default() }.build().unwrap()
-}
-
-/// The initial state and a mid-fall one (0.3 s of converged backward Euler).
-fn states(scene: &Scene<2>) -> [State<2>; 2] {
-    let initial = State::initial(scene);
-    let mut be =
-        build_integrator("backward-euler", scene, DT, &iterations(50, &[("tolerance", OptionValue::Float(0.0))]))
-            .unwrap();
-    let mid = common::advance(be.as_mut(), &initial, 30);
-    [initial, mid]
-}
-
-fn one_step(method: &str, scene: &Scene<2>, state: &State<2>, o: &springbench::MethodOptions) -> State<2> {
-    let mut it = build_integrator(method, scene, DT, o).unwrap();
-    let mut next = state.clone();
-    it.step(state, &mut next).unwrap();
-    next
-}
-
 #[test]
 fn vbd_converges_to_the_backward_euler_step() {
     for k in [1e3, 1e6] {
         let scene = rope(k);
-        for (name, state) in ["initial", "mid-fall"].iter().zip(states(&scene)) {
-            let exact =
-                one_step("backward-euler", &scene, &state, &iterations(100, &[("tolerance", OptionValue::Float(0.0))]));
+        for (name, state) in ["initial", "mid-fall"].iter().zip(common::initial_and_mid_fall(&scene, DT)) {
+            let exact = common::one_step(
+                "backward-euler",
+                &scene,
+                DT,
+                &state,
+                &iterations(100, &[("tolerance", OptionValue::Float(0.0))]),
+            );
             let errors: Vec<(i64, f64)> = [1, 10, 100, 1000, 20000]
                 .iter()
                 .map(|&n| {
-                    (n, max_distance(&one_step("vbd", &scene, &state, &iterations(n, &[])).positions, &exact.positions))
+                    (
+                        n,
+                        max_distance(
+                            &common::one_step("vbd", &scene, DT, &state, &iterations(n, &[])).positions,
+                            &exact.positions,
+                        ),
+                    )
                 })
                 .collect();
             eprintln!("k = {k:e}, {name}: error against the backward-Euler step by sweeps {errors:?}");
@@ -58,7 +48,7 @@ fn every_vertex_step_lowers_the_incremental_potential() {
     // G(x) = ½‖x − y‖²_M/dt² + E(x); each sweep is a sequence of exact minimisations of a
     // convex upper model restricted to one vertex, so G never rises from sweep to sweep.
     let scene = rope(1e3);
-    let [_, state] = states(&scene);
+    let [_, state] = common::initial_and_mid_fall(&scene, DT);
     let g = |x: &[springbench::Vector<2>]| {
         let y: Vec<_> = (0..scene.len())
             .map(|n| {
@@ -73,7 +63,7 @@ fn every_vertex_step_lowers_the_incremental_potential() {
         inertia / (DT * DT) + elastic_energy(&scene, x)
     };
     let values: Vec<f64> =
-        (1..=40).map(|n| g(&one_step("vbd", &scene, &state, &iterations(n, &[])).positions)).collect();
+        (1..=40).map(|n| g(&common::one_step("vbd", &scene, DT, &state, &iterations(n, &[])).positions)).collect();
     for w in values.windows(2) {
         assert!(w[1] <= w[0] * (1.0 + 1e-14), "G rose: {values:?}");
     }

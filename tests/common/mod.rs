@@ -1,7 +1,7 @@
 //! Fixtures shared by the integration tests.
 #![allow(dead_code)]
 
-use springbench::{Integrator, MethodOptions, OptionValue, Scene, State, Vector, build_integrator};
+use springbench::{Integrator, MethodOptions, OptionValue, Rope, Scene, State, Vector, build_integrator};
 
 /// Options from (name, value) pairs.
 pub fn options(pairs: &[(&str, OptionValue)]) -> MethodOptions {
@@ -44,4 +44,25 @@ pub fn max_distance<const D: usize>(a: &[Vector<D>], b: &[Vector<D>]) -> f64 {
 /// Largest relative stretch max (l − l₀)/l₀ over the springs.
 pub fn max_strain<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
     scene.springs().iter().map(|s| ((x[s.i] - x[s.j]).norm() - s.rest_length) / s.rest_length).fold(0.0, f64::max)
+}
+
+/// The study's rope with stiffness `k` (N/m).
+pub fn rope(k: f64) -> Scene<2> {
+    Rope { stiffness: k, ..Rope::default() }.build().unwrap()
+}
+
+/// The scene's initial state and a mid-fall one (30 steps of converged backward Euler at `dt`).
+pub fn initial_and_mid_fall(scene: &Scene<2>, dt: f64) -> [State<2>; 2] {
+    let initial = State::initial(scene);
+    let mut be = integrator("backward-euler", scene, dt, &iterations(50, &[("tolerance", OptionValue::Float(0.0))]));
+    let mid = advance(be.as_mut(), &initial, 30);
+    [initial, mid]
+}
+
+/// One step of a fresh `method` integrator from `state`.
+pub fn one_step(method: &str, scene: &Scene<2>, dt: f64, state: &State<2>, o: &MethodOptions) -> State<2> {
+    let mut it = integrator(method, scene, dt, o);
+    let mut next = state.clone();
+    it.step(state, &mut next).unwrap();
+    next
 }

@@ -89,14 +89,7 @@ fn panels(args: &Args) -> Result<Vec<PanelSpec>, Failure> {
             Some((m, c)) => (Some(m.trim().to_string()), c),
             None => (None, text.as_str()),
         };
-        let counts = counts
-            .split(',')
-            .map(|c| {
-                c.trim()
-                    .parse::<usize>()
-                    .map_err(|_| Failure::input(format!("--iterations {text}: `{c}` is not a whole number")))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let counts = super::parse_counts(text, counts)?;
         match method {
             Some(m) => {
                 per_method.insert(m, counts);

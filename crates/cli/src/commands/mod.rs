@@ -16,6 +16,19 @@ use springbench_core::{MethodOptions, OptionValue, method_info, set_iterations};
 
 use crate::Failure;
 
+/// The counts `N,N,…` of an `--iterations` flag (`text` is the whole flag value, for the
+/// message).
+pub fn parse_counts(text: &str, counts: &str) -> Result<Vec<usize>, Failure> {
+    counts
+        .split(',')
+        .map(|c| {
+            c.trim()
+                .parse::<usize>()
+                .map_err(|_| Failure::input(format!("--iterations {text}: `{c}` is not a whole number")))
+        })
+        .collect()
+}
+
 /// Method selection shared by `run` and friends.
 #[derive(Args, Debug, Clone)]
 pub struct MethodArgs {

@@ -136,15 +136,7 @@ impl Args {
             let (method, counts) = text
                 .split_once('=')
                 .ok_or_else(|| Failure::input(format!("--iterations {text}: expected METHOD=N,N,…")))?;
-            let counts = counts
-                .split(',')
-                .map(|c| {
-                    c.trim()
-                        .parse::<usize>()
-                        .map_err(|_| Failure::input(format!("--iterations {text}: `{c}` is not a whole number")))
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            iterations.insert(method.trim().to_string(), counts);
+            iterations.insert(method.trim().to_string(), super::parse_counts(text, counts)?);
         }
         if self.nodes.is_some() && self.scene.is_some() {
             return Err(Failure::input("--nodes sizes ropes and cannot be combined with --scene"));

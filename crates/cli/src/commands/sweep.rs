@@ -39,7 +39,7 @@ pub struct Args {
     /// override it; missing fields take the study's values.
     #[arg(long, value_name = "FILE")]
     file: Option<PathBuf>,
-    /// Methods, comma separated [default: all seven].
+    /// Methods, comma separated [default: the study's seven; `springbench methods` lists all].
     #[arg(long, value_delimiter = ',')]
     methods: Option<Vec<String>>,
     /// Iteration counts of one method, METHOD=N,N,… (repeatable) [default: the study's].

@@ -44,21 +44,6 @@ fn color_attrs(attr: &str, c: BackendColor) -> String {
     s
 }
 
-/// Escapes text for an attribute value.
-fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for ch in text.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            _ => out.push(ch),
-        }
-    }
-    out
-}
-
 /// Appends a number given in hundredths ("-.51", "12", "1.5"), with a space before it
 /// unless its minus sign separates it from the previous one.
 fn push_num(d: &mut String, hundredths: i64) {
@@ -153,7 +138,7 @@ impl SvgDoc {
     /// Starts the glyphs of one string: a group with their colour and the text itself.
     pub fn begin_text(&mut self, text: &str, color: BackendColor) {
         self.end_text();
-        let _ = writeln!(self.body, "<g {} aria-label=\"{}\">", color_attrs("fill", color), escape(text));
+        let _ = writeln!(self.body, "<g {} aria-label=\"{}\">", color_attrs("fill", color), crate::html::esc(text));
         self.in_text = true;
     }
 

@@ -29,13 +29,7 @@ fn quasi_newton_converges_to_the_backward_euler_step() {
     for k in [1e3, 1e6] {
         let scene = rope(k);
         for (name, state) in ["initial", "mid-fall"].iter().zip(common::initial_and_mid_fall(&scene, DT)) {
-            let exact = common::one_step(
-                "backward-euler",
-                &scene,
-                DT,
-                &state,
-                &iterations(100, &[("tolerance", OptionValue::Float(0.0))]),
-            );
+            let exact = common::implicit_step(&scene, DT, &state);
             let errors: Vec<(i64, f64)> = [1, 10, 100, 1000, 3000]
                 .iter()
                 .map(|&n| {

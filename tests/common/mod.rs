@@ -66,3 +66,9 @@ pub fn one_step(method: &str, scene: &Scene<2>, dt: f64, state: &State<2>, o: &M
     it.step(state, &mut next).unwrap();
     next
 }
+
+/// The converged backward-Euler step from `state` (100 Newton iterations, tolerance 0): what
+/// iterative methods are measured against.
+pub fn implicit_step(scene: &Scene<2>, dt: f64, state: &State<2>) -> State<2> {
+    one_step("backward-euler", scene, dt, state, &iterations(100, &[("tolerance", OptionValue::Float(0.0))]))
+}

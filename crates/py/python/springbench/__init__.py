@@ -1,7 +1,9 @@
 """springbench: mass-spring integrators for physics-based animation.
 
-Everything is computed by the Rust core (``springbench._core``); this package only
-re-exports it. Units are SI (m, kg, s, N, J), y is up.
+Everything is computed by the Rust core (``springbench._core``); this package
+re-exports it, with peer method names (``springbench.peers``: Newton's and pyPBD's
+solvers) resolved in ``run``, ``sweep``, ``stability_map``, ``animate`` and
+``convergence``. Units are SI (m, kg, s, N, J), y is up.
 
 >>> import springbench as sb
 >>> scene = sb.Scene.rope(stiffness=1e6)
@@ -20,14 +22,12 @@ from ._core import (
     SolverError,
     SpringbenchError,
     __version__,
-    animate,
     equilibrium,
     methods,
     modes,
-    run,
-    stability_map,
-    sweep,
 )
+from . import peers
+from ._front import animate, convergence, run, stability_map, sweep
 
 __all__ = [
     "MethodError",
@@ -40,9 +40,11 @@ __all__ = [
     "SpringbenchError",
     "__version__",
     "animate",
+    "convergence",
     "equilibrium",
     "methods",
     "modes",
+    "peers",
     "run",
     "stability_map",
     "sweep",

@@ -1,0 +1,228 @@
+"""The package's entry points with peer method names resolved (see :mod:`springbench.peers`).
+
+``run``, ``sweep``, ``stability_map`` and ``animate`` are the core's, with every method
+given by a peer's name (``"newton-xpbd"``, ``"pypbd-xpbd"``, …) replaced by its
+bring-your-own-method class. A peer's iteration counts (the sweep's ``iterations`` axis,
+the map's ``iterations`` list, ``run``'s ``iterations``) become its ``iterations`` option,
+one class per count; its other options come from ``peer_options`` ({name: {option:
+value}}; ``run``'s keyword options). Rows of peers carry ``method`` = the peer's name,
+``iterations`` = the count, ``custom`` = True, ``peer`` = its package versions and
+``precision``; rows of ours ``peer`` = "" and ``precision`` = "float64" (whenever a peer is
+in the call; a call without peers returns the core's rows unchanged).
+``convergence`` is new: one step's distance to the converged backward-Euler step
+against the iteration count, for ours and the peers alike.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import _core, peers
+
+__all__ = ["animate", "convergence", "run", "stability_map", "sweep"]
+
+# The label a peer class gets when one call holds several of its counts (rows are relabelled).
+_SEP = "@"
+
+
+def _peer_class(name: str, n: Optional[int], options: Mapping[str, Any], label: Optional[str]) -> type:
+    opts = dict(options)
+    if n is not None:
+        if "iterations" not in peers.PEERS[name]["options"]:
+            raise _core.OptionError(f"peer method `{name}` has no iterations (iterations = {n})")
+        opts["iterations"] = int(n)
+    cls = peers.method(name, **opts)
+    if label is not None:
+        cls.name = label
+    return cls
+
+
+def _expand(
+    methods: Optional[Sequence[Any]],
+    iterations: Optional[Mapping[str, Sequence[int]]],
+    peer_options: Optional[Mapping[str, Mapping[str, Any]]],
+) -> Tuple[Optional[List[Any]], Optional[Dict[str, Sequence[int]]], Dict[str, Tuple[type, Optional[int]]]]:
+    """methods with peer names replaced by classes (one per iteration count), the
+    iterations of ours, and {label: (class, count)} of the peers."""
+    peer_options = dict(peer_options or {})
+    for name in peer_options:
+        if not peers.is_peer(name):
+            raise _core.OptionError(f"peer_options names `{name}`, which is not a peer method ({', '.join(peers.names())})")
+    if methods is None:
+        return None, dict(iterations) if iterations is not None else None, {}
+    ours_iterations = {k: v for k, v in (iterations or {}).items() if not peers.is_peer(k)}
+    out: List[Any] = []
+    labels: Dict[str, Tuple[type, Optional[int]]] = {}
+    for m in methods:
+        if not peers.is_peer(m):
+            out.append(m)
+            continue
+        counts: Sequence[Optional[int]] = list((iterations or {}).get(m, [])) or [None]
+        for n in counts:
+            label = f"{m}{_SEP}{n}" if len(counts) > 1 else None
+            cls = _peer_class(m, n, peer_options.get(m, {}), label)
+            labels[cls.name] = (cls, int(cls.options.get("iterations", 0)) or None)
+            out.append(cls)
+    for name in (iterations or {}):
+        if peers.is_peer(name) and name not in methods:
+            raise _core.OptionError(f"iterations.{name}: method is not in the sweep")
+    return out, (ours_iterations if iterations is not None else None), labels
+
+
+def _mark(rows: List[Dict[str, Any]], labels: Dict[str, Tuple[type, Optional[int]]]) -> List[Dict[str, Any]]:
+    if not labels:
+        return rows
+    for row in rows:
+        found = labels.get(row.get("method"))
+        if found is None:
+            row["peer"] = ""
+            row["precision"] = "float64"
+            continue
+        cls, n = found
+        base = row["method"].split(_SEP)[0]
+        row["method"] = base
+        if n is not None and "iterations" in row:
+            row["iterations"] = n
+        row["peer"] = cls.peer
+        row["precision"] = cls.precision
+    return rows
+
+
+def run(scene: Any, method: Any, dt: float, iterations: Optional[int] = None, **kwargs: Any) -> Any:
+    """``springbench._core.run`` with a peer name resolved: its ``iterations`` and those
+    keyword arguments that are the peer's options (see ``springbench.peers.info``) go to
+    the peer; the run loop's own keywords (horizon, …) are passed on."""
+    if peers.is_peer(method):
+        own = peers.PEERS[method]["options"]
+        options = {k: kwargs.pop(k) for k in list(kwargs) if k in own}
+        method = _peer_class(method, iterations, options, None)
+        iterations = None
+    return _core.run(scene, method, dt, iterations, **kwargs)
+
+
+run.__doc__ = (run.__doc__ or "") + "\n\n" + (_core.run.__doc__ or "")
+
+
+def sweep(
+    methods: Optional[Sequence[Any]] = None,
+    iterations: Optional[Mapping[str, Sequence[int]]] = None,
+    *args: Any,
+    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    **kwargs: Any,
+) -> List[Dict[str, Any]]:
+    """``springbench._core.sweep`` with peer names resolved (their iterations axis and
+    ``peer_options`` mapped onto their options; their rows marked ``peer``, ``precision``)."""
+    m, it, labels = _expand(methods, iterations, peer_options)
+    return _mark(_core.sweep(m, it, *args, **kwargs), labels)
+
+
+sweep.__doc__ = (sweep.__doc__ or "") + "\n\n" + (_core.sweep.__doc__ or "")
+
+#: The stability map's default iteration counts (core's default, for the peers too).
+MAP_ITERATIONS = [1, 5, 20, 100]
+
+
+def stability_map(
+    methods: Optional[Sequence[Any]] = None,
+    iterations: Optional[Sequence[int]] = None,
+    *args: Any,
+    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    **kwargs: Any,
+) -> List[Dict[str, Any]]:
+    """``springbench._core.stability_map`` with peer names resolved: a peer with
+    iterations is mapped at each count of ``iterations`` (default 1, 5, 20, 100)."""
+    if methods is None or not any(peers.is_peer(x) for x in methods):
+        return _core.stability_map(methods, iterations, *args, **kwargs)
+    counts = list(iterations) if iterations is not None else MAP_ITERATIONS
+    per = {x: counts for x in methods if peers.is_peer(x) and "iterations" in peers.PEERS[x]["options"]}
+    m, _it, labels = _expand(methods, per, peer_options)
+    return _mark(_core.stability_map(m, iterations, *args, **kwargs), labels)
+
+
+stability_map.__doc__ = (stability_map.__doc__ or "") + "\n\n" + (_core.stability_map.__doc__ or "")
+
+
+def animate(
+    path: Any,
+    scene: Any = None,
+    methods: Optional[Sequence[Any]] = None,
+    iterations: Optional[Mapping[str, Sequence[int]]] = None,
+    *args: Any,
+    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    **kwargs: Any,
+) -> str:
+    """``springbench._core.animate`` with peer names resolved (a peer with several
+    counts is labelled NAME@N in its panels)."""
+    m, it, _labels = _expand(methods, iterations, peer_options)
+    return _core.animate(path, scene, m, it, *args, **kwargs)
+
+
+animate.__doc__ = (animate.__doc__ or "") + "\n\n" + (_core.animate.__doc__ or "")
+
+
+def _ladder(top: int) -> List[int]:
+    rungs = []
+    decade = 1
+    while decade <= top:
+        for tenths in (10, 15, 20, 30, 50, 70):
+            n = decade * tenths // 10
+            if n <= top and (decade >= 10 or tenths != 15):
+                rungs.append(n)
+        decade *= 10
+    if not rungs or rungs[-1] != top:
+        rungs.append(top)
+    return rungs
+
+
+def _one_step(scene: Any, method: Any, dt: float, n: Optional[int], options: Mapping[str, Any]) -> np.ndarray:
+    r = run(scene, method, dt, n, horizon=dt, record_every=1, stop_at_rest=False, **options)
+    return np.asarray(r.positions[-1])
+
+
+def convergence(
+    scene: Any,
+    methods: Sequence[Any],
+    dt: float,
+    max_iterations: int = 100,
+    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
+) -> List[Dict[str, Any]]:
+    """One step from the scene's initial state (at rest): for each method (ours with an
+    ``iterations`` option, or a peer's name) and each n on the ladder 1, 2, 3, 5, 7, 10,
+    15, 20, 30, 50, 70, 100, … up to ``max_iterations``, the max distance (m) of its
+    step's positions to the converged backward-Euler step x* (backward Euler, 100
+    Newton iterations, tolerance 0, as core's ``springbench convergence``). Returns one
+    dict per point: method, iterations, error_m, peer ("" for ours), precision."""
+    if max_iterations < 1:
+        raise _core.OptionError(f"max_iterations = {max_iterations} must be >= 1")
+    exact = _one_step(scene, "backward-euler", dt, 100, {"tolerance": 0.0})
+    info = {m["name"]: m for m in _core.methods()}
+    rows = []
+    for m in methods:
+        is_peer = peers.is_peer(m)
+        if is_peer:
+            if "iterations" not in peers.PEERS[m]["options"]:
+                raise _core.OptionError(f"convergence: peer method `{m}` has no iterations")
+            options = dict((peer_options or {}).get(m, {}))
+            cls = peers.method(m, **options)
+        else:
+            if not isinstance(m, str) or m not in info:
+                raise _core.OptionError(f"convergence: `{m}` is neither a registered method nor a peer")
+            if not any(o["name"] == "iterations" for o in info[m]["options"]):
+                raise _core.OptionError(f"convergence: method `{m}` has no iterations")
+            options = {"tolerance": 0.0} if any(o["name"] == "tolerance" for o in info[m]["options"]) else {}
+        for n in _ladder(max_iterations):
+            x = _one_step(scene, m, dt, n, options)
+            err = float(np.max(np.linalg.norm(x - exact, axis=1)))
+            rows.append(
+                {
+                    "method": m,
+                    "iterations": n,
+                    "error_m": err if math.isfinite(err) else math.nan,
+                    "peer": cls.peer if is_peer else "",
+                    "precision": cls.precision if is_peer else "float64",
+                }
+            )
+    return rows

@@ -28,7 +28,7 @@ __all__ = ["animate", "convergence", "run", "stability_map", "sweep"]
 _SEP = "@"
 
 
-def _peer_class(name: str, n: Optional[int], options: Mapping[str, Any], label: Optional[str]) -> type:
+def _peer_class(name: str, n: Optional[int], options: Mapping[str, Any], label: Optional[str]) -> Any:
     opts = dict(options)
     if n is not None:
         if "iterations" not in peers.PEERS[name]["options"]:
@@ -44,7 +44,7 @@ def _expand(
     methods: Optional[Sequence[Any]],
     iterations: Optional[Mapping[str, Sequence[int]]],
     peer_options: Optional[Mapping[str, Mapping[str, Any]]],
-) -> Tuple[Optional[List[Any]], Optional[Dict[str, Sequence[int]]], Dict[str, Tuple[type, Optional[int]]]]:
+) -> Tuple[Optional[List[Any]], Optional[Dict[str, Sequence[int]]], Dict[str, Tuple[Any, Optional[int]]]]:
     """methods with peer names replaced by classes (one per iteration count), the
     iterations of ours, and {label: (class, count)} of the peers."""
     peer_options = dict(peer_options or {})
@@ -55,7 +55,7 @@ def _expand(
         return None, dict(iterations) if iterations is not None else None, {}
     ours_iterations = {k: v for k, v in (iterations or {}).items() if not peers.is_peer(k)}
     out: List[Any] = []
-    labels: Dict[str, Tuple[type, Optional[int]]] = {}
+    labels: Dict[str, Tuple[Any, Optional[int]]] = {}
     for m in methods:
         if not peers.is_peer(m):
             out.append(m)
@@ -72,11 +72,11 @@ def _expand(
     return out, (ours_iterations if iterations is not None else None), labels
 
 
-def _mark(rows: List[Dict[str, Any]], labels: Dict[str, Tuple[type, Optional[int]]]) -> List[Dict[str, Any]]:
+def _mark(rows: List[Dict[str, Any]], labels: Dict[str, Tuple[Any, Optional[int]]]) -> List[Dict[str, Any]]:
     if not labels:
         return rows
     for row in rows:
-        found = labels.get(row.get("method"))
+        found = labels.get(str(row.get("method")))
         if found is None:
             row["peer"] = ""
             row["precision"] = "float64"

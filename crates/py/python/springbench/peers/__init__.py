@@ -214,7 +214,7 @@ def _check_options(name: str, options: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def method(name: str, **options: Any) -> type:
+def method(name: str, **options: Any) -> Any:
     """The bring-your-own-method class of peer ``name`` with ``options`` (the peer's own:
     see :func:`info`); raises MethodError if the peer is not installed, OptionError for an
     unknown option or a bad value. The class's ``name`` is ``name``."""

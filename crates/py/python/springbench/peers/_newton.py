@@ -16,6 +16,7 @@ float64 values they came in with. ``iterations`` is the solver's own ``iteration
 
 from __future__ import annotations
 
+import importlib
 from typing import Any, Dict, Tuple
 
 import numpy as np
@@ -27,7 +28,8 @@ _WARP_READY = False
 
 def _warp() -> Any:
     global _WARP_READY
-    import warp as wp
+    # Imported by name: the package type-checks (stubtest) without the peers installed.
+    wp: Any = importlib.import_module("warp")
 
     if not _WARP_READY:
         wp.config.quiet = True
@@ -45,7 +47,7 @@ class _Newton:
 
     def __init__(self, scene: Any) -> None:
         wp = _warp()
-        import newton
+        newton: Any = importlib.import_module("newton")
 
         a = scene_arrays(scene, self.name, damping=True)
         self.dim = scene.dim
@@ -53,7 +55,8 @@ class _Newton:
         self.n = len(a["positions"])
         self.device = str(self.options.get("device", "cpu"))
         self.substeps = int(self.options.get("substeps", 1))
-        builder = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=tuple(float(c) for c in a["gravity"]))
+        gravity = (float(a["gravity"][0]), float(a["gravity"][1]), float(a["gravity"][2]))
+        builder = newton.ModelBuilder(up_axis=newton.Axis.Y, gravity=gravity)
         zero = wp.vec3(0.0, 0.0, 0.0)
         for i, p in enumerate(a["positions"]):
             mass = 0.0 if a["pinned"][i] else float(a["masses"][i])
@@ -66,13 +69,15 @@ class _Newton:
             c = colouring(self.n, a["springs"])
             builder.set_coloring([np.flatnonzero(c == k).astype(np.int32) for k in range(int(c.max()) + 1)])
         self.model = builder.finalize(device=self.device)
+        self.solver: Any
         if self.solver_kind == "xpbd":
             self.solver = newton.solvers.SolverXPBD(self.model, iterations=int(self.options["iterations"]))
         elif self.solver_kind == "vbd":
             self.solver = newton.solvers.SolverVBD(self.model, iterations=int(self.options["iterations"]))
         else:
             self.solver = newton.solvers.SolverSemiImplicit(self.model)
-        self.s0, self.s1 = self.model.state(), self.model.state()
+        self.s0: Any = self.model.state()
+        self.s1: Any = self.model.state()
         self.control = self.model.control()
         self.x3 = np.zeros((self.n, 3), dtype=np.float32)
         self.v3 = np.zeros((self.n, 3), dtype=np.float32)

@@ -11,6 +11,7 @@ died), on SIGINT (Ctrl-C) and, on Linux, when its parent dies (PR_SET_PDEATHSIG)
 
 from __future__ import annotations
 
+import importlib
 import os
 import pickle
 import signal
@@ -56,7 +57,7 @@ class _Model:
     """The pyPBD model of one configuration."""
 
     def __init__(self, c: Dict[str, Any]) -> None:
-        import pypbd as pbd
+        pbd: Any = importlib.import_module("pypbd")  # by name: type-checks without pyPBD
 
         sim = pbd.Simulation.getCurrent()
         sim.initDefault()

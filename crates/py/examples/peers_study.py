@@ -1,0 +1,119 @@
+"""The numbers of docs/peers.md: the peers against ours, measured by springbench.
+
+    OMP_NUM_THREADS=1 python crates/py/examples/peers_study.py OUT_DIR [--no-newton]
+
+Writes to OUT_DIR: rest-sag.md (each method's sag after 30 s at dt = 0.01 s, 20
+iterations, and its static fixed point's distance to the exact equilibrium, on the
+default rope at k = 1e3 and 1e6 and the default cloth at k = 1e3 and 1e6), sweep.csv (ours
+and the peers on the study's grid: dt 0.1, 0.01, 0.001, k 1e3, 1e6, the study's counts),
+convergence.csv and convergence.png/.svg (one step from rest, rope k = 1e6, dt = 0.01:
+max distance to the converged backward-Euler step against iterations, for xpbd,
+newton-xpbd, pypbd-xpbd, vbd, newton-vbd). Needs the [peers] extra and matplotlib.
+"""
+
+import csv
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+import springbench as sb
+
+OURS = ["xpbd", "pbd", "vbd", "symplectic-euler"]
+STUDY = ["backward-euler", "pbd", "xpbd", "fast-mass-spring", "admm-pd", "symplectic-euler", "reference"]
+PEERS = ["pypbd-xpbd", "pypbd-pbd", "newton-xpbd", "newton-vbd", "newton-semi-implicit"]
+
+
+def sag(x):
+    return -float(np.min(np.asarray(x)[:, 1]))
+
+
+def rest_table(out, methods):
+    lines = [
+        "| scene | k (N/m) | exact sag (mm) | method | precision | sag after 30 s (mm) | outcome | static bias (mm) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for spec in ("rope", "cloth"):
+        for k in (1e3, 1e6):
+            scene = sb.Scene.from_spec(spec, k)
+            exact = sag(sb.equilibrium(scene))
+            rows = sb.sweep(
+                methods=methods, iterations={m: [20] for m in methods if m not in ("symplectic-euler", "newton-semi-implicit")},
+                time_steps=[0.01], stiffnesses=[k], scenes=[spec], horizon=30, reference_window=0,
+            )
+            for row in rows:
+                m = row["method"]
+                opts = {} if m in ("symplectic-euler", "newton-semi-implicit") else {"iterations": 20}
+                r = sb.run(scene, m, dt=0.01, horizon=30, stop_at_rest=False, **opts)
+                s = sag(r.positions[-1]) if r.outcome != "diverged" else float("nan")
+                bias = row["static_bias_max_m"]
+                lines.append(
+                    f"| {spec} | {k:g} | {exact * 1e3:.4f} | {m} | {row.get('precision', 'float64')} | "
+                    f"{s * 1e3:.4f} | {r.outcome} | {bias * 1e3:.4g} |"
+                )
+            print(spec, k, "done", flush=True)
+    (out / "rest-sag.md").write_text("\n".join(lines) + "\n")
+
+
+def study_sweep(out, methods):
+    t0 = time.perf_counter()
+    counts = {m: [1, 20, 50] for m in methods if sb.peers.is_peer(m) and m != "newton-semi-implicit"}
+    rows = sb.sweep(methods=methods, iterations=counts)  # ours: the study's counts
+    keys = list(rows[0].keys())
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    with open(out / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+    print(f"sweep: {len(rows)} rows in {time.perf_counter() - t0:.1f} s", flush=True)
+
+
+def convergence_chart(out, methods):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rope = sb.Scene.rope(stiffness=1e6)
+    rows = sb.convergence(rope, methods, dt=0.01, max_iterations=100)
+    with open(out / "convergence.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for m in methods:
+        pts = [(r["iterations"], r["error_m"]) for r in rows if r["method"] == m]
+        style = "--" if sb.peers.is_peer(m) else "-"
+        ax.loglog(*zip(*pts), style, marker="o", ms=3, label=m)
+    ax.set_xlabel("iterations in the step")
+    ax.set_ylabel("max distance to the converged backward-Euler step (m)")
+    ax.set_title("One step from rest, rope of 10 nodes, k = 1e6 N/m, dt = 0.01 s")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=110)
+    fig.savefig(out / "convergence.svg", metadata={"Date": None})
+    print("convergence done", flush=True)
+
+
+def main():
+    out = pathlib.Path(sys.argv[1])
+    out.mkdir(parents=True, exist_ok=True)
+    peers = [p for p in PEERS if "--no-newton" not in sys.argv or not p.startswith("newton")]
+    what = [a for a in sys.argv[2:] if not a.startswith("--")] or ["rest", "sweep", "convergence"]
+    if "rest" in what:
+        rest_table(out, OURS + peers)
+    if "convergence" in what:
+        conv = [m for m in ["xpbd", "newton-xpbd", "pypbd-xpbd", "vbd", "newton-vbd"] if m in OURS + peers]
+        convergence_chart(out, conv)
+    if "sweep" in what:
+        study_sweep(out, STUDY + peers)
+
+
+if __name__ == "__main__":
+    main()

@@ -2,9 +2,9 @@
 
     OMP_NUM_THREADS=1 python crates/py/examples/peers_study.py OUT_DIR [--no-newton]
 
-Writes to OUT_DIR: rest-sag.md (each method's sag after 30 s at dt = 0.01 s, 20
-iterations, and its static fixed point's distance to the exact equilibrium, on the
-default rope at k = 1e3 and 1e6 and the default cloth at k = 1e3 and 1e6), sweep.csv (ours
+Writes to OUT_DIR: rest-sag.md (each method's sag and max distance to the exact
+equilibrium after 30 s from rest at dt = 0.01 s, 20 iterations, on the default rope at
+k = 1e3 and 1e6 and the default cloth at k = 1e3 and 1e6), sweep.csv (ours
 and the peers on the study's grid: dt 0.1, 0.01, 0.001, k 1e3, 1e6, the study's counts),
 convergence.csv and convergence.png/.svg (one step from rest, rope k = 1e6, dt = 0.01:
 max distance to the converged backward-Euler step against iterations, for xpbd,
@@ -30,29 +30,27 @@ def sag(x):
 
 
 def rest_table(out, methods):
+    """Sag after 30 s at dt = 0.01 s, 20 iterations (the study's middle count), from rest;
+    the static bias (the fixed point's distance to exact) is in the sweep's rows."""
     lines = [
-        "| scene | k (N/m) | exact sag (mm) | method | precision | sag after 30 s (mm) | outcome | static bias (mm) |",
+        "| scene | k (N/m) | exact sag (mm) | method | precision | sag after 30 s (mm) | outcome | shape error max (mm) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for spec in ("rope", "cloth"):
         for k in (1e3, 1e6):
             scene = sb.Scene.from_spec(spec, k)
-            exact = sag(sb.equilibrium(scene))
-            rows = sb.sweep(
-                methods=methods, iterations={m: [20] for m in methods if m not in ("symplectic-euler", "newton-semi-implicit")},
-                time_steps=[0.01], stiffnesses=[k], scenes=[spec], horizon=30, reference_window=0,
-            )
-            for row in rows:
-                m = row["method"]
+            eq = np.asarray(sb.equilibrium(scene))
+            exact = sag(eq)
+            for m in methods:
                 opts = {} if m in ("symplectic-euler", "newton-semi-implicit") else {"iterations": 20}
                 r = sb.run(scene, m, dt=0.01, horizon=30, stop_at_rest=False, **opts)
-                s = sag(r.positions[-1]) if r.outcome != "diverged" else float("nan")
-                bias = row["static_bias_max_m"]
-                lines.append(
-                    f"| {spec} | {k:g} | {exact * 1e3:.4f} | {m} | {row.get('precision', 'float64')} | "
-                    f"{s * 1e3:.4f} | {r.outcome} | {bias * 1e3:.4g} |"
-                )
-            print(spec, k, "done", flush=True)
+                x = np.asarray(r.positions[-1])
+                s = sag(x) if r.outcome != "diverged" else float("nan")
+                err = float(np.max(np.linalg.norm(x - eq, axis=1))) if r.outcome != "diverged" else float("nan")
+                prec = sb.peers.info(m)["precision"] if sb.peers.is_peer(m) else "float64"
+                line = f"| {spec} | {k:g} | {exact * 1e3:.4f} | {m} | {prec} | {s * 1e3:.4f} | {r.outcome} | {err * 1e3:.4g} |"
+                print(line, flush=True)
+                lines.append(line)
     (out / "rest-sag.md").write_text("\n".join(lines) + "\n")
 
 

@@ -2,8 +2,9 @@
 
 Everything is computed by the Rust core (``springbench._core``); this package
 re-exports it, with peer method names (``springbench.peers``: Newton's and pyPBD's
-solvers) resolved in ``run``, ``sweep``, ``stability_map``, ``animate`` and
-``convergence``. Units are SI (m, kg, s, N, J), y is up.
+solvers) resolved in ``run``, ``sweep``, ``stability_map`` and ``animate``
+(``springbench._front``), and ``convergence``: one step's distance to the converged
+backward-Euler step against iterations, ours and the peers'. Units are SI (m, kg, s, N, J), y is up.
 
 >>> import springbench as sb
 >>> scene = sb.Scene.rope(stiffness=1e6)
@@ -40,7 +41,6 @@ __all__ = [
     "SpringbenchError",
     "__version__",
     "animate",
-    "convergence",
     "equilibrium",
     "methods",
     "modes",

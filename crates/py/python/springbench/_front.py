@@ -15,6 +15,7 @@ against the iteration count, for ours and the peers alike.
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -91,76 +92,79 @@ def _mark(rows: List[Dict[str, Any]], labels: Dict[str, Tuple[Any, Optional[int]
     return rows
 
 
-def run(scene: Any, method: Any, dt: float, iterations: Optional[int] = None, **kwargs: Any) -> Any:
-    """``springbench._core.run`` with a peer name resolved: its ``iterations`` and those
-    keyword arguments that are the peer's options (see ``springbench.peers.info``) go to
-    the peer; the run loop's own keywords (horizon, …) are passed on."""
-    if peers.is_peer(method):
-        own = peers.PEERS[method]["options"]
-        options = {k: kwargs.pop(k) for k in list(kwargs) if k in own}
-        method = _peer_class(method, iterations, options, None)
-        iterations = None
-    return _core.run(scene, method, dt, iterations, **kwargs)
+def _signature(core: Any, extra: bool) -> inspect.Signature:
+    """The core function's signature, plus a keyword-only ``peer_options`` if ``extra``."""
+    sig = inspect.signature(core)
+    if not extra:
+        return sig
+    peer = inspect.Parameter("peer_options", inspect.Parameter.KEYWORD_ONLY, default=None)
+    return sig.replace(parameters=[*sig.parameters.values(), peer])
 
 
-run.__doc__ = (run.__doc__ or "") + "\n\n" + (_core.run.__doc__ or "")
+def _wrap(core: Any, extra: bool) -> Any:
+    """Gives the wrapper below the core function's name, docstring (the stub's: see
+    tests/python/test_docs.py) and signature (plus ``peer_options``)."""
+
+    def decorate(f: Any) -> Any:
+        f.__name__, f.__qualname__, f.__doc__ = core.__name__, core.__name__, core.__doc__
+        f.__signature__ = _signature(core, extra)
+        f.__wrapped_core__ = core
+        return f
+
+    return decorate
 
 
-def sweep(
-    methods: Optional[Sequence[Any]] = None,
-    iterations: Optional[Mapping[str, Sequence[int]]] = None,
-    *args: Any,
-    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-    **kwargs: Any,
-) -> List[Dict[str, Any]]:
-    """``springbench._core.sweep`` with peer names resolved (their iterations axis and
-    ``peer_options`` mapped onto their options; their rows marked ``peer``, ``precision``)."""
-    m, it, labels = _expand(methods, iterations, peer_options)
-    return _mark(_core.sweep(m, it, *args, **kwargs), labels)
+@_wrap(_core.run, extra=False)
+def run(*args: Any, **kwargs: Any) -> Any:
+    bound = inspect.signature(_core.run).bind(*args, **kwargs)
+    a = bound.arguments
+    if peers.is_peer(a.get("method")):
+        name = a["method"]
+        own = peers.PEERS[name]["options"]
+        options = dict(a.get("options", {}))
+        peer_opts = {k: options.pop(k) for k in list(options) if k in own}
+        a["method"] = _peer_class(name, a.get("iterations"), peer_opts, None)
+        a["iterations"] = None
+        a["options"] = options
+    return _core.run(*bound.args, **bound.kwargs)
 
 
-sweep.__doc__ = (sweep.__doc__ or "") + "\n\n" + (_core.sweep.__doc__ or "")
+@_wrap(_core.sweep, extra=True)
+def sweep(*args: Any, peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None, **kwargs: Any) -> Any:
+    bound = inspect.signature(_core.sweep).bind(*args, **kwargs)
+    a = bound.arguments
+    m, it, labels = _expand(a.get("methods"), a.get("iterations"), peer_options)
+    if labels:
+        a["methods"], a["iterations"] = m, it
+    return _mark(_core.sweep(*bound.args, **bound.kwargs), labels)
+
 
 #: The stability map's default iteration counts (core's default, for the peers too).
 MAP_ITERATIONS = [1, 5, 20, 100]
 
 
-def stability_map(
-    methods: Optional[Sequence[Any]] = None,
-    iterations: Optional[Sequence[int]] = None,
-    *args: Any,
-    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-    **kwargs: Any,
-) -> List[Dict[str, Any]]:
-    """``springbench._core.stability_map`` with peer names resolved: a peer with
-    iterations is mapped at each count of ``iterations`` (default 1, 5, 20, 100)."""
+@_wrap(_core.stability_map, extra=True)
+def stability_map(*args: Any, peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None, **kwargs: Any) -> Any:
+    bound = inspect.signature(_core.stability_map).bind(*args, **kwargs)
+    a = bound.arguments
+    methods = a.get("methods")
     if methods is None or not any(peers.is_peer(x) for x in methods):
-        return _core.stability_map(methods, iterations, *args, **kwargs)
+        return _core.stability_map(*bound.args, **bound.kwargs)
+    iterations = a.get("iterations")
     counts = list(iterations) if iterations is not None else MAP_ITERATIONS
     per = {x: counts for x in methods if peers.is_peer(x) and "iterations" in peers.PEERS[x]["options"]}
-    m, _it, labels = _expand(methods, per, peer_options)
-    return _mark(_core.stability_map(m, iterations, *args, **kwargs), labels)
+    a["methods"], _it, labels = _expand(methods, per, peer_options)
+    return _mark(_core.stability_map(*bound.args, **bound.kwargs), labels)
 
 
-stability_map.__doc__ = (stability_map.__doc__ or "") + "\n\n" + (_core.stability_map.__doc__ or "")
-
-
-def animate(
-    path: Any,
-    scene: Any = None,
-    methods: Optional[Sequence[Any]] = None,
-    iterations: Optional[Mapping[str, Sequence[int]]] = None,
-    *args: Any,
-    peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-    **kwargs: Any,
-) -> str:
-    """``springbench._core.animate`` with peer names resolved (a peer with several
-    counts is labelled NAME@N in its panels)."""
-    m, it, _labels = _expand(methods, iterations, peer_options)
-    return _core.animate(path, scene, m, it, *args, **kwargs)
-
-
-animate.__doc__ = (animate.__doc__ or "") + "\n\n" + (_core.animate.__doc__ or "")
+@_wrap(_core.animate, extra=True)
+def animate(*args: Any, peer_options: Optional[Mapping[str, Mapping[str, Any]]] = None, **kwargs: Any) -> Any:
+    bound = inspect.signature(_core.animate).bind(*args, **kwargs)
+    a = bound.arguments
+    m, it, labels = _expand(a.get("methods"), a.get("iterations"), peer_options)
+    if labels:
+        a["methods"], a["iterations"] = m, it
+    return _core.animate(*bound.args, **bound.kwargs)
 
 
 def _ladder(top: int) -> List[int]:
@@ -197,7 +201,7 @@ def convergence(
     dict per point: method, iterations, error_m, peer ("" for ours), precision."""
     if max_iterations < 1:
         raise _core.OptionError(f"max_iterations = {max_iterations} must be >= 1")
-    exact = _one_step(scene, "backward-euler", dt, 100, {"tolerance": 0.0})
+    exact = _one_step(scene, "backward-euler", dt, 100, {"tolerance": 0.0})  # as core's EXACT_ITERATIONS
     info = {m["name"]: m for m in _core.methods()}
     rows = []
     for m in methods:

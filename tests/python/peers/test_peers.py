@@ -243,11 +243,11 @@ def test_pypbd_is_our_method_in_coloured_order(ours, theirs, k):
     """pyPBD projects its distance constraints group by group (SimulationModel::
     initConstraintGroups: no two constraints of a group share a particle), the rope's
     even springs then its odd ones: exactly our `order = coloured`. Five steps agree to
-    float64 round-off; in serial order they differ by 0.2 mm (docs/peers.md)."""
+    float64 round-off; in serial order they do not (docs/peers.md)."""
     rope = sb.Scene.rope(stiffness=k)
     kw = dict(horizon=0.05, record_every=1, stop_at_rest=False)
     a = sb.run(rope, ours, 0.01, 20, order="coloured", **kw).positions
     b = sb.run(rope, theirs, 0.01, 20, **kw).positions
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
     serial = sb.run(rope, ours, 0.01, 20, order="serial", **kw).positions
-    assert np.abs(serial - b).max() > 1e-6
+    assert np.abs(serial - b).max() > 1e-9  # 3e-8 m at k = 1e3 (xpbd), 0.2 mm at 1e6

@@ -65,9 +65,8 @@ def ryu(x: float) -> str:
         return f"{sign}{digits[:point]}.{digits[point:]}"
     if -5 < point <= 0:
         return f"{sign}0.{'0' * -point}{digits}"
-    e = point - 1
     body = digits[0] + ("." + digits[1:] if n > 1 else "")
-    return f"{sign}{body}e{e}"
+    return f"{sign}{body}e{point - 1}"
 
 
 def _cell(v: Any) -> str:

@@ -146,7 +146,7 @@ LIMITS = [
      r"memory of the run of fast-mass-spring: estimated .* PiB, above the limit of 8\.0 GiB"),
     ("run L-BFGS history", lambda: sb.run(sb.Scene.rope(), "quasi-newton", dt=0.01, history=10**10),
      r"memory of the run of quasi-newton: estimated 2\.5 TiB"),
-    ("run reference k 1e12", lambda: sb.run(sb.Scene.rope(stiffness=1e12), "reference", dt=0.1),
+    ("run reference k 1e12", lambda: sb.run(sb.Scene.rope(stiffness=1e12), "reference", dt=0.1, scheme="rk4"),
      r"work of reference .*3\.162e7 iterations per step"),
     ("sweep iterations 1e12", lambda: sb.sweep(methods=["xpbd"], iterations={"xpbd": [10**12]}, time_steps=[0.01]),
      r"work of xpbd .*1\.000e12 iterations per step"),

@@ -179,7 +179,12 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
     }
     let panels = animation::panels(&methods, &iterations, None, &[options.dynamics_dt])?;
     let fps = 25.0;
-    let anim = AnimationOptions { duration: options.dynamics_seconds, fps, ..AnimationOptions::default() };
+    let anim = AnimationOptions {
+        duration: options.dynamics_seconds,
+        fps,
+        ghost: options.reference,
+        ..AnimationOptions::default()
+    };
     anim.validate()?;
     let (tracks, reference) = animation::tracks(scene, &panels, &anim)?;
     let frames = anim.frame_count() + 1;

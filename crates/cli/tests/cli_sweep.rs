@@ -103,6 +103,8 @@ fn bad_grids_exit_with_code_2() {
         (vec!["--file".into(), bad_file.display().to_string()], "method"),
         (vec!["--file".into(), syntax.display().to_string()], "syntax.toml"),
         (vec!["--file".into(), dir.join("missing.toml").display().to_string()], "missing.toml"),
+        // Window 0 is no reference work: the study's methods list `reference`, refused.
+        (vec!["--reference-window".into(), "0".into()], "reference_window = 0: 0 means no reference run"),
     ];
     for (args, needle) in cases {
         let out = Command::new(binary()).arg("sweep").args(&args).arg("--out").arg(&dir).output().unwrap();
@@ -191,4 +193,43 @@ fn sweep_and_stability_runs_record_no_frames() {
     assert!(r.frames.len() <= 2, "{} frames", r.frames.len());
     assert_eq!(r.energies.len(), r.time.len());
     assert!(r.steps > 100 && r.time.len() > r.steps);
+}
+
+/// `--reference-window 0` is no reference work at all (issue 19): no reference rows (a grid
+/// listing them is refused, above), and the dynamics charts re-run no reference — their
+/// notes say there is no reference curve.
+#[test]
+fn reference_window_zero_runs_no_reference_for_the_charts() {
+    let dir = temp("window0");
+    let out = Command::new(binary())
+        .args([
+            "sweep",
+            "--methods",
+            "symplectic-euler,xpbd",
+            "--iterations",
+            "xpbd=5",
+            "--dt",
+            "0.001",
+            "--stiffness",
+            "1e3",
+            "--horizon",
+            "1",
+            "--reference-window",
+            "0",
+            "--no-static-bias",
+            "--dynamics-seconds",
+            "0.5",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = std::fs::read_to_string(dir.join("dynamics-ek.svg")).unwrap();
+    // (outlined strings keep their text in aria-label)
+    assert!(svg.contains("Kinetic energy over time"), "the chart is written");
+    assert!(!svg.contains("vs the reference"), "its title names no reference");
+    assert!(!svg.contains("reference (RK4)") && !svg.contains("reference (DOP853)"), "no reference legend entry");
+    let table = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    assert!(!table.lines().skip(1).any(|l| l.starts_with("reference,")), "no reference rows");
 }

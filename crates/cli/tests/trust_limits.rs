@@ -121,8 +121,13 @@ fn work_limits_count_iterations_substeps_and_internal_steps() {
             "x 2.000e10 iterations per step",
         ),
         (
-            &["run", "--method", "reference", "--stiffness", "1e12", "--dt", "0.1"],
+            &["run", "--method", "reference", "--option", "scheme=rk4", "--stiffness", "1e12", "--dt", "0.1"],
             "work of reference (steps 6.000e2 at time step 0.1 s x 3.162e7 iterations per step",
+        ),
+        (
+            // DOP853 (what `auto` picks there): steps of h·ω̂ = 1 as its estimate.
+            &["run", "--method", "reference", "--stiffness", "1e12", "--dt", "0.1", "--max-work", "1e8"],
+            "work of reference (steps 6.000e2 at time step 0.1 s x 6.325e5 iterations per step",
         ),
         (&["run", "--method", "backward-euler", "--dt", "0.001", "--max-work", "1000"], "above the limit of 1.000e3"),
         (

@@ -106,6 +106,26 @@ pub enum Error {
         /// The position change the last halving made (m).
         difference_m: f64,
     },
+    /// The reference's DOP853 scheme shrank its step below 1e-8 of its first step without
+    /// meeting the tolerance: the motion is not smooth (or not finite) on any scale it
+    /// can resolve. A step's failure ends the run as diverged.
+    #[error(
+        "reference (dop853): the error estimate still exceeds rtol = {rtol:e}, atol = {atol:e} with the step shrunk to \
+         {step_s:.3e} s (first step {first_step_s:.3e} s) at t = {time_s} s after the last restart: the motion is not \
+         resolvable (e.g. a spring through zero length, or a non-finite state)"
+    )]
+    ReferenceStepTooSmall {
+        /// Time of the last accepted step's end, since the integration (re)started (s).
+        time_s: f64,
+        /// The step size reached (s).
+        step_s: f64,
+        /// The first step's size (s).
+        first_step_s: f64,
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance (m and m/s).
+        atol: f64,
+    },
     /// A method was given a scene with a kind of damping it does not model (see
     /// [`crate::method::DampingSupport`]): refused rather than run as if undamped.
     #[error("method {method} does not model {kind} ({field} = {value})")]

@@ -451,6 +451,16 @@ impl SweepGrid {
         if !(self.reference_window.is_finite() && self.reference_window >= 0.0) {
             return Err(Error::parameter("reference_window", self.reference_window, "must be finite and >= 0"));
         }
+        // Window 0 means no reference work at all: the `reference` rows are that trajectory,
+        // so a grid listing them is refused rather than run to the horizon in their place.
+        if self.reference_window == 0.0 && self.methods.iter().any(|m| m == REFERENCE) {
+            return Err(Error::parameter(
+                "reference_window",
+                0,
+                "0 means no reference run, but the methods list `reference` (its rows are the reference \
+                 trajectory over the window): give a window > 0, or leave `reference` out of the methods",
+            ));
+        }
         let options = self.run_options();
         options.validate()?;
         // Every run is checked before any starts: the smallest dt and the largest rope.
@@ -1274,7 +1284,15 @@ fn row_from_run<const D: usize>(
     let last = &r.final_state.positions;
     let (error_max, error_rms) = shape_error(last, &ctx.exact);
     let base_error = ctx.base.as_ref().map(|b| shape_error(last, b));
-    let static_bias = if settings.static_bias {
+    // DOP853's fixed point is the exact equilibrium to its tolerance, and iterating its
+    // error-controlled step to one would cost thousands of samples on a large scene: the
+    // column is left empty for it (the RK4 reference, on the study's rope, keeps it).
+    let dop853_reference = cell.method == REFERENCE
+        && matches!(
+            crate::method::reference::scheme_in_effect(scene, cell.time_step, options),
+            Ok(crate::method::reference::Scheme::Dop853)
+        );
+    let static_bias = if settings.static_bias && !dop853_reference {
         let mut fresh = methods.build(&cell.method, scene, cell.time_step, options)?;
         static_fixed_point(scene, fresh.as_mut(), &ctx.exact, 1e-14, 100_000)
             .ok()

@@ -152,9 +152,10 @@ pub(crate) fn kind_of(e: &Error) -> Kind {
             Kind::Option
         }
         Error::DampingUnsupported { .. } => Kind::Option,
-        Error::NotPositiveDefinite { .. } | Error::NoEquilibrium { .. } | Error::ReferenceUnresolved { .. } => {
-            Kind::Solver
-        }
+        Error::NotPositiveDefinite { .. }
+        | Error::NoEquilibrium { .. }
+        | Error::ReferenceUnresolved { .. }
+        | Error::ReferenceStepTooSmall { .. } => Kind::Solver,
         Error::CustomMethod { .. } => Kind::Method,
         _ => Kind::Base,
     }

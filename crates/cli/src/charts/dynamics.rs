@@ -4,6 +4,7 @@
 
 use plotters::style::RGBColor;
 use springbench_core::energy::{elastic_energy, gravity_energy};
+use springbench_core::method::reference::{Scheme, scheme_in_effect};
 use springbench_core::sweep::{SweepRow, SweepScene};
 use springbench_core::{
     AnyScene, MethodOptions, OptionValue, Outcome, RunOptions, Scene, build_integrator, equilibrium, run,
@@ -85,8 +86,8 @@ fn trace<const D: usize>(
     })
 }
 
-/// The reference and each method's trace; methods that could not run are returned as
-/// (label, reason).
+/// The reference (if `with_reference`: none is run otherwise) and each method's trace;
+/// methods that could not run are returned as (label, reason).
 #[allow(clippy::type_complexity)]
 fn traces<const D: usize>(
     scene: &Scene<D>,
@@ -94,19 +95,26 @@ fn traces<const D: usize>(
     dt: f64,
     seconds: f64,
     limits: &springbench_core::Limits,
-) -> Result<(Trace, Vec<Trace>, Vec<(String, String)>), Failure> {
+    with_reference: bool,
+) -> Result<(Option<Trace>, Vec<Trace>, Vec<(String, String)>), Failure> {
     // Every run is checked against the limits before any starts: over a limit is an
     // error of the command, not a chart gap.
     let footprint = springbench_core::Footprint::new(scene);
     let opts = RunOptions { horizon: seconds, record_frames: false, limits: *limits, ..RunOptions::default() };
     springbench_core::simulation::check_equilibrium_memory(&footprint, limits)?;
-    opts.check_method_on(&footprint, "reference", dt, &MethodOptions::new())?;
+    if with_reference {
+        opts.check_method_on(&footprint, "reference", dt, &MethodOptions::new())?;
+    }
     for (m, it) in methods {
         opts.check_method_on(&footprint, m, dt, &options_for(*it))?;
     }
     let exact = equilibrium(scene)?.positions;
     let rest = elastic_energy(scene, &exact) + gravity_energy(scene, &exact);
-    let reference = trace(scene, "reference", None, dt, seconds, rest).map_err(Failure::input)?;
+    let reference = if with_reference {
+        Some(trace(scene, "reference", None, dt, seconds, rest).map_err(Failure::input)?)
+    } else {
+        None
+    };
     let mut out = Vec::new();
     let mut failed = Vec::new();
     for (m, it) in methods {
@@ -133,16 +141,31 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     }
     let scene = scene_at(rows, options, k)?;
     let methods = rerun_methods(rows, style);
-    let (nodes, (reference, traces, failed)) = match &scene {
-        AnyScene::Planar(s) => (s.len(), traces(s, &methods, dt, seconds, &options.limits)?),
-        AnyScene::Spatial(s) => (s.len(), traces(s, &methods, dt, seconds, &options.limits)?),
+    let with_reference = options.reference;
+    let (nodes, scheme, (reference, traces, failed)) = match &scene {
+        AnyScene::Planar(s) => {
+            (s.len(), reference_scheme(s, dt), traces(s, &methods, dt, seconds, &options.limits, with_reference)?)
+        }
+        AnyScene::Spatial(s) => {
+            (s.len(), reference_scheme(s, dt), traces(s, &methods, dt, seconds, &options.limits, with_reference)?)
+        }
     };
     let setting = format!("k = {} N/m, dt = {} s, {} nodes", short(k), short(dt), nodes);
+    let about_reference = match (&reference, scheme) {
+        (None, _) => "No reference curve: the sweep's reference window is 0 (no reference run).",
+        (Some(_), Scheme::Dop853) => {
+            "The reference is DOP853 with error control (rtol 1e-10, atol 1e-12) and dense output: the true motion, \
+             sampled at the same dt."
+        }
+        (Some(_), _) => {
+            "The reference is RK4 with its internal step from ω_max, checked by halving: the true motion, sampled at \
+             the same dt."
+        }
+    };
     let mut common_notes = vec![format!(
         "Re-run for these charts, not read from the table: {setting}, from the straight start, over {seconds} s. \
          Iterations per step are the study's middle counts (xpbd 20, fast-mass-spring 30, admm-pd 20, pbd 20, \
-         backward-euler 5). The reference is RK4 with its internal step from ω_max, checked by halving: the true \
-         motion, sampled at the same dt."
+         backward-euler 5). {about_reference}"
     )];
     let diverged: Vec<String> = traces
         .iter()
@@ -163,9 +186,22 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
         ));
     }
     Ok(vec![
-        ek_chart(&reference, &traces, style, &setting, &common_notes, &diverged),
-        energy_chart(&reference, &traces, style, &setting, &common_notes, &diverged),
+        ek_chart(reference.as_ref(), scheme, &traces, style, &setting, &common_notes, &diverged),
+        energy_chart(reference.as_ref(), scheme, &traces, style, &setting, &common_notes, &diverged),
     ])
+}
+
+/// The scheme the reference runs on `scene` at `dt` with its default options.
+fn reference_scheme<const D: usize>(scene: &Scene<D>, dt: f64) -> Scheme {
+    scheme_in_effect(scene, dt, &MethodOptions::new()).unwrap_or(Scheme::Rk4)
+}
+
+/// The legend's name of the reference curve.
+fn reference_label(scheme: Scheme) -> &'static str {
+    match scheme {
+        Scheme::Dop853 => "reference (DOP853)",
+        _ => "reference (RK4)",
+    }
 }
 
 const REFERENCE_COLOR: RGBColor = RGBColor(185, 185, 185);
@@ -193,15 +229,16 @@ fn coinciding(traces: &[Trace]) -> Vec<Vec<String>> {
 }
 
 fn ek_chart(
-    reference: &Trace,
+    reference: Option<&Trace>,
+    scheme: Scheme,
     traces: &[Trace],
     style: &Style,
     setting: &str,
     notes: &[String],
     diverged: &[String],
 ) -> Built {
-    let seconds = reference.time.last().copied().unwrap_or(1.0).max(1e-9);
-    let ref_max = reference.kinetic.iter().copied().fold(0.0, f64::max);
+    let seconds = reference.or(traces.first()).and_then(|r| r.time.last().copied()).unwrap_or(1.0).max(1e-9);
+    let ref_max = reference.map_or(0.0, |r| r.kinetic.iter().copied().fold(0.0, f64::max));
     let cap = if ref_max > 0.0 { 2.0 * ref_max } else { f64::INFINITY };
     let mut top = ref_max;
     for t in traces {
@@ -223,25 +260,29 @@ fn ek_chart(
             title: series_label(&t.method, t.iterations),
             x: Axis::linear("time (s)", 0.0, seconds),
             y: Axis::linear("kinetic energy (J)", 0.0, top),
-            items: vec![
-                Item::Line {
-                    points: reference.time.iter().copied().zip(reference.kinetic.iter().copied()).collect(),
+            items: reference
+                .map(|r| Item::Line {
+                    points: r.time.iter().copied().zip(r.kinetic.iter().copied()).collect(),
                     color: REFERENCE_COLOR,
                     width: 2,
                     dash: None,
-                },
-                Item::Line {
+                })
+                .into_iter()
+                .chain([Item::Line {
                     points: t.time.iter().copied().zip(t.kinetic.iter().copied()).collect(),
                     color,
                     width: 2,
                     dash: None,
-                },
-            ],
+                }])
+                .collect(),
             corner,
             corner_at: Corner::TopRight,
         });
     }
-    let mut legend = vec![LegendEntry::sample("reference (RK4)", REFERENCE_COLOR, Some((2, None)), None)];
+    let mut legend: Vec<LegendEntry> = reference
+        .map(|_| LegendEntry::sample(reference_label(scheme), REFERENCE_COLOR, Some((2, None)), None))
+        .into_iter()
+        .collect();
     for t in traces {
         legend.push(LegendEntry::sample(
             series_label(&t.method, t.iterations),
@@ -251,15 +292,19 @@ fn ek_chart(
         ));
     }
     let mut n = notes.to_vec();
-    n.push(
+    n.push(if reference.is_some() {
         "Each panel: one method (colour) over the reference (grey) on the same axes; the y range is shared and \
          capped at twice the reference's largest Ek."
-            .to_string(),
-    );
+            .to_string()
+    } else {
+        "Each panel: one method; the y range is shared.".to_string()
+    });
+    let title =
+        if reference.is_some() { "Kinetic energy over time vs the reference" } else { "Kinetic energy over time" };
     Built {
         stem: "dynamics-ek".into(),
         figure: Figure {
-            title: format!("Kinetic energy over time vs the reference — {setting}"),
+            title: format!("{title} — {setting}"),
             subtitle: vec!["Ek peaks: oscillation; lower and fewer peaks than the reference: numerical damping".into()],
             panels,
             columns: 3,
@@ -273,30 +318,38 @@ fn ek_chart(
 }
 
 fn energy_chart(
-    reference: &Trace,
+    reference: Option<&Trace>,
+    scheme: Scheme,
     traces: &[Trace],
     style: &Style,
     setting: &str,
     notes: &[String],
     diverged: &[String],
 ) -> Built {
-    let seconds = reference.time.last().copied().unwrap_or(1.0).max(1e-9);
-    let start = reference.excess.first().copied().unwrap_or(1.0).abs().max(1e-300);
+    let first = reference.or(traces.first());
+    let seconds = first.and_then(|r| r.time.last().copied()).unwrap_or(1.0).max(1e-9);
+    let start = first.and_then(|r| r.excess.first().copied()).unwrap_or(1.0).abs().max(1e-300);
     let floor_limit = start * 1e-7;
     let cap = start * 100.0;
-    let mut values: Vec<f64> = reference.excess.clone();
+    let mut values: Vec<f64> = reference.map_or_else(Vec::new, |r| r.excess.clone());
     for t in traces {
         values.extend(t.excess.iter().copied().filter(|v| v.is_finite()).map(|v| v.min(cap)));
     }
     let (floor, ymin, ymax) = log_range(&values.iter().map(|v| v.max(0.0)).collect::<Vec<_>>(), floor_limit);
     let clamp = |v: f64| floor.map_or(v, |f| v.max(f));
-    let mut items = vec![Item::Line {
-        points: reference.time.iter().copied().zip(reference.excess.iter().map(|&v| clamp(v))).collect(),
-        color: REFERENCE_COLOR,
-        width: 5,
-        dash: None,
-    }];
-    let mut legend = vec![LegendEntry::sample("reference (RK4)", REFERENCE_COLOR, Some((5, None)), None)];
+    let mut items: Vec<Item> = reference
+        .map(|r| Item::Line {
+            points: r.time.iter().copied().zip(r.excess.iter().map(|&v| clamp(v))).collect(),
+            color: REFERENCE_COLOR,
+            width: 5,
+            dash: None,
+        })
+        .into_iter()
+        .collect();
+    let mut legend: Vec<LegendEntry> = reference
+        .map(|_| LegendEntry::sample(reference_label(scheme), REFERENCE_COLOR, Some((5, None)), None))
+        .into_iter()
+        .collect();
     for t in traces {
         let color = style.color(&t.method);
         items.push(Item::Line {

@@ -90,6 +90,9 @@ pub struct ChartOptions {
     pub scene: Option<springbench_core::sweep::SweepScene>,
     /// Resource limits of every scene rebuilt and every run re-made (as `run`'s).
     pub limits: springbench_core::Limits,
+    /// Re-run the reference for the dynamics charts' curve and the player's ghost (false
+    /// after a sweep with reference window 0: no reference work at all).
+    pub reference: bool,
 }
 
 impl Default for ChartOptions {
@@ -100,6 +103,7 @@ impl Default for ChartOptions {
             dynamics_seconds: 5.0,
             scene: None,
             limits: springbench_core::Limits::default(),
+            reference: true,
         }
     }
 }

@@ -38,6 +38,10 @@ pub struct DynamicsArgs {
     /// [default: 1e10].
     #[arg(long, allow_negative_numbers = true)]
     pub max_work: Option<f64>,
+    /// Do not re-run the reference: the dynamics charts then have no reference curve and
+    /// the player no reference ghost (what a sweep with --reference-window 0 does).
+    #[arg(long)]
+    pub no_reference: bool,
 }
 
 impl DynamicsArgs {
@@ -69,6 +73,7 @@ impl DynamicsArgs {
             dynamics_seconds: self.dynamics_seconds,
             scene,
             limits: crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?,
+            reference: !self.no_reference,
         })
     }
 }

@@ -54,6 +54,11 @@ pub struct Args {
     /// large to solve, or a run shorter than its solve.
     #[arg(long)]
     no_equilibrium: bool,
+    /// With --method reference: estimate its own error over the first SECONDS (at most the
+    /// horizon) by a second solve at tighter settings (DOP853: rtol and atol / 100; RK4:
+    /// half the internal step), reported as reference_error_estimate_m; 0 skips it.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0, allow_negative_numbers = true)]
+    reference_error_window: f64,
 }
 
 /// Runs the subcommand.
@@ -66,6 +71,10 @@ pub fn main(args: Args) -> Result<(), Failure> {
 
 fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failure> {
     let options = args.method.options()?;
+    let window = args.reference_error_window;
+    if !(window.is_finite() && window >= 0.0) {
+        return Err(Failure::input(format!("--reference-error-window {window}: must be finite and >= 0")));
+    }
     let run_options = RunOptions {
         horizon: args.horizon,
         rest_threshold: args.rest_threshold,
@@ -92,20 +101,28 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
         bar.finish_and_clear();
     }
     let (result, summary) = outcome?;
+    let estimate = reference_error(scene, args, &options, &run_options)?;
+    let mut summary_json = serde_json::to_value(&summary).expect("JSON of plain data");
+    if let (Some(e), serde_json::Value::Object(map)) = (&estimate, &mut summary_json) {
+        map.insert("reference_scheme".into(), serde_json::json!(format!("{:?}", e.scheme).to_lowercase()));
+        map.insert("reference_error_estimate_m".into(), serde_json::json!(e.max_deviation_m));
+        map.insert("reference_error_window_s".into(), serde_json::json!(e.window_s));
+        map.insert("reference_error_against".into(), serde_json::json!(e.tighter));
+    }
     if let Some(e) = summary.equilibrium_error.as_ref().filter(|_| compare) {
         eprintln!("springbench: warning: no exact equilibrium to compare with ({e}); the error columns are empty");
     }
     if let Some(out) = &out {
         out.write("trajectory.csv", &trajectory_csv(&result)?)?;
         out.write("energy.csv", &energy_csv(&result)?)?;
-        out.write("summary.json", &json_bytes(&summary))?;
+        out.write("summary.json", &json_bytes(&summary_json))?;
         for &format in &args.frames {
             crate::output::write_frames(out, scene, &result, format)?;
         }
         out.remove_stale()?;
     }
     if args.json {
-        crate::output::print(&(serde_json::to_string(&summary).expect("JSON of plain data") + "\n"))?;
+        crate::output::print(&(serde_json::to_string(&summary_json).expect("JSON of plain data") + "\n"))?;
     } else {
         let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
         crate::output::print(&format!(
@@ -127,6 +144,29 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
             fmt(summary.error_rms_m),
             summary.wall_s
         ))?;
+        if let Some(e) = &estimate {
+            crate::output::print(&format!(
+                "reference ({:?}): error estimate {:.3e} m over the first {} s (largest distance to a second solve \
+                 at {})\n",
+                e.scheme, e.max_deviation_m, e.window_s, e.tighter
+            ))?;
+        }
     }
     Ok(())
+}
+
+/// The reference's own error estimate over `--reference-error-window` (at most the
+/// horizon), if the method is the reference and the window is > 0.
+fn reference_error<const D: usize>(
+    scene: &Scene<D>,
+    args: &Args,
+    options: &springbench_core::MethodOptions,
+    run_options: &RunOptions,
+) -> Result<Option<springbench_core::method::reference::ErrorEstimate>, Failure> {
+    let window = args.reference_error_window;
+    if window == 0.0 || args.method.method != "reference" {
+        return Ok(None);
+    }
+    let window = window.min(run_options.horizon);
+    Ok(Some(springbench_core::method::reference::error_estimate(scene, args.dt, options, window, &run_options.cancel)?))
 }

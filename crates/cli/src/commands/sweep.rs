@@ -353,6 +353,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
         dynamics_seconds: args.dynamics_seconds.unwrap_or(5.0),
         scene: scene.clone(),
         limits: grid.limits,
+        reference: grid.reference_window > 0.0,
     };
     let charts = if args.no_charts { None } else { Some(crate::charts::render_all(&rows, &out, &options)?) };
     let source = out.path("sweep.csv").display().to_string();

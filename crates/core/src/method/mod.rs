@@ -14,6 +14,7 @@ use crate::scene::{Scene, State};
 
 pub mod acceleration;
 mod constraint;
+mod dop853;
 pub mod global_step;
 
 pub use constraint::Order;

@@ -53,6 +53,9 @@ fn row(method: &str, iterations: Option<usize>, dt: f64, k: f64) -> SweepRow {
         period_mode1_s: None,
         period_error_mode1: None,
         damping_window_mode1: None,
+        trajectory_error_max_m: None,
+        trajectory_error_rms_m: None,
+        trajectory_error_window_s: None,
     }
 }
 

@@ -1,4 +1,139 @@
 //! Analysis of finished tables that the CLI, its charts and Python share.
+//!
+//! Accuracy is measured three ways ([`AccuracyMeasure`], docs/accuracy.md); everything that
+//! ranks runs by accuracy (the cost–accuracy charts, their Pareto fronts, "fastest to a
+//! given accuracy", the conclusions) reads one of them and says which.
+
+use serde::{Deserialize, Serialize};
+
+use crate::run::OutcomeKind;
+use crate::sweep::SweepRow;
+
+/// One of the three ways a sweep row's accuracy is measured (m), each a column of
+/// `sweep.csv`:
+/// - [`AccuracyMeasure::Static`], the **static bias** `static_bias_max_m`: the method's own
+///   rest shape (its step repeated with zero velocity until nothing moves) against the
+///   exact equilibrium; what the method converges to, free of leftover motion;
+/// - [`AccuracyMeasure::Final`], the **final error** `error_max_m`: the shape at the end
+///   of the run (at rest) against the exact equilibrium; leftover swing included, and
+///   numerical damping helps it (a method that damps fast is at rest sooner and closer);
+/// - [`AccuracyMeasure::Trajectory`], the **trajectory error** `trajectory_error_max_m`:
+///   the motion against the reference trajectory over the reference window, max over
+///   samples and nodes; numerical damping counts against it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AccuracyMeasure {
+    /// `static_bias_max_m`, "static bias".
+    Static,
+    /// `error_max_m`, "final error".
+    Final,
+    /// `trajectory_error_max_m`, "trajectory error".
+    Trajectory,
+}
+
+impl AccuracyMeasure {
+    /// The three, in the order charts and reports show them.
+    pub const ALL: [AccuracyMeasure; 3] =
+        [AccuracyMeasure::Static, AccuracyMeasure::Final, AccuracyMeasure::Trajectory];
+
+    /// The column of `sweep.csv` it reads.
+    pub fn column(self) -> &'static str {
+        match self {
+            AccuracyMeasure::Static => "static_bias_max_m",
+            AccuracyMeasure::Final => "error_max_m",
+            AccuracyMeasure::Trajectory => "trajectory_error_max_m",
+        }
+    }
+
+    /// Its human name, for titles and sentences: `static bias`, `final error`,
+    /// `trajectory error`.
+    pub fn name(self) -> &'static str {
+        match self {
+            AccuracyMeasure::Static => "static bias",
+            AccuracyMeasure::Final => "final error",
+            AccuracyMeasure::Trajectory => "trajectory error",
+        }
+    }
+
+    /// A short word for file names: `static`, `final`, `trajectory`.
+    pub fn key(self) -> &'static str {
+        match self {
+            AccuracyMeasure::Static => "static",
+            AccuracyMeasure::Final => "final",
+            AccuracyMeasure::Trajectory => "trajectory",
+        }
+    }
+
+    /// What it measures, in one clause.
+    pub fn explain(self) -> &'static str {
+        match self {
+            AccuracyMeasure::Static => {
+                "max distance of the method's own rest shape (its step repeated with zero velocity until nothing                  moves) to the exact equilibrium"
+            }
+            AccuracyMeasure::Final => "max distance of the shape at the end of the run to the exact equilibrium",
+            AccuracyMeasure::Trajectory => {
+                "max distance, over every step of the reference window and every node, of the run's positions to the                  reference trajectory's at the same time"
+            }
+        }
+    }
+
+    /// The row's value of the measure (m), `None` if its cell is empty.
+    pub fn value(self, row: &SweepRow) -> Option<f64> {
+        match self {
+            AccuracyMeasure::Static => row.static_bias_max_m,
+            AccuracyMeasure::Final => row.error_max_m,
+            AccuracyMeasure::Trajectory => row.trajectory_error_max_m,
+        }
+    }
+
+    /// Whether a row may be ranked by this measure (drawn on a Pareto front, named the
+    /// fastest to an accuracy): a finite value and a run that delivered what the measure
+    /// is about. Final error: the run came to rest (a run still moving at the horizon has
+    /// no final shape, a diverged one only its last finite state). Static bias: the run
+    /// did not diverge (the bias exists either way, but a method that blows up at this
+    /// step is no answer). Trajectory error: the run did not diverge, so its error is over
+    /// the whole compared window (a diverged run's is over the time before it blew up).
+    pub fn ranks(self, row: &SweepRow) -> bool {
+        let usable = match self {
+            AccuracyMeasure::Final => row.outcome == OutcomeKind::Rest,
+            AccuracyMeasure::Static | AccuracyMeasure::Trajectory => row.outcome != OutcomeKind::Diverged,
+        };
+        usable && self.value(row).is_some_and(f64::is_finite)
+    }
+}
+
+impl std::fmt::Display for AccuracyMeasure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The Pareto front of `rows` under `measure` against `cost` (both minimised; a row's cost
+/// must be finite and > 0): of the rows the measure ranks ([`AccuracyMeasure::ranks`]),
+/// those no other beats on both. Indices into `rows`, cheapest first.
+pub fn accuracy_front(rows: &[&SweepRow], measure: AccuracyMeasure, cost: impl Fn(&SweepRow) -> f64) -> Vec<usize> {
+    let candidates: Vec<usize> = (0..rows.len())
+        .filter(|&i| measure.ranks(rows[i]) && cost(rows[i]).is_finite() && cost(rows[i]) > 0.0)
+        .collect();
+    let points: Vec<(f64, f64)> =
+        candidates.iter().map(|&i| (cost(rows[i]), measure.value(rows[i]).unwrap_or(f64::INFINITY))).collect();
+    pareto_front(&points).into_iter().map(|j| candidates[j]).collect()
+}
+
+/// The row of `rows` with the least `cost` whose `measure` is within `tolerance` (m), of
+/// those the measure ranks: its index, or `None` when none is.
+pub fn fastest_within(
+    rows: &[&SweepRow],
+    measure: AccuracyMeasure,
+    tolerance: f64,
+    cost: impl Fn(&SweepRow) -> f64,
+) -> Option<usize> {
+    let points: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| if measure.ranks(r) { (measure.value(r).unwrap_or(f64::NAN), cost(r)) } else { (f64::NAN, f64::NAN) })
+        .collect();
+    cheapest_within(&points, tolerance)
+}
 
 /// The points no other point beats on both coordinates (both minimised): by increasing
 /// cost, each one with less error than every cheaper one. `points` are (cost, error);

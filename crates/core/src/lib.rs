@@ -34,6 +34,7 @@ pub mod spectrum;
 pub mod stability;
 pub mod sweep;
 
+pub use analysis::AccuracyMeasure;
 pub use builders::{Block, Cloth, ClothPins};
 pub use custom::{CustomMethod, MethodSet};
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};

@@ -372,3 +372,73 @@ mod tests {
         assert_eq!(modal_decay(&time, &q), None);
     }
 }
+
+/// The trajectory error of a run against a reference trajectory, accumulated sample by
+/// sample while the run steps (no trajectory of the run is kept).
+///
+/// The reference is its positions at the samples t_k = k·dt, k = 0..=K, flattened sample
+/// by sample, node by node, coordinate by coordinate (what a sweep's context stores, see
+/// `ReferenceData::positions` in the sweep module). The run's sample k (its positions after
+/// step k) is compared with the reference's sample k; the run may stop before K (it
+/// diverged, or reached its horizon first) and samples past K are not compared. Over the
+/// compared samples k = 1..=K' (t = 0 is the shared initial state and is left out):
+///
+/// - `max` = max over k and every node i of |x_i(t_k) − x_ref,i(t_k)| (m);
+/// - `rms` = √( Σ_k Σ_{i free} |x_i(t_k) − x_ref,i(t_k)|² / (K' · n_free) ) (m), over
+///   the free nodes only (pinned nodes sit at their anchors in both and would only dilute
+///   it; `error_rms_m` instead averages over all nodes);
+/// - `window` = K'·dt (s), the simulated time actually compared.
+#[derive(Debug, Clone)]
+pub struct TrajectoryError<'a> {
+    reference: &'a [f64],
+    stride: usize,
+    free: &'a [usize],
+    samples: usize,
+    /// Samples compared, and the last one's index.
+    compared: usize,
+    last: usize,
+    max: f64,
+    sum: f64,
+}
+
+impl<'a> TrajectoryError<'a> {
+    /// An accumulator against `reference` (flattened positions, `nodes` × `dimension`
+    /// numbers per sample), averaging the RMS over the `free` nodes.
+    pub fn new(reference: &'a [f64], nodes: usize, dimension: usize, free: &'a [usize]) -> Self {
+        let stride = (nodes * dimension).max(1);
+        Self { reference, stride, free, samples: reference.len() / stride, compared: 0, last: 0, max: 0.0, sum: 0.0 }
+    }
+
+    /// Samples the reference holds (K + 1, the initial one included).
+    pub fn reference_samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Takes the run's sample `k` (positions `x`); samples outside the reference are ignored.
+    pub fn sample<const D: usize>(&mut self, k: usize, x: &[Vector<D>]) {
+        if k == 0 || k >= self.samples {
+            return;
+        }
+        let r = &self.reference[k * self.stride..(k + 1) * self.stride];
+        let at = |n: usize| Vector::<D>::from_column_slice(&r[n * D..(n + 1) * D]);
+        for (n, p) in x.iter().enumerate() {
+            self.max = self.max.max((p - at(n)).norm());
+        }
+        for &n in self.free {
+            self.sum += (x[n] - at(n)).norm_squared();
+        }
+        self.compared += 1;
+        self.last = self.last.max(k);
+    }
+
+    /// (max, rms, window) over the samples taken at time step `dt` (s): the window ends at
+    /// the last sample compared (the run's samples come in order, 1, 2, …, so they are all
+    /// of 1..=last); `None` when no sample after t = 0 was compared.
+    pub fn finish(&self, dt: f64) -> Option<(f64, f64, f64)> {
+        if self.compared == 0 {
+            return None;
+        }
+        let rms = (self.sum / (self.compared * self.free.len().max(1)) as f64).sqrt();
+        Some((self.max, rms, self.last as f64 * dt))
+    }
+}

@@ -20,8 +20,8 @@ use crate::energy::{elastic_energy, gravity_energy};
 use crate::error::{Error, positive};
 use crate::method::{MethodOptions, build_integrator, method_info, study_methods};
 use crate::metrics::{
-    DecayWindow, Peak, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks, shape_error,
-    static_fixed_point,
+    DecayWindow, Peak, TrajectoryError, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks,
+    shape_error, static_fixed_point,
 };
 use crate::modal::{Mode, Solver, modal_analysis};
 use crate::run::{Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed};
@@ -642,6 +642,25 @@ pub struct SweepRow {
     /// the fit includes the large-amplitude fall); empty when there is no fit.
     #[serde(default)]
     pub damping_window_mode1: Option<DecayWindow>,
+    /// Trajectory error (m): max over the compared samples t_k = k·dt (0 < t_k ≤
+    /// `trajectory_error_window_s`) and over the nodes of |x_i(t_k) − x_ref,i(t_k)|, the
+    /// reference trajectory sampled at the row's time step ([`TrajectoryError`],
+    /// docs/accuracy.md). A run that comes to rest before the end of the reference window
+    /// keeps stepping, for this comparison only, to the end of it (its other columns are
+    /// those of the run to rest). Empty without a reference (window 0) or when not one
+    /// step was compared.
+    #[serde(default)]
+    pub trajectory_error_max_m: Option<f64>,
+    /// RMS trajectory error (m): √(Σ_k Σ_{i free} |x_i(t_k) − x_ref,i(t_k)|² / (K·n_free))
+    /// over the same K samples and the free nodes.
+    #[serde(default)]
+    pub trajectory_error_rms_m: Option<f64>,
+    /// The simulated time compared (s): K·dt = min(reference window, the horizon, where
+    /// the run diverged, where the reference stopped). Shorter than the reference window
+    /// only for a run that diverged (or a horizon shorter than the window): its trajectory
+    /// error is then over this shorter time and not comparable with full-window rows.
+    #[serde(default)]
+    pub trajectory_error_window_s: Option<f64>,
 }
 
 /// What one context is computed from: a scene and the grid's settings.
@@ -675,6 +694,14 @@ pub struct ReferenceData {
     pub period: Option<f64>,
     /// Its energy loss per oscillation.
     pub loss: Option<f64>,
+    /// Its positions at every sample t_k = k·dt over the window (k = 0..=K), flattened
+    /// sample by sample, node by node, coordinate by coordinate (m): what the rows'
+    /// `trajectory_error_*` columns compare with, on the fly, as each cell runs. Stored
+    /// once per context and time step: (K + 1) × nodes × dimension numbers, checked against
+    /// [`Limits::max_memory`] before the sweep starts. Empty in contexts written before it
+    /// existed (their trajectory columns are then empty).
+    #[serde(default)]
+    pub positions: Vec<f64>,
 }
 
 /// A computed context: what every row of one (stiffness, scene) is compared with.
@@ -901,8 +928,24 @@ fn check_scene_runs<const D: usize>(grid: &SweepGrid, methods: &MethodSet, scene
         let window = RunOptions { horizon: grid.reference_window, stop_at_rest: false, ..grid.run_options() };
         let finest = grid.time_steps.iter().copied().fold(f64::INFINITY, f64::min);
         window.check_method_on(&footprint, REFERENCE, finest, &MethodOptions::new())?;
+        grid.limits.check_memory(
+            &format!(
+                "reference trajectory kept for trajectory_error_* (reference_window {} s at time steps {:?} s; \
+                 shorten --reference-window)",
+                grid.reference_window, grid.time_steps
+            ),
+            reference_positions_bytes(scene, grid.reference_window, &grid.time_steps),
+        )?;
     }
     Ok(())
+}
+
+/// Bytes of the reference positions a context keeps ([`ReferenceData::positions`]): every
+/// sample of the window at every time step, nodes × dimension doubles each (m).
+pub fn reference_positions_bytes<const D: usize>(scene: &Scene<D>, window: f64, time_steps: &[f64]) -> f64 {
+    let options = RunOptions { horizon: window, ..RunOptions::default() };
+    let samples: f64 = time_steps.iter().map(|&dt| options.max_steps(dt) + 1.0).sum();
+    samples * (scene.len() * D * 8) as f64
 }
 
 /// One scene of a sweep's scenes axis.
@@ -1007,16 +1050,22 @@ const REFERENCE: &str = "reference";
 /// the smallest step with the internal RK4 step that divides it, every m-th sample taken
 /// for a step m times larger — one trajectory per (scene, stiffness) instead of one per
 /// time step, and the same trajectory behind every time step's metrics. Other steps get
-/// runs of their own. The shared run's wall time is given to each sampling.
+/// runs of their own. The shared run's wall time is given to each sampling. Each comes
+/// with its modal coordinate and its positions (flattened, [`ReferenceData::positions`])
+/// at every sample.
 fn reference_runs<const D: usize>(
     scene: &Scene<D>,
     settings: &CellSettings,
     modal: Option<(&Mode<D>, &[Vector<D>])>,
-) -> Result<Vec<(RunResult<D>, Vec<f64>)>, Error> {
+) -> Result<Vec<ReferenceRun<D>>, Error> {
     let opts = RunOptions { horizon: settings.reference_window, stop_at_rest: false, ..settings.run_options() };
-    let run_at = |dt: f64| -> Result<(RunResult<D>, Vec<f64>), Error> {
+    let run_at = |dt: f64| -> Result<ReferenceRun<D>, Error> {
         let mut it = build_integrator(REFERENCE, scene, dt, &MethodOptions::new())?;
-        run_recording_mode(scene, it.as_mut(), &opts, modal)
+        let mut positions = Vec::new();
+        let (r, q) = run_recording(scene, it.as_mut(), &opts, modal, &mut |_, x| {
+            positions.extend(x.iter().flat_map(|p| p.iter().copied()))
+        })?;
+        Ok((r, q, positions))
     };
     let finest = settings.time_steps.iter().copied().fold(f64::INFINITY, f64::min);
     let fine_steps = opts.max_steps(finest) as usize;
@@ -1038,30 +1087,42 @@ fn reference_runs<const D: usize>(
         .map(|&dt| match (&shared, stride(dt)) {
             // A run that stopped early (diverged) is sampled only where it stopped on this
             // step's grid; otherwise the step gets a run of its own.
-            (Some((fine, q)), Some(m)) if fine.steps.is_multiple_of(m) => {
-                Ok((sampled(scene, &initial, fine, dt, m, &opts), q.iter().step_by(m).copied().collect()))
+            (Some((fine, q, x)), Some(m)) if fine.steps.is_multiple_of(m) => {
+                let per_sample = scene.len() * D;
+                Ok((
+                    sampled(scene, &initial, fine, dt, m, &opts),
+                    q.iter().step_by(m).copied().collect(),
+                    x.chunks(per_sample).step_by(m).flatten().copied().collect(),
+                ))
             }
             _ => run_at(dt),
         })
         .collect()
 }
 
-/// A run of `integrator`, with the modal coordinate q(t) = φᵀM(x(t) − x_eq) of `modal`'s
-/// mode about its equilibrium at every sample (empty without a mode).
-fn run_recording_mode<const D: usize>(
+/// A reference run, its modal coordinate and its flattened positions at every sample.
+type ReferenceRun<const D: usize> = (RunResult<D>, Vec<f64>, Vec<f64>);
+
+/// A run of `integrator` from the scene's initial state, with the modal coordinate
+/// q(t) = φᵀM(x(t) − x_eq) of `modal`'s mode about its equilibrium at every sample
+/// (empty without a mode), and `probe(k, x)` called with every sample k's positions.
+fn run_recording<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn crate::Integrator<D>,
     options: &RunOptions,
     modal: Option<(&Mode<D>, &[Vector<D>])>,
+    probe: &mut dyn FnMut(usize, &[Vector<D>]),
 ) -> Result<(RunResult<D>, Vec<f64>), Error> {
-    match modal {
-        Some((mode, x_eq)) => {
-            let mut q = Vec::new();
-            let r = run_probed(scene, integrator, None, options, &mut |x| q.push(mode.coordinate(scene, x, x_eq)))?;
-            Ok((r, q))
+    let mut q = Vec::new();
+    let mut k = 0;
+    let r = run_probed(scene, integrator, None, options, &mut |x| {
+        if let Some((mode, x_eq)) = modal {
+            q.push(mode.coordinate(scene, x, x_eq));
         }
-        None => Ok((run(scene, integrator, None, options)?, Vec::new())),
-    }
+        probe(k, x);
+        k += 1;
+    })?;
+    Ok((r, q))
 }
 
 /// The lowest mode of `scene` about `exact` and its target damping ratio, `None` if the
@@ -1136,13 +1197,14 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
         let mut reference_rows = Vec::new();
         if settings.reference_window > 0.0 {
             let runs = reference_runs(scene, settings, mode1.as_ref().map(|(m, _)| (m, &exact[..])))?;
-            for (&dt, (r, _)) in settings.time_steps.iter().zip(&runs) {
+            for (&dt, (r, _, x)) in settings.time_steps.iter().zip(&runs) {
                 let p = ek_peaks(r, r.time.len());
                 references.push(ReferenceData {
                     time_step: dt,
                     first_peak: p.first().copied(),
                     period: mean_period(&p),
                     loss: loss(r, exact_potential, &p),
+                    positions: x.clone(),
                 });
             }
             if settings.reference_rows {
@@ -1158,7 +1220,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                     mode1: mode1.clone(),
                 };
                 let registry = MethodSet::registry();
-                for (&dt, (r, q)) in settings.time_steps.iter().zip(&runs) {
+                for (&dt, (r, q, _)) in settings.time_steps.iter().zip(&runs) {
                     let cell = Cell {
                         index: 0,
                         context: spec.index,
@@ -1169,7 +1231,18 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                         nodes: spec.nodes,
                         scene: spec.name.clone(),
                     };
-                    reference_rows.push(row_from_run(&ctx, &cell, &registry, &MethodOptions::new(), r, q, r.wall_s)?);
+                    // Compared with itself: zero by construction, over all of its samples.
+                    let trajectory = (r.steps > 0).then(|| (0.0, 0.0, r.simulated));
+                    reference_rows.push(row_from_run(
+                        &ctx,
+                        &cell,
+                        &registry,
+                        &MethodOptions::new(),
+                        r,
+                        q,
+                        r.wall_s,
+                        trajectory,
+                    )?);
                 }
             }
         }
@@ -1252,14 +1325,42 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let options = options_for(&cell.method, cell.iterations)?;
     let mut integrator = methods.build(&cell.method, scene, cell.time_step, &options)?;
     let modal = ctx.mode1.as_ref().map(|(m, _)| (m, &ctx.exact[..]));
-    let (r, q) = run_recording_mode(scene, integrator.as_mut(), &settings.run_options(), modal)?;
+    let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
+    let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
+    let (r, q) =
+        run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| compare.sample(k, x))?;
+    // A run at rest before the end of the reference window keeps stepping, for the
+    // trajectory error only: holding its last state would compare a frozen shape with a
+    // reference that may still move, and its own leftover motion is part of its error.
+    // The same integrator continues from its final state (what it would have done had
+    // the rest rule not stopped it); the row's other columns are the run's to rest.
+    let compared_until = compare.reference_samples().saturating_sub(1);
+    if r.outcome == Outcome::Rest && r.steps < compared_until {
+        let more = RunOptions {
+            horizon: (compared_until - r.steps) as f64 * cell.time_step,
+            stop_at_rest: false,
+            ..settings.run_options()
+        };
+        // The continuation's sample j is the run's sample steps + j; j = 0, the run's last
+        // state, is already compared.
+        let mut k = r.steps;
+        run_probed(scene, integrator.as_mut(), Some(&r.final_state), &more, &mut |x| {
+            if k > r.steps {
+                compare.sample(k, x);
+            }
+            k += 1;
+        })?;
+    }
+    let trajectory = compare.finish(cell.time_step);
     let wall_s = if repeat { timed_wall(scene, cell, &options, settings, methods, r.wall_s)? } else { r.wall_s };
-    row_from_run(ctx, cell, methods, &options, &r, &q, wall_s)
+    row_from_run(ctx, cell, methods, &options, &r, &q, wall_s, trajectory)
 }
 
-/// The row of `cell` from its run `r` (wall time `wall_s`, s) and its lowest mode's
-/// coordinate `q` at every sample (empty without a mode): the metrics, and the static
-/// bias from a fresh integrator.
+/// The row of `cell` from its run `r` (wall time `wall_s`, s), its lowest mode's
+/// coordinate `q` at every sample (empty without a mode) and its trajectory error
+/// (max, rms, window) if one was compared: the metrics, and the static bias from a fresh
+/// integrator.
+#[allow(clippy::too_many_arguments)] // the pieces of one run, each computed elsewhere
 fn row_from_run<const D: usize>(
     ctx: &Context<D>,
     cell: &Cell,
@@ -1268,6 +1369,7 @@ fn row_from_run<const D: usize>(
     r: &RunResult<D>,
     q: &[f64],
     wall_s: f64,
+    trajectory: Option<(f64, f64, f64)>,
 ) -> Result<SweepRow, Error> {
     let settings = &ctx.settings;
     let scene = &ctx.scene;
@@ -1343,6 +1445,9 @@ fn row_from_run<const D: usize>(
         period_mode1_s: decay.and_then(|d| finite(d.period)),
         period_error_mode1: decay.zip(linear_period).and_then(|(d, p)| finite((d.period - p) / p)),
         damping_window_mode1: decay.map(|d| d.window),
+        trajectory_error_max_m: trajectory.and_then(|t| finite(t.0)),
+        trajectory_error_rms_m: trajectory.and_then(|t| finite(t.1)),
+        trajectory_error_window_s: trajectory.map(|t| t.2),
     })
 }
 

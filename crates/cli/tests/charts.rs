@@ -25,8 +25,16 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 /// The charts every sweep gets, per stiffness where the name has `{k}`.
-const PER_K: [&str; 6] =
-    ["static-error-study-base", "static-error-exact", "static-bias", "cost-accuracy", "rest-shapes", "damping-mode1"];
+const PER_K: [&str; 8] = [
+    "static-error-study-base",
+    "static-error-exact",
+    "static-bias",
+    "cost-accuracy-static",
+    "cost-accuracy-final",
+    "cost-accuracy-trajectory",
+    "rest-shapes",
+    "damping-mode1",
+];
 const ONCE: [&str; 2] = ["dynamics-ek", "dynamics-energy"];
 
 fn chart_stems(ks: &[&str]) -> Vec<String> {
@@ -235,7 +243,7 @@ fn diverged_runs_are_drawn_and_listed() {
     let section = md.split("## Diverged runs").nth(1).unwrap().split("## Table").next().unwrap();
     assert_eq!(section.lines().filter(|l| l.starts_with("- ")).count(), diverged, "{section}");
     assert!(section.contains("symplectic-euler k=1e6 dt=0.01"), "{section}");
-    for stem in ["static-error-exact-k1e6", "static-error-study-base-k1e6", "cost-accuracy-k1e6"] {
+    for stem in ["static-error-exact-k1e6", "static-error-study-base-k1e6", "cost-accuracy-final-k1e6"] {
         let caption = md.split(&format!("]({stem}.png)")).nth(1).unwrap().split("\n### ").next().unwrap();
         assert!(
             caption.contains("Diverged") && caption.contains("symplectic-euler k=1e6 dt=0.01"),

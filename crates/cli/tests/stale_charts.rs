@@ -58,7 +58,7 @@ const KEEP: [(&str, &str); 5] = [
 fn a_sweep_removes_the_charts_of_an_earlier_sweep_and_nothing_else() {
     let dir = temp_dir("sweep");
     springbench(&sweep("1e3"), &dir);
-    assert!(dir.join("static-bias-k1e3.png").is_file() && dir.join("cost-accuracy-k1e3.svg").is_file());
+    assert!(dir.join("static-bias-k1e3.png").is_file() && dir.join("cost-accuracy-trajectory-k1e3.svg").is_file());
     for (name, text) in KEEP {
         std::fs::write(dir.join(name), text).unwrap();
     }
@@ -76,7 +76,15 @@ fn a_sweep_removes_the_charts_of_an_earlier_sweep_and_nothing_else() {
     for (name, text) in KEEP {
         assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), text, "{name} was touched");
     }
-    for stem in ["static-error-study-base", "static-error-exact", "static-bias", "cost-accuracy", "rest-shapes"] {
+    for stem in [
+        "static-error-study-base",
+        "static-error-exact",
+        "static-bias",
+        "cost-accuracy-static",
+        "cost-accuracy-final",
+        "cost-accuracy-trajectory",
+        "rest-shapes",
+    ] {
         for ext in ["png", "svg"] {
             assert!(dir.join(format!("{stem}-k1e4.{ext}")).is_file(), "{stem}-k1e4.{ext}");
             if (stem, ext) != ("rest-shapes", "png") {

@@ -68,11 +68,11 @@ impl AccuracyMeasure {
     pub fn explain(self) -> &'static str {
         match self {
             AccuracyMeasure::Static => {
-                "max distance of the method's own rest shape (its step repeated with zero velocity until nothing                  moves) to the exact equilibrium"
+                "max distance of the method's own rest shape (its step repeated with zero velocity until nothing moves) to the exact equilibrium"
             }
             AccuracyMeasure::Final => "max distance of the shape at the end of the run to the exact equilibrium",
             AccuracyMeasure::Trajectory => {
-                "max distance, over every step of the reference window and every node, of the run's positions to the                  reference trajectory's at the same time"
+                "max distance, over every step of the reference window and every node, of the run's positions to the reference trajectory's at the same time"
             }
         }
     }
@@ -92,11 +92,14 @@ impl AccuracyMeasure {
     /// no final shape, a diverged one only its last finite state). Static bias: the run
     /// did not diverge (the bias exists either way, but a method that blows up at this
     /// step is no answer). Trajectory error: the run did not diverge, so its error is over
-    /// the whole compared window (a diverged run's is over the time before it blew up).
+    /// the whole compared window (a diverged run's is over the time before it blew up), and
+    /// it is not the `reference` itself (0 by construction: it is what the others are
+    /// compared with).
     pub fn ranks(self, row: &SweepRow) -> bool {
         let usable = match self {
             AccuracyMeasure::Final => row.outcome == OutcomeKind::Rest,
-            AccuracyMeasure::Static | AccuracyMeasure::Trajectory => row.outcome != OutcomeKind::Diverged,
+            AccuracyMeasure::Static => row.outcome != OutcomeKind::Diverged,
+            AccuracyMeasure::Trajectory => row.outcome != OutcomeKind::Diverged && row.method != "reference",
         };
         usable && self.value(row).is_some_and(f64::is_finite)
     }

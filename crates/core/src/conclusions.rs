@@ -18,12 +18,16 @@
 //!
 //! Static accuracy is read from one [`StaticMeasure`]; [`default_measure`] picks the
 //! static bias (the method's own rest shape, free of the motion the study's rest rule
-//! still allows) when the sweep has it.
+//! still allows) when the sweep has it. Every sentence names the measure it read, by the
+//! [`AccuracyMeasure`] names (`static bias`, `final error`); the study's claims about
+//! dynamics read the "dynamic error" ([`dynamic_error`]: period, first Ek peak, energy
+//! loss), never the trajectory error, and say so.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::analysis::AccuracyMeasure;
 use crate::sweep::SweepRow;
 
 /// A larger error must be at least this many times the smaller to count as clearly larger.
@@ -127,12 +131,23 @@ impl StaticMeasure {
         }
     }
 
-    /// A short name for sentences.
+    /// A short name for sentences, the [`AccuracyMeasure`]'s human name where it is one:
+    /// `static bias`, `final error`, `final error against the study's base solution`.
     pub fn describe(self) -> &'static str {
         match self {
-            StaticMeasure::StaticBias => "static bias",
-            StaticMeasure::ErrorVsExact => "rest error against the exact equilibrium",
-            StaticMeasure::ErrorVsStudyBase => "rest error against the study's base solution",
+            StaticMeasure::StaticBias => AccuracyMeasure::Static.name(),
+            StaticMeasure::ErrorVsExact => AccuracyMeasure::Final.name(),
+            StaticMeasure::ErrorVsStudyBase => "final error against the study's base solution",
+        }
+    }
+
+    /// The accuracy measure it is, if one ([`StaticMeasure::ErrorVsStudyBase`] is the final
+    /// error against another shape).
+    pub fn accuracy(self) -> Option<AccuracyMeasure> {
+        match self {
+            StaticMeasure::StaticBias => Some(AccuracyMeasure::Static),
+            StaticMeasure::ErrorVsExact => Some(AccuracyMeasure::Final),
+            StaticMeasure::ErrorVsStudyBase => None,
         }
     }
 
@@ -772,8 +787,9 @@ pub fn projective_more_precise(rows: &[SweepRow], measure: StaticMeasure) -> Con
         "The sweep lacks the Projective Dynamics methods or the methods they are compared with.".to_string()
     } else {
         format!(
-            "The Projective Dynamics family was clearly more precise than the position-based methods in {} cells; \
-             ADMM beat fast mass-spring at equal iterations in {} comparisons{}.",
+            "By the {}, the Projective Dynamics family was clearly more precise than the position-based methods \
+             in {} cells; ADMM beat fast mass-spring at equal iterations in {} comparisons{}.",
+            measure.describe(),
             a.tally(),
             b.tally(),
             if b.verdict == Verdict::NotSupported {
@@ -942,7 +958,7 @@ pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
         ev_c,
     );
     let d = Check::new(
-        "ADMM combines both: little static error and XPBD-like dynamics",
+        format!("ADMM combines both: little {} and XPBD-like dynamics", measure.describe()),
         format!(
             "per cell: ADMM's highest count within {LITTLE_ERROR_M:e} m of backward Euler and its best dynamic error \
              not clearly above XPBD's"
@@ -950,11 +966,14 @@ pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
         ev_d,
     );
     let why = format!(
-        "XPBD's dynamics matched the implicit methods' in {} cells and its static error was clearly larger in {}; \
-         fast mass-spring came within {} mm of backward Euler in {} cells, ADMM did that with XPBD-like dynamics in {}.",
+        "XPBD's dynamic error (period, first Ek peak, energy loss) matched the implicit methods' in {} cells and its \
+         {} was clearly larger in {}; fast mass-spring came within {} mm of backward Euler's {} in {} cells, ADMM \
+         did that with XPBD-like dynamics in {}.",
         a.tally(),
+        measure.describe(),
         b.tally(),
         LITTLE_ERROR_M * 1e3,
+        measure.describe(),
         c.tally(),
         d.tally()
     );

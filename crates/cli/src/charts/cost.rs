@@ -1,9 +1,12 @@
-//! Accuracy against cost: error against wall time per simulated second, log-log, one
-//! chart per stiffness, every (method, iterations, dt) a point, the Pareto front drawn
-//! and its points labelled.
+//! Accuracy against cost: error against wall time per simulated second, log-log, three
+//! charts per stiffness — one per [`AccuracyMeasure`] (static bias, final error,
+//! trajectory error), each titled with its measure and never mixing them — every
+//! (method, iterations, dt) a point, the measure's Pareto front drawn and its points
+//! labelled.
 
 use plotters::style::RGBColor;
-use springbench_core::analysis::pareto_front;
+use springbench_core::AccuracyMeasure;
+use springbench_core::analysis::accuracy_front;
 use springbench_core::sweep::SweepRow;
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
@@ -21,26 +24,80 @@ fn dt_sizes(rows: &[SweepRow]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The three charts of every stiffness, measure by measure ([`AccuracyMeasure::ALL`]).
 pub(crate) fn charts(rows: &[SweepRow], style: &Style) -> Vec<Built> {
     let sizes = dt_sizes(rows);
-    stiffnesses(rows)
-        .into_iter()
-        .map(|k| {
+    let mut out = Vec::new();
+    for k in stiffnesses(rows) {
+        for measure in AccuracyMeasure::ALL {
             let usable = |r: &&SweepRow| {
-                r.stiffness_n_per_m == k && r.error_max_m.is_some_and(f64::is_finite) && r.wall_per_simulated_s > 0.0
+                r.stiffness_n_per_m == k && measure.value(r).is_some_and(f64::is_finite) && r.wall_per_simulated_s > 0.0
             };
-            let errors: Vec<f64> = rows.iter().filter(usable).filter_map(|r| r.error_max_m).collect();
+            let errors: Vec<f64> = rows.iter().filter(usable).filter_map(|r| measure.value(r)).collect();
             let costs: Vec<f64> = rows.iter().filter(usable).map(|r| r.wall_per_simulated_s).collect();
             let (floor, ymin, ymax) = log_range(&errors, FLOOR_M);
             let (_, xmin, xmax) = log_range(&costs, 0.0);
-            chart(rows, style, k, floor, (xmin, xmax), (ymin, ymax), &sizes)
-        })
-        .collect()
+            out.push(chart(rows, style, measure, k, floor, (xmin, xmax), (ymin, ymax), &sizes));
+        }
+    }
+    out
 }
 
+/// What the front admits under `measure`, for the chart's note.
+fn front_rule(measure: AccuracyMeasure) -> &'static str {
+    match measure {
+        AccuracyMeasure::Final => {
+            "runs that came to rest (a run still moving at the horizon, hollow, has no final shape; a diverged \
+             run, ×, only its last finite state)"
+        }
+        AccuracyMeasure::Static => {
+            "runs that did not diverge (the bias is the method's at that dt whatever the run did; a run that blew \
+             up, ×, is no answer)"
+        }
+        AccuracyMeasure::Trajectory => {
+            "runs that did not diverge, compared over the whole window (a diverged run, ×, only until it blew up), \
+             at rest or still moving, but the reference itself (0 by construction: it is what the others are \
+             compared with)"
+        }
+    }
+}
+
+/// What a point's error is, for the chart's note.
+fn error_note(measure: AccuracyMeasure, at_k: &[&SweepRow]) -> String {
+    match measure {
+        AccuracyMeasure::Final => "Final error (error_max_m): max distance of the shape at the end of the run (at \
+             rest, or at the horizon or divergence) to the exact equilibrium; numerical damping helps it."
+            .to_string(),
+        AccuracyMeasure::Static => "Static bias (static_bias_max_m): max distance of the method's own rest shape — \
+             its step repeated with zero velocity until nothing moves — to the exact equilibrium."
+            .to_string(),
+        AccuracyMeasure::Trajectory => {
+            let mut windows: Vec<f64> = at_k
+                .iter()
+                .filter(|r| r.outcome != springbench_core::OutcomeKind::Diverged)
+                .filter_map(|r| r.trajectory_error_window_s)
+                .collect();
+            windows.sort_by(f64::total_cmp);
+            windows.dedup();
+            let over = match windows.as_slice() {
+                [w] => format!("the first {} s", short(*w)),
+                [] => "the reference window".to_string(),
+                _ => format!("{} s to {} s", short(windows[0]), short(windows[windows.len() - 1])),
+            };
+            format!(
+                "Trajectory error (trajectory_error_max_m): max over every step of {over} and every node of the \
+                 distance to the reference trajectory at the same time; runs at rest earlier keep stepping to the \
+                 window's end for it; numerical damping counts against it (docs/accuracy.md)."
+            )
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn chart(
     rows: &[SweepRow],
     style: &Style,
+    measure: AccuracyMeasure,
     k: f64,
     floor: Option<f64>,
     x: (f64, f64),
@@ -54,13 +111,11 @@ fn chart(
     let mut diverged = Vec::new();
     let mut undrawn = Vec::new();
     let mut clamped = false;
-    let mut candidates: Vec<(f64, f64)> = Vec::new();
-    let mut candidate_rows: Vec<&SweepRow> = Vec::new();
     for r in &at_k {
         if r.outcome == springbench_core::OutcomeKind::Diverged {
             diverged.push(diverged_label(r));
         }
-        let (Some(e), true) = (r.error_max_m.filter(|e| e.is_finite()), r.wall_per_simulated_s > 0.0) else {
+        let (Some(e), true) = (measure.value(r).filter(|e| e.is_finite()), r.wall_per_simulated_s > 0.0) else {
             undrawn.push(format!("{} dt={}", series_label(&r.method, r.iterations), short(r.time_step_s)));
             continue;
         };
@@ -72,30 +127,28 @@ fn chart(
             points: vec![p],
             marker: style.marker(&r.method, r.iterations, r.outcome, size_of(r.time_step_s)),
         });
-        if r.outcome == springbench_core::OutcomeKind::Rest {
-            candidates.push((r.wall_per_simulated_s, e));
-            candidate_rows.push(r);
-        }
     }
-    let front = pareto_front(&candidates);
+    let point = |r: &SweepRow| (r.wall_per_simulated_s, measure.value(r).unwrap_or(f64::INFINITY));
+    let front = accuracy_front(&at_k, measure, |r| r.wall_per_simulated_s);
     let front_color = RGBColor(60, 60, 60);
     if !front.is_empty() {
         let mut stairs = Vec::new();
         for (j, &i) in front.iter().enumerate() {
-            let (c, e) = (candidates[i].0, clamp(candidates[i].1));
+            let (c, e) = point(at_k[i]);
             if j > 0 {
-                stairs.push((c, clamp(candidates[front[j - 1]].1)));
+                stairs.push((c, clamp(point(at_k[front[j - 1]]).1)));
             }
-            stairs.push((c, e));
+            stairs.push((c, clamp(e)));
         }
         if let Some(&last) = front.last() {
-            stairs.push((x.1 * 10.0, clamp(candidates[last].1)));
+            stairs.push((x.1 * 10.0, clamp(point(at_k[last]).1)));
         }
         items.insert(0, Item::Line { points: stairs, color: front_color, width: 2, dash: Some((7.0, 4.0)) });
         for &i in &front {
-            let r = candidate_rows[i];
+            let r = at_k[i];
+            let (c, e) = point(r);
             items.push(Item::Label {
-                at: (candidates[i].0, clamp(candidates[i].1)),
+                at: (c, clamp(e)),
                 text: format!("{}, dt {}", series_label(&r.method, r.iterations), short(r.time_step_s)),
                 color: style.color(&r.method),
             });
@@ -150,13 +203,17 @@ fn chart(
     ));
     legend.push(LegendEntry::sample("Pareto front", front_color, Some((2, Some((7.0, 4.0)))), None));
     let mut notes = vec![
-        "Error: max distance of the final shape to the exact equilibrium. Cost: wall-clock seconds per simulated \
-         second, measured during this sweep on this machine (it differs between reruns)."
-            .to_string(),
         format!(
-            "Pareto front (dashed, labelled): runs that came to rest and that no other such run beats on both error \
-             and cost — {} of {} runs here. Runs still moving at the horizon (hollow) and diverged runs (×, at the \
-             error of their last finite state) are drawn but cannot be on the front.",
+            "{} Cost: wall-clock seconds per simulated second, measured during this sweep on this machine (it \
+             differs between reruns).",
+            error_note(measure, &at_k)
+        ),
+        format!(
+            "Pareto front of the {} (dashed, labelled): of the {}, those no other beats on both {} and cost — {} of \
+             {} runs here. The others are drawn but cannot be on it.",
+            measure.name(),
+            front_rule(measure),
+            measure.name(),
             front.len(),
             at_k.len()
         ),
@@ -167,19 +224,30 @@ fn chart(
     if !diverged.is_empty() {
         notes.push(format!("Diverged: {}.", diverged.join("; ")));
     }
-    if !undrawn.is_empty() {
-        notes.push(format!("Not drawn (no error or no cost): {}.", undrawn.join("; ")));
+    if undrawn.len() == at_k.len() {
+        notes.push(format!(
+            "No run has a {}: the column {} is empty ({}).",
+            measure.name(),
+            measure.column(),
+            match measure {
+                AccuracyMeasure::Static => "the sweep ran with --no-static-bias",
+                AccuracyMeasure::Trajectory => "the sweep ran with --reference-window 0, or before the column existed",
+                AccuracyMeasure::Final => "no run has a finite final shape",
+            }
+        ));
+    } else if !undrawn.is_empty() {
+        notes.push(format!("Not drawn (no {} or no cost): {}.", measure.name(), undrawn.join("; ")));
     }
     let panel = Panel {
         title: String::new(),
         x: Axis::log("cost: wall time per simulated second (s/s)", x.0, x.1),
-        y: Axis::log("error: max distance to the exact equilibrium (m)", y.0, y.1),
+        y: Axis::log(&format!("{}: {} (m)", measure.name(), measure.column()), y.0, y.1),
         items,
         corner: vec!["better ↙".to_string()],
         corner_at: Corner::TopRight,
     };
     let figure = Figure {
-        title: format!("Accuracy vs cost — k = {} N/m", short(k)),
+        title: format!("Accuracy vs cost, {} — k = {} N/m", measure.name(), short(k)),
         subtitle: vec![format!(
             "{} run{}; each point one (method, iterations, dt)",
             at_k.len(),
@@ -192,5 +260,5 @@ fn chart(
         legend_width: 250,
         notes,
     };
-    Built { stem: format!("cost-accuracy-k{}", short(k)), figure, diverged }
+    Built { stem: format!("cost-accuracy-{}-k{}", measure.key(), short(k)), figure, diverged }
 }

@@ -5,12 +5,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args as ClapArgs;
-use springbench_core::OutcomeKind;
 use springbench_core::conclusions::{
     CLEAR_RATIO, Check, Conclusion, DAMPING_MARGIN, DYNAMICS_MARGIN, LITTLE_ERROR_M, REJECT_FRACTION, RESOLUTION_M,
     SUPPORT_FRACTION, StaticMeasure, Verdict, check_all, check_all_with, damping_targets, default_measure, fmt_axis,
 };
 use springbench_core::sweep::SweepRow;
+use springbench_core::{AccuracyMeasure, OutcomeKind};
 
 use super::chart::DynamicsArgs;
 use crate::Failure;
@@ -111,21 +111,22 @@ pub fn write_report(
 const TARGET_ABSOLUTE_M: f64 = 1e-3;
 const TARGET_SAG_FRACTION: f64 = 0.01;
 
-/// "Which method reaches a given accuracy in the least wall time?": per stiffness and time
-/// step, among the runs that came to rest, the one with the least wall time whose final
-/// shape is within 1 mm, and within 1 % of the sag (the exact equilibrium's largest
-/// vertical displacement from the initial shape), of the exact equilibrium. Markdown and
-/// HTML.
+/// "Which method reaches a given accuracy in the least wall time?", once per accuracy
+/// measure ([`AccuracyMeasure::ALL`]), each table reading its measure only: per stiffness
+/// and time step, among the runs the measure ranks ([`AccuracyMeasure::ranks`]), the
+/// cheapest whose error under the measure is within 1 mm, and within 1 % of the sag (the
+/// exact equilibrium's largest vertical displacement from the initial shape). Markdown
+/// and HTML.
 fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>) -> (String, String) {
     let mut md = String::from(
-        "## Fastest to a given accuracy\n\nPer stiffness and time step: of the runs that came to rest, the one with \
-         the least wall time (`wall_s`, this machine, this sweep) whose final shape is within the target of the exact \
-         equilibrium (`error_max_m`).\n\n",
+        "## Fastest to a given accuracy\n\nOne table per accuracy measure, each reading that measure only. Per \
+         stiffness and time step: of the runs the measure ranks, the cheapest whose error under that measure is within \
+         the target.\n\n",
     );
     let mut html = String::from(
-        "<h2 id=\"fastest\">Fastest to a given accuracy</h2>\n<p class=\"small\">Per stiffness and time step: of the \
-         runs that came to rest, the one with the least wall time (<code>wall_s</code>, this machine, this sweep) whose \
-         final shape is within the target of the exact equilibrium (<code>error_max_m</code>).</p>\n",
+        "<h2 id=\"fastest\">Fastest to a given accuracy</h2>\n<p class=\"small\">One table per accuracy measure, each \
+         reading that measure only. Per stiffness and time step: of the runs the measure ranks, the cheapest whose error \
+         under that measure is within the target.</p>\n",
     );
     let scenes = by_scene(rows);
     if scenes.len() == 1 {
@@ -143,20 +144,76 @@ fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptio
     (md, html)
 }
 
-/// The table of [`fastest_section`] for the rows of one scene (its sag is that scene's).
+/// Which runs a measure's table ranks and what it costs them, in one sentence, and the
+/// cost column's header and value.
+fn fastest_rule(measure: AccuracyMeasure) -> (&'static str, &'static str, fn(&SweepRow) -> f64) {
+    match measure {
+        AccuracyMeasure::Static => (
+            "the runs that did not diverge, by their wall time to rest or to the horizon (`wall_s`, this machine, \
+             this sweep)",
+            "wall (s)",
+            |r| r.wall_s,
+        ),
+        AccuracyMeasure::Final => {
+            ("the runs that came to rest, by their wall time (`wall_s`, this machine, this sweep)", "wall (s)", |r| {
+                r.wall_s
+            })
+        }
+        AccuracyMeasure::Trajectory => (
+            "the runs that did not diverge, the reference itself left out (0 by construction), by their wall time \
+             per simulated second (`wall_per_simulated_s`: the error is over the same window for all, so the cost \
+             of simulating it, not of reaching rest)",
+            "wall per simulated s (s/s)",
+            |r| r.wall_per_simulated_s,
+        ),
+    }
+}
+
+/// The tables of [`fastest_section`] for the rows of one scene (its sag is that scene's),
+/// one per accuracy measure.
 fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>) -> (String, String) {
-    use springbench_core::analysis::cheapest_within;
+    let (mut md, mut html) = (String::new(), String::new());
+    for measure in AccuracyMeasure::ALL {
+        let (rule, _, _) = fastest_rule(measure);
+        let name = measure.name();
+        let _ = write!(md, "**By {name}** (`{}`): {}; of {rule}.\n\n", measure.column(), measure.explain());
+        let _ = write!(
+            html,
+            "<p><b>By {}</b> (<code>{}</code>): {}; of {}.</p>\n",
+            esc(name),
+            measure.column(),
+            esc(measure.explain()),
+            esc(rule)
+        );
+        let (m, h) = fastest_measure_table(rows, options, measure);
+        md += &m;
+        html += &h;
+    }
+    (md, html)
+}
+
+/// One measure's table of [`fastest_table`].
+fn fastest_measure_table(
+    rows: &[SweepRow],
+    options: Option<&crate::charts::ChartOptions>,
+    measure: AccuracyMeasure,
+) -> (String, String) {
+    use springbench_core::analysis::fastest_within;
+    let (_, cost_header, cost) = fastest_rule(measure);
     let default = crate::charts::ChartOptions::default();
     let options = options.unwrap_or(&default);
     let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();
     dts.sort_by(|a, b| b.total_cmp(a));
     dts.dedup();
-    let mut md = String::from(
-        "| k (N/m) | dt (s) | target (m) | fastest | error (m) | wall (s) | runs within |\n|---|---|---|---|---|---|---|\n",
+    let mut md = format!(
+        "| k (N/m) | dt (s) | target (m) | fastest | {} (m) | {cost_header} | runs within |\n|---|---|---|---|---|---|---|\n",
+        measure.name()
     );
-    let mut html = String::from(
-        "<table><tr><th>k (N/m)</th><th>dt (s)</th><th>target (m)</th><th>fastest</th><th>error (m)</th><th>wall \
-         (s)</th><th>runs within</th></tr>\n",
+    let mut html = format!(
+        "<table><tr><th>k (N/m)</th><th>dt (s)</th><th>target (m)</th><th>fastest</th><th>{} (m)</th><th>{}</th>\
+         <th>runs within</th></tr>\n",
+        esc(measure.name()),
+        esc(cost_header)
     );
     for k in crate::charts::stiffnesses(rows) {
         let sag = crate::charts::dynamics::scene_at(rows, options, k).ok().and_then(|scene| match scene {
@@ -168,21 +225,17 @@ fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions
             targets.push((TARGET_SAG_FRACTION * sag, format!("1 % of the sag {sag:.4} m")));
         }
         for &dt in &dts {
-            let candidates: Vec<&SweepRow> = rows
-                .iter()
-                .filter(|r| r.stiffness_n_per_m == k && r.time_step_s == dt && r.outcome == OutcomeKind::Rest)
-                .collect();
-            let points: Vec<(f64, f64)> =
-                candidates.iter().map(|r| (r.error_max_m.unwrap_or(f64::NAN), r.wall_s)).collect();
+            let candidates: Vec<&SweepRow> =
+                rows.iter().filter(|r| r.stiffness_n_per_m == k && r.time_step_s == dt && measure.ranks(r)).collect();
             for (tolerance, what) in &targets {
-                let within = points.iter().filter(|p| p.0 <= *tolerance).count();
-                let cells = match cheapest_within(&points, *tolerance) {
+                let within = candidates.iter().filter(|r| measure.value(r).is_some_and(|e| e <= *tolerance)).count();
+                let cells = match fastest_within(&candidates, measure, *tolerance, cost) {
                     Some(i) => {
                         let r = candidates[i];
                         [
                             crate::charts::series_label(&r.method, r.iterations),
-                            format!("{:.2e}", r.error_max_m.unwrap_or(f64::NAN)),
-                            format!("{:.2e}", r.wall_s),
+                            format!("{:.2e}", measure.value(r).unwrap_or(f64::NAN)),
+                            format!("{:.2e}", cost(r)),
                         ]
                     }
                     None => ["none".to_string(), "-".to_string(), "-".to_string()],
@@ -410,8 +463,14 @@ fn conclusions_markdown_of(rows: &[SweepRow], heading: &str) -> String {
     let measure = default_measure(rows);
     let conclusions = check_all(rows);
     let mut s = String::new();
-    let _ =
-        writeln!(s, "Static accuracy is read from `{}`: {}. {}\n", measure.column(), measure.explain(), rules_text());
+    let _ = writeln!(
+        s,
+        "Static accuracy is read from `{}` ({}): {}. {}\n",
+        measure.column(),
+        measure.describe(),
+        measure.explain(),
+        rules_text()
+    );
     for c in &conclusions {
         let _ = writeln!(s, "{heading} {}. {} — “{}”\n", c.number, verdict_mark(c.verdict), c.study);
         let _ = writeln!(s, "{}\n", c.why);
@@ -697,8 +756,9 @@ fn conclusions_html(rows: &[SweepRow], heading: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "<p class=\"small\">Static accuracy is read from <code>{}</code>: {}. {}</p>",
+        "<p class=\"small\">Static accuracy is read from <code>{}</code> ({}): {}. {}</p>",
         measure.column(),
+        esc(measure.describe()),
         esc(measure.explain()),
         esc(&rules_text())
     );

@@ -12,6 +12,7 @@ macro_rules! outln {
 mod cell_log;
 mod charts;
 mod commands;
+mod estimate;
 mod html;
 mod output;
 mod player;
@@ -48,6 +49,8 @@ enum Command {
     Scene(commands::scene::Args),
     /// List the registered methods with their options, defaults and units.
     Methods(commands::methods::Args),
+    /// Which method for my scene? Every method at a ladder of iterations, ranked per accuracy measure.
+    Advise(commands::advise::Args),
     /// Run a grid of methods, iterations, time steps and stiffnesses (the study by default).
     Sweep(commands::sweep::Args),
     /// Map where every method is stable and accurate, and where and how it fails.
@@ -109,6 +112,7 @@ fn main() -> ExitCode {
         Command::Scene(args) => commands::scene::main(args),
         Command::Methods(args) => commands::methods::main(args),
         Command::Sweep(args) => commands::sweep::main(args),
+        Command::Advise(args) => commands::advise::main(args),
         Command::Chart(args) => commands::chart::main(args),
         Command::Report(args) => commands::report::main(args),
         Command::Stability(args) => commands::stability::main(args),

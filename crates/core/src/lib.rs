@@ -10,6 +10,7 @@
 // an index reads like the equations; iterator chains would not.
 #![allow(clippy::needless_range_loop)]
 
+pub mod advise;
 pub mod analysis;
 pub mod animation;
 pub mod builders;
@@ -19,6 +20,7 @@ pub mod custom;
 pub mod energy;
 pub mod equilibrium;
 mod error;
+pub mod estimate;
 pub mod input;
 pub mod linsys;
 pub mod mesh;

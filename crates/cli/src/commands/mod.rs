@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod advise;
 pub mod animate;
 pub mod chart;
 pub mod convergence;

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
+use springbench_core::estimate::StageKind;
 use springbench_core::sweep::{
     GridOverrides, LocalRun, SweepGrid, SweepPlan, SweepRow, SweepScene, run_plan, split_scene_list,
 };
@@ -151,6 +152,12 @@ pub struct Args {
     /// iterations x substeps, the reference's internal RK4 steps) [default: 1e10].
     #[arg(long, allow_negative_numbers = true)]
     max_work: Option<f64>,
+    /// Refuse to start (exit code 2) when the estimate printed before the work (a short
+    /// probe of every stage: equilibrium, reference, study base, fixed points, cells,
+    /// charts) exceeds this wall time (s); the message names the costly stages and what to
+    /// drop. See docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub budget: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -291,6 +298,49 @@ fn run_streamed(
 
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
+    let rows = execute(&args, "sweep")?;
+    // Last, after every file: a reader closing the pipe early loses nothing but stdout.
+    if args.json {
+        outln!("{}", serde_json::to_string(&rows).expect("JSON of plain data"));
+    }
+    Ok(())
+}
+
+/// The estimate of a plan: its contexts and cells ([`springbench_core::estimate::probe`])
+/// and the charts' runs (each scene's dynamics traces — the reference and every method of
+/// the grid at the dynamics step and stiffness — and its rest shapes, the same methods'
+/// static fixed points).
+fn estimate(
+    args: &Args,
+    plan: &SweepPlan,
+    options: Option<&crate::charts::ChartOptions>,
+) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{PlannedRun, StageKind, probe, probe_runs};
+    let threads = args.jobs.unwrap_or_else(rayon::current_num_threads);
+    let methods = springbench_core::MethodSet::registry();
+    let mut e = probe(plan, &methods, threads)?;
+    let Some(options) = options else { return Ok(e) };
+    let dt = options.dynamics_dt;
+    let steps = (options.dynamics_seconds / dt).floor().max(1.0);
+    for spec in plan.contexts.iter().filter(|c| c.stiffness == options.dynamics_stiffness) {
+        let mut runs = vec![PlannedRun { method: "reference".into(), iterations: None, dt, steps: Some(steps) }];
+        for cell in plan.cells.iter().filter(|c| c.context == spec.index && c.method != "reference") {
+            if runs.iter().any(|r| r.method == cell.method && r.iterations == cell.iterations) {
+                continue;
+            }
+            runs.push(PlannedRun { method: cell.method.clone(), iterations: cell.iterations, dt, steps: Some(steps) });
+            runs.push(PlannedRun { method: cell.method.clone(), iterations: cell.iterations, dt, steps: None });
+        }
+        let scene = springbench_core::AnyScene::from_toml_str(&spec.scene)?;
+        probe_runs(&mut e, StageKind::Charts, &scene, &runs, &methods)?;
+    }
+    Ok(e)
+}
+
+/// The sweep of `args` with its charts and report (what `sweep` does but print JSON),
+/// its estimate printed and `--budget` applied first; `command` names it in messages.
+pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
+    let args = args;
     let grid = args.grid()?;
     // Checked before the sweep runs, with the flag's name.
     for (name, v) in [
@@ -319,8 +369,37 @@ pub fn main(args: Args) -> Result<(), Failure> {
             dir.display()
         )));
     }
+    // The charts and the report. Dynamics at the study's k = 1e3 and dt = 0.01 when the
+    // grid has them, otherwise at its first stiffness and middle time step.
+    let k = if grid.stiffnesses.contains(&1e3) { 1e3 } else { grid.stiffnesses[0] };
+    let dt = if grid.time_steps.contains(&0.01) { 0.01 } else { grid.time_steps[grid.time_steps.len() / 2] };
+    let options = crate::charts::ChartOptions {
+        dynamics_stiffness: args.dynamics_stiffness.unwrap_or(k),
+        dynamics_dt: args.dynamics_dt.unwrap_or(dt),
+        dynamics_seconds: args.dynamics_seconds.unwrap_or(5.0),
+        scene: scene.clone(),
+        limits: grid.limits,
+    };
+    // Before any work: the estimate, and --budget.
+    let estimate = estimate(args, &plan, (!args.no_charts).then_some(&options))?;
+    crate::estimate::print(command, &estimate);
+    crate::estimate::check_budget(command, &estimate, args.budget)?;
+    let mut sweep_part = estimate.clone();
+    sweep_part.stages.retain(|s| s.kind != StageKind::Charts);
     let out = OutputDir::open(&dir, "sweep")?;
-    let bar = crate::output::progress_bar("sweep {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
+    // Redrawn every 200 ms: a context (its reference, its study base) takes long and ticks
+    // once at its end, so a bar drawn only on ticks sat at "1/38" for the whole of it.
+    let contexts = plan.contexts.len();
+    let bar = crate::output::progress_bar(&format!(
+        "{{spinner}} {command} {{bar:30}} {{pos}}/{{len}} ({contexts} context{} then {} runs; est. {}), \
+         {{elapsed}} elapsed",
+        if contexts == 1 { "" } else { "s" },
+        plan.cells.len(),
+        crate::estimate::seconds(sweep_part.wall_s())
+    ));
+    if let Some(bar) = &bar {
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    }
     let start = Instant::now();
     let progress = |done: usize, total: usize| {
         if let Some(bar) = &bar {
@@ -328,7 +407,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
             bar.set_position(done as u64);
         }
     };
-    let rows = run_streamed(&args, &plan, &out, &progress);
+    let rows = run_streamed(args, &plan, &out, &progress);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
@@ -343,18 +422,16 @@ pub fn main(args: Args) -> Result<(), Failure> {
         out.path("sweep.csv").display(),
         out.path("sweep.json").display()
     );
-    // The charts and the report. Dynamics at the study's k = 1e3 and dt = 0.01 when the
-    // grid has them, otherwise at its first stiffness and middle time step.
-    let k = if grid.stiffnesses.contains(&1e3) { 1e3 } else { grid.stiffnesses[0] };
-    let dt = if grid.time_steps.contains(&0.01) { 0.01 } else { grid.time_steps[grid.time_steps.len() / 2] };
-    let options = crate::charts::ChartOptions {
-        dynamics_stiffness: args.dynamics_stiffness.unwrap_or(k),
-        dynamics_dt: args.dynamics_dt.unwrap_or(dt),
-        dynamics_seconds: args.dynamics_seconds.unwrap_or(5.0),
-        scene: scene.clone(),
-        limits: grid.limits,
+    let charts = if args.no_charts {
+        None
+    } else {
+        let spin = crate::estimate::spinner("charts", estimate.stage(StageKind::Charts).map(|s| s.seconds));
+        let charts = crate::charts::render_all(&rows, &out, &options);
+        if let Some(s) = &spin {
+            s.finish_and_clear();
+        }
+        Some(charts?)
     };
-    let charts = if args.no_charts { None } else { Some(crate::charts::render_all(&rows, &out, &options)?) };
     let source = out.path("sweep.csv").display().to_string();
     let dynamics = (!args.no_charts).then_some(&options);
     super::report::write_report(&rows, charts.as_deref(), &out, &source, None, dynamics)?;
@@ -364,11 +441,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
         out.dir().display()
     );
     out.remove_stale()?;
-    // Last, after every file: a reader closing the pipe early loses nothing but stdout.
-    if args.json {
-        outln!("{}", serde_json::to_string(&rows).expect("JSON of plain data"));
-    }
-    Ok(())
+    Ok(rows)
 }
 
 /// The output folder: --resume's, or --out's (default `out`); both naming one folder

@@ -1,5 +1,7 @@
 //! The ranking of `springbench advise` (core::advise::rank) on hand-made rows: the
 //! cheapest row that reaches the target wins, each failing method says why.
+// One sweep row as a JSON literal nests deeper than serde_json's macro allows by default.
+#![recursion_limit = "256"]
 
 use springbench::advise::{Failure, MethodFailure, rank};
 use springbench::run::OutcomeKind;

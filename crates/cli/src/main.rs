@@ -29,6 +29,7 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(name = "springbench", version, propagate_version = true)]
 #[command(after_help = "Examples:\n  \
+    springbench advise --scene cloth:nx=15,ny=15 --dt 1/60 --stiffness 1e4   # which method for my scene\n  \
     springbench run --method backward-euler --iterations 5 --dt 0.001 --stiffness 1e6 --json\n  \
     springbench equilibrium --stiffness 1e3 --json\n  \
     springbench scene > rope.toml && springbench run --scene rope.toml --out out/run\n  \

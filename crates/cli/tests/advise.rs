@@ -56,9 +56,9 @@ fn advise_answer_follows_from_the_sweep_it_prints() {
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     let rows: Vec<SweepRow> = serde_json::from_slice(&again.stdout).unwrap();
     let ranked = rank(&rows, 1e-3);
-    // Which runs reach the target and which methods fail (and why) are deterministic; the
-    // order among those that reach it is by measured wall time, so the sweep's pick may
-    // differ from advise's only between runs whose costs differ by timing noise.
+    // Which methods reach the target, at which count, and which fail (and why) are
+    // deterministic; the order among those that reach it is by measured wall time, so the
+    // sweep's pick may differ from advise's only between methods of near-equal cost.
     assert_eq!(verdicts(&ranked), verdicts(&advice));
     for (a, b) in advice.answers.iter().zip(&ranked.answers) {
         if let (Some(pick), Some(theirs)) = (a.ranked.first(), b.ranked.first()) {

@@ -85,6 +85,28 @@ pub fn methods() -> Vec<(String, Option<Vec<usize>>)> {
         .collect()
 }
 
+/// The sweep grid of the question (what `springbench advise` runs, as the `sweep`
+/// arguments it prints): [`methods`] on the question's scene (a builder spec) at its time
+/// step and stiffness, the sweep's other defaults, no study base (no measure uses it), and
+/// `reference_window` if given.
+pub fn grid(q: &Question, reference_window: Option<f64>) -> SweepGrid {
+    let list = methods();
+    let mut g = SweepGrid {
+        methods: list.iter().map(|(m, _)| m.clone()).collect(),
+        iterations: list.into_iter().filter_map(|(m, c)| c.map(|c| (m, c))).collect(),
+        time_steps: vec![q.dt],
+        stiffnesses: vec![q.stiffness],
+        nodes: Vec::new(),
+        scenes: vec![q.scene.clone()],
+        study_base: false,
+        ..SweepGrid::default()
+    };
+    if let Some(w) = reference_window {
+        g.reference_window = w;
+    }
+    g
+}
+
 /// One method at one iteration count, with what the answer reports of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
@@ -142,8 +164,8 @@ pub struct Answer {
     pub column: String,
     /// The target (m).
     pub target_m: f64,
-    /// Every (method, iterations) that reaches the target, cheapest per simulated second
-    /// first, each method at its cheapest count only; the first is the answer.
+    /// Every method that reaches the target, at the fewest iterations that do, cheapest per
+    /// simulated second first; the first is the answer.
     pub ranked: Vec<Candidate>,
     /// The methods none of whose rows reach it, in row order.
     pub failures: Vec<MethodFailure>,
@@ -195,7 +217,11 @@ pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
                     .iter()
                     .filter(|r| counts(r))
                     .filter_map(|r| measure.value(r).filter(|v| *v <= accuracy).map(|v| candidate(r, v)))
-                    .min_by(|a, b| a.wall_per_simulated_s.total_cmp(&b.wall_per_simulated_s));
+                    // The fewest iterations that reach it: more iterations cost more per step,
+                    // and the choice does not hang on timing noise between near-equal rows.
+                    .min_by(|a, b| {
+                        a.iterations.cmp(&b.iterations).then(a.wall_per_simulated_s.total_cmp(&b.wall_per_simulated_s))
+                    });
                 if let Some(c) = reach {
                     ranked.push(c);
                     continue;

@@ -57,6 +57,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::stability_map, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::_sweep_context, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::_sweep_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::_advise, m)?)?;
     m.add_function(wrap_pyfunction!(animate::animate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

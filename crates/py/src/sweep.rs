@@ -459,3 +459,50 @@ pub(crate) fn _sweep_cell(py: Python<'_>, context: &str, cell: &str) -> PyResult
     let row = py.detach(|| guard(|| Ok(run_cell(&context.prepare()?, &cell)?)))?;
     Ok(serde_json::to_string(&row).expect("JSON of plain data"))
 }
+
+/// `springbench.advise`: runs the sweep of the question ([`springbench_core::advise::grid`],
+/// what `springbench advise` runs) on this machine (GIL released, Ctrl-C raises) and
+/// returns the question, the grid and the ranked answer as JSON (docs/advise.md);
+/// `springbench.advise` parses it.
+#[pyfunction]
+#[pyo3(signature = (scene, dt, stiffness, accuracy=None, reference_window=None, jobs=None))]
+pub(crate) fn _advise(
+    py: Python<'_>,
+    scene: String,
+    dt: f64,
+    stiffness: f64,
+    accuracy: Option<f64>,
+    reference_window: Option<f64>,
+    jobs: Option<Int>,
+) -> PyResult<String> {
+    use springbench_core::advise::{DEFAULT_ACCURACY, Question, grid, rank};
+    let accuracy = accuracy.unwrap_or(DEFAULT_ACCURACY);
+    if !(accuracy.is_finite() && accuracy > 0.0) {
+        return Err(option_error(format!("accuracy = {accuracy}: must be finite and > 0 (m)")));
+    }
+    let jobs = match jobs {
+        Some(j) => Some(counts("jobs", &[j])?[0]),
+        None => None,
+    };
+    let q = Question { scene, dt, stiffness, accuracy };
+    let grid = grid(&q, reference_window);
+    let plan = guard(|| Ok(SweepPlan::new(&grid, None)?))?;
+    guard(|| Ok(springbench_core::Limits::check_jobs(jobs)?))?;
+    let rows = interruptible(py, |abort| {
+        guard(|| {
+            let local = LocalRun {
+                jobs,
+                done: &[],
+                cancel: None,
+                abort: abort.clone(),
+                on_row: &|_, _| {},
+                progress: &|_, _| {},
+            };
+            Ok(springbench_core::sweep::run_plan(&plan, &local)?)
+        })
+    })??;
+    let rows: Vec<SweepRow> = rows.into_iter().flatten().collect();
+    let advice = rank(&rows, accuracy);
+    let doc = serde_json::json!({ "question": q, "grid": grid, "advice": advice });
+    Ok(serde_json::to_string(&doc).expect("JSON of plain data"))
+}

@@ -10,6 +10,8 @@ re-exports it. Units are SI (m, kg, s, N, J), y is up.
 'rest'
 """
 
+from typing import Any, Dict, Optional
+
 from ._core import (
     MethodError,
     OptionError,
@@ -20,6 +22,7 @@ from ._core import (
     SolverError,
     SpringbenchError,
     __version__,
+    _advise,
     animate,
     equilibrium,
     methods,
@@ -30,6 +33,7 @@ from ._core import (
 )
 
 __all__ = [
+    "advise",
     "MethodError",
     "OptionError",
     "RunResult",
@@ -47,3 +51,22 @@ __all__ = [
     "stability_map",
     "sweep",
 ]
+
+
+def advise(
+    scene: str,
+    dt: float,
+    stiffness: float,
+    accuracy: float = 1e-3,
+    reference_window: Optional[float] = None,
+    jobs: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Which method for this scene? Runs every method at the iteration budgets
+    1, 2, 5, 10, 20, 50, 100 (the sweep ``springbench advise`` runs) on ``scene`` (a
+    builder spec such as ``"cloth:nx=15,ny=15"``) at time step ``dt`` (s) and stiffness
+    ``stiffness`` (N/m), and returns ``{"question", "grid", "advice"}``: for each accuracy
+    measure, the methods that reach ``accuracy`` (m) cheapest per simulated second first,
+    and the methods that fail and why (schema: docs/advise.md)."""
+    import json
+
+    return json.loads(_advise(scene, dt, stiffness, accuracy, reference_window, jobs))

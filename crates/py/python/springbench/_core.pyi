@@ -35,6 +35,7 @@ __all__ = [
     # Tasks of springbench._dask (JSON in, JSON out), not part of the public API.
     "_sweep_context",
     "_sweep_cell",
+    "_advise",
 ]
 
 __version__: str
@@ -591,3 +592,14 @@ def animate(
     a path that cannot be written.
     `methods` may include methods written in Python (classes, as for `run`; one panel
     per time step each); their failures raise MethodError as in `run`."""
+
+def _advise(
+    scene: str,
+    dt: float,
+    stiffness: float,
+    accuracy: Optional[float] = None,
+    reference_window: Optional[float] = None,
+    jobs: Optional[int] = None,
+) -> str:
+    """The question's sweep run here and its ranked answer, as JSON (see springbench.advise)."""
+    ...

@@ -370,7 +370,7 @@ pub fn probe_runs(
         let exact =
             if runs.iter().any(|r| r.steps.is_none()) { Some(crate::equilibrium(scene)?.positions) } else { None };
         for r in runs {
-            let fixed = r.steps.is_none().then(|| exact.as_deref()).flatten();
+            let fixed = if r.steps.is_none() { exact.as_deref() } else { None };
             let p = probe_method(scene, methods, &r.method, r.iterations, r.dt, fixed)?;
             match (r.steps, p.fixed_point_steps, p.fixed_point_step_s) {
                 (Some(n), _, _) => estimate.add(kind, n, p.build_s + n * p.step_s),

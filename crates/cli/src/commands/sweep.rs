@@ -340,7 +340,6 @@ fn estimate(
 /// The sweep of `args` with its charts and report (what `sweep` does but print JSON),
 /// its estimate printed and `--budget` applied first; `command` names it in messages.
 pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
-    let args = args;
     let grid = args.grid()?;
     // Checked before the sweep runs, with the flag's name.
     for (name, v) in [
@@ -361,7 +360,7 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
         [given @ SweepScene::Given { .. }] => Some(given.clone()),
         _ => None,
     };
-    let dir = output_folder(&args)?;
+    let dir = output_folder(args)?;
     // A resume needs the folder it was started in: none is created for it.
     if args.resume.is_some() && !dir.is_dir() {
         return Err(Failure::input(format!(

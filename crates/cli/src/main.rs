@@ -12,6 +12,7 @@ macro_rules! outln {
 mod cell_log;
 mod charts;
 mod commands;
+mod estimate;
 mod html;
 mod output;
 mod player;
@@ -28,6 +29,7 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(name = "springbench", version, propagate_version = true)]
 #[command(after_help = "Examples:\n  \
+    springbench advise --scene cloth:nx=15,ny=15 --dt 1/60 --stiffness 1e4   # which method for my scene\n  \
     springbench run --method backward-euler --iterations 5 --dt 0.001 --stiffness 1e6 --json\n  \
     springbench equilibrium --stiffness 1e3 --json\n  \
     springbench scene > rope.toml && springbench run --scene rope.toml --out out/run\n  \
@@ -48,6 +50,8 @@ enum Command {
     Scene(commands::scene::Args),
     /// List the registered methods with their options, defaults and units.
     Methods(commands::methods::Args),
+    /// Which method for my scene? Every method at a ladder of iterations, ranked per accuracy measure.
+    Advise(commands::advise::Args),
     /// Run a grid of methods, iterations, time steps and stiffnesses (the study by default).
     Sweep(commands::sweep::Args),
     /// Map where every method is stable and accurate, and where and how it fails.
@@ -109,6 +113,7 @@ fn main() -> ExitCode {
         Command::Scene(args) => commands::scene::main(args),
         Command::Methods(args) => commands::methods::main(args),
         Command::Sweep(args) => commands::sweep::main(args),
+        Command::Advise(args) => commands::advise::main(args),
         Command::Chart(args) => commands::chart::main(args),
         Command::Report(args) => commands::report::main(args),
         Command::Stability(args) => commands::stability::main(args),

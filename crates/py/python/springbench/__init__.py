@@ -13,6 +13,8 @@ backward-Euler step against iterations, ours and the peers'. Units are SI (m, kg
 'rest'
 """
 
+from typing import Any, Dict, Optional
+
 from ._core import (
     MethodError,
     OptionError,
@@ -23,6 +25,7 @@ from ._core import (
     SolverError,
     SpringbenchError,
     __version__,
+    _advise,
     equilibrium,
     methods,
     modes,
@@ -31,6 +34,7 @@ from . import peers
 from ._front import animate, convergence, run, stability_map, sweep
 
 __all__ = [
+    "advise",
     "MethodError",
     "OptionError",
     "RunResult",
@@ -49,3 +53,22 @@ __all__ = [
     "stability_map",
     "sweep",
 ]
+
+
+def advise(
+    scene: str,
+    dt: float,
+    stiffness: float,
+    accuracy: float = 1e-3,
+    reference_window: Optional[float] = None,
+    jobs: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Which method for this scene? Runs every method at the iteration budgets
+    1, 2, 5, 10, 20, 50, 100 (the sweep ``springbench advise`` runs) on ``scene`` (a
+    builder spec such as ``"cloth:nx=15,ny=15"``) at time step ``dt`` (s) and stiffness
+    ``stiffness`` (N/m), and returns ``{"question", "grid", "advice"}``: for each accuracy
+    measure, the methods that reach ``accuracy`` (m) cheapest per simulated second first,
+    and the methods that fail and why (schema: docs/advise.md)."""
+    import json
+
+    return json.loads(_advise(scene, dt, stiffness, accuracy, reference_window, jobs))

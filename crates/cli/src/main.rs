@@ -60,6 +60,8 @@ enum Command {
     Convergence(commands::convergence::Args),
     /// Animate runs side by side beside the reference motion (animated GIF or PNG).
     Animate(commands::animate::Args),
+    /// The canonical suite: fixed scenes x methods x budgets; suite.json and leaderboard.html.
+    Suite(commands::suite::Args),
 }
 
 /// An error with its exit code: 2 for bad input (bad output paths and failed writes
@@ -114,6 +116,7 @@ fn main() -> ExitCode {
         Command::Stability(args) => commands::stability::main(args),
         Command::Animate(args) => commands::animate::main(args),
         Command::Convergence(args) => commands::convergence::main(args),
+        Command::Suite(args) => commands::suite::main(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

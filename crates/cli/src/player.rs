@@ -14,7 +14,7 @@ use crate::charts::ChartOptions;
 use crate::html::{base64, esc};
 
 /// The civil date (UTC) of `secs` since 1970 (Howard Hinnant's days-from-civil inverse).
-fn utc(secs: u64) -> String {
+pub fn utc(secs: u64) -> String {
     let days = (secs / 86_400) as i64;
     let rem = secs % 86_400;
     let z = days + 719_468;

@@ -32,6 +32,7 @@ pub mod simulation;
 pub mod spec;
 pub mod spectrum;
 pub mod stability;
+pub mod suite;
 pub mod sweep;
 
 pub use builders::{Block, Cloth, ClothPins};

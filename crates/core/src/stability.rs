@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::custom::MethodSet;
 use crate::error::{Error, positive};
-use crate::method::{MethodOptions, build_integrator, method_info};
+use crate::method::{MethodOptions, method_info};
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
 use crate::scene::{AnyScene, Scene};
 use crate::spectrum::max_angular_frequency;
@@ -370,6 +370,20 @@ pub fn critical_time_step<const D: usize>(
     horizon_steps: usize,
     relative_precision: f64,
 ) -> Result<CriticalTimeStep, Error> {
+    critical_time_step_with(scene, &MethodSet::registry(), method, options, (lo, hi), horizon_steps, relative_precision)
+}
+
+/// [`critical_time_step`] for a method of `methods` (a registry or custom one; a custom
+/// method takes no options).
+pub fn critical_time_step_with<const D: usize>(
+    scene: &Scene<D>,
+    methods: &MethodSet,
+    method: &str,
+    options: &MethodOptions,
+    (lo, hi): (f64, f64),
+    horizon_steps: usize,
+    relative_precision: f64,
+) -> Result<CriticalTimeStep, Error> {
     positive("lower time step", lo)?;
     positive("upper time step", hi)?;
     positive("relative precision", relative_precision)?;
@@ -382,8 +396,12 @@ pub fn critical_time_step<const D: usize>(
         let opts = critical_probe_options(dt, horizon_steps);
         // A probe's length is critical_steps steps, whatever its dt: named as such.
         opts.limits.check_steps_of(horizon_steps as f64, "critical_steps")?;
-        opts.check_method(scene, method, dt, options)?;
-        let mut it = build_integrator(method, scene, dt, options)?;
+        if methods.is_custom(method) {
+            methods.check_run(&opts, &crate::method::Footprint::new(scene), method, dt, options)?;
+        } else {
+            opts.check_method(scene, method, dt, options)?;
+        }
+        let mut it = methods.build(method, scene, dt, options)?;
         Ok(matches!(run(scene, it.as_mut(), None, &opts)?.outcome, Outcome::Diverged { .. }))
     };
     if diverges(lo)? {

@@ -10,6 +10,7 @@ pub mod run;
 pub mod scene;
 pub mod stability;
 pub mod stability_report;
+pub mod suite;
 pub mod sweep;
 
 use clap::Args;

@@ -16,6 +16,7 @@ mod interrupt;
 mod run;
 mod scene;
 mod simulation;
+mod suite;
 mod sweep;
 
 /// The registered methods: [{name, summary, reference, options: [{name, default,
@@ -58,6 +59,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep::_sweep_context, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::_sweep_cell, m)?)?;
     m.add_function(wrap_pyfunction!(animate::animate, m)?)?;
+    m.add_function(wrap_pyfunction!(suite::_suite, m)?)?;
+    m.add_function(wrap_pyfunction!(suite::_suite_methods, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

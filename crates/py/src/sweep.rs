@@ -88,7 +88,7 @@ fn row_dict<'py>(py: Python<'py>, row: &Map<String, Value>, numeric: &HashSet<St
 /// Counts given as Python ints (`nodes`, `iterations`, `jobs`). They are read as [`Int`]
 /// and checked here because pyo3 would raise `OverflowError` for a negative or huge one;
 /// the core checks their meaning (at least 3 nodes, ...).
-fn counts(field: &str, values: &[Int]) -> PyResult<Vec<usize>> {
+pub(crate) fn counts(field: &str, values: &[Int]) -> PyResult<Vec<usize>> {
     values
         .iter()
         .map(|v| {

@@ -28,6 +28,7 @@ from ._core import (
     stability_map,
     sweep,
 )
+from ._suite import suite
 
 __all__ = [
     "MethodError",
@@ -45,5 +46,6 @@ __all__ = [
     "modes",
     "run",
     "stability_map",
+    "suite",
     "sweep",
 ]

@@ -35,6 +35,8 @@ __all__ = [
     # Tasks of springbench._dask (JSON in, JSON out), not part of the public API.
     "_sweep_context",
     "_sweep_cell",
+    "_suite",
+    "_suite_methods",
 ]
 
 __version__: str
@@ -562,6 +564,19 @@ def _sweep_cell(context: str, cell: str) -> str:
     """Runs one sweep cell (JSON of the core's Cell) against its computed context (JSON from
     `_sweep_context`) and returns its row as JSON: the task a Dask worker runs per cell.
     GIL released."""
+
+def _suite_methods(quick: bool = False) -> list[str]:
+    """The labels of the suite's own methods (`quick`: the quick suite's), in table order."""
+
+def _suite(
+    machine_json: str,
+    quick: bool = False,
+    methods: Optional[Sequence[Any]] = None,
+    jobs: Optional[int] = None,
+) -> tuple[str, str]:
+    """Runs the canonical suite like `springbench suite` (GIL released; Ctrl-C raises
+    KeyboardInterrupt) and returns (suite.json's text, leaderboard.html's text); see
+    `springbench.suite`."""
 
 def animate(
     path: _Path,

@@ -23,12 +23,21 @@ fn main() {
             println!("cargo:rerun-if-changed={}", p.display());
         }
     }
-    if let Some(branch) = git(&["symbolic-ref", "-q", "HEAD"])
-        && let Some(p) = git(&["rev-parse", "--git-path", &branch])
-    {
-        let p = std::path::Path::new(&p);
-        let p =
-            if p.is_absolute() { p.to_path_buf() } else { std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(p) };
-        println!("cargo:rerun-if-changed={}", p.display());
+    if let Some(branch) = git(&["symbolic-ref", "-q", "HEAD"]) {
+        // A loose ref file, else the packed refs (a missing path would rerun every build).
+        for name in [branch.as_str(), "packed-refs"] {
+            if let Some(p) = git(&["rev-parse", "--git-path", name]) {
+                let p = std::path::Path::new(&p);
+                let p = if p.is_absolute() {
+                    p.to_path_buf()
+                } else {
+                    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+                };
+                if p.exists() {
+                    println!("cargo:rerun-if-changed={}", p.display());
+                    break;
+                }
+            }
+        }
     }
 }

@@ -65,6 +65,10 @@ def test_the_public_api_is_all_there():
 def test_docstring_is_the_stubs(name, obj):
     doc = obj.__doc__
     assert doc and len(doc.split()) >= 2, f"{name} has no docstring at runtime"
+    if inspect.isfunction(obj) and name not in STUB_DOCS:
+        # A function written in Python (e.g. springbench.suite): its docstring is its
+        # source's, with no copy in the stub to drift from.
+        return
     assert name in STUB_DOCS, f"{name} is not in the stub"
     stub = STUB_DOCS[name]
     assert stub, f"{name} has no docstring in the stub"

@@ -34,7 +34,7 @@ def _peer_methods(quick: bool) -> list[Any]:
     peer at :data:`PEER_BUDGETS`, one adapter class per iteration count; a peer without
     iterations at one budget); none when the module or the peers are missing."""
     try:
-        from . import peers  # type: ignore[attr-defined]
+        from . import peers
     except ImportError:
         return []
     items: list[Any] = []

@@ -97,8 +97,8 @@ fn critical_dt_and_damping_against_hand_derivations() {
     // Straight rope of 10 nodes, ends pinned, springs at rest length: 8 free masses m on
     // a fixed-fixed chain of axial springs k, ω_max = 2√(k/m)·sin(8π/18); symplectic Euler
     // is stable for dt < 2/ω_max (the tension built while falling changes it little).
-    let (k, m) = (1e3, 0.1);
-    let limit = 2.0 / (2.0 * (k / m as f64).sqrt() * (8.0 * std::f64::consts::PI / 18.0).sin());
+    let (k, m): (f64, f64) = (1e3, 0.1);
+    let limit = 2.0 / (2.0 * (k / m).sqrt() * (8.0 * std::f64::consts::PI / 18.0).sin());
     let se = s.methods[0].budgets[0].critical.critical_dt_s.unwrap();
     assert!((se / limit - 1.0).abs() < 0.02, "symplectic Euler's critical dt {se} s against 2/ω_max = {limit} s");
     // Backward Euler on a linear oscillator ω: one step multiplies by 1/(1 + iωh), so

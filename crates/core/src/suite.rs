@@ -626,9 +626,9 @@ fn timed<const D: usize>(
     r.outcome = Some(result.outcome.kind());
     r.simulated_s = result.simulated;
     r.wall_per_simulated_s = (result.simulated > 0.0).then(|| wall / result.simulated);
-    if result.outcome.kind() != OutcomeKind::Diverged && st.mode1.is_some() {
+    if let (true, Some(mode)) = (result.outcome.kind() != OutcomeKind::Diverged, &st.mode1) {
         // The scenes are undamped: the target ζ₁ is 0, so the measured ζ₁ is all numerical.
-        let target = crate::modal::target_damping_ratio(&st.scene, st.mode1.as_ref().expect("checked"), &st.exact);
+        let target = crate::modal::target_damping_ratio(&st.scene, mode, &st.exact);
         if let Some(d) = modal_decay(&result.time, &q) {
             r.numerical_damping_mode1 = crate::metrics::finite(d.damping_ratio - target);
             r.damping_window_mode1 = Some(d.window);

@@ -34,6 +34,7 @@ pub mod simulation;
 pub mod spec;
 pub mod spectrum;
 pub mod stability;
+pub mod suite;
 pub mod sweep;
 
 pub use analysis::AccuracyMeasure;

@@ -32,6 +32,7 @@ from ._core import (
 )
 from . import peers
 from ._front import animate, convergence, run, stability_map, sweep
+from ._suite import suite
 
 __all__ = [
     "advise",
@@ -45,12 +46,14 @@ __all__ = [
     "SpringbenchError",
     "__version__",
     "animate",
+    "convergence",
     "equilibrium",
     "methods",
     "modes",
     "peers",
     "run",
     "stability_map",
+    "suite",
     "sweep",
 ]
 

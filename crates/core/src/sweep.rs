@@ -1232,7 +1232,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                         scene: spec.name.clone(),
                     };
                     // Compared with itself: zero by construction, over all of its samples.
-                    let trajectory = (r.steps > 0).then(|| (0.0, 0.0, r.simulated));
+                    let trajectory = (r.steps > 0).then_some((0.0, 0.0, r.simulated));
                     reference_rows.push(row_from_run(
                         &ctx,
                         &cell,

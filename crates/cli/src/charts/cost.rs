@@ -241,7 +241,7 @@ fn chart(
     let panel = Panel {
         title: String::new(),
         x: Axis::log("cost: wall time per simulated second (s/s)", x.0, x.1),
-        y: Axis::log(&format!("{}: {} (m)", measure.name(), measure.column()), y.0, y.1),
+        y: Axis::log(format!("{}: {} (m)", measure.name(), measure.column()), y.0, y.1),
         items,
         corner: vec!["better ↙".to_string()],
         corner_at: Corner::TopRight,

@@ -177,9 +177,9 @@ fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions
         let (rule, _, _) = fastest_rule(measure);
         let name = measure.name();
         let _ = write!(md, "**By {name}** (`{}`): {}; of {rule}.\n\n", measure.column(), measure.explain());
-        let _ = write!(
+        let _ = writeln!(
             html,
-            "<p><b>By {}</b> (<code>{}</code>): {}; of {}.</p>\n",
+            "<p><b>By {}</b> (<code>{}</code>): {}; of {}.</p>",
             esc(name),
             measure.column(),
             esc(measure.explain()),

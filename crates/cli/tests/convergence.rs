@@ -119,8 +119,14 @@ fn the_extended_preset_keeps_the_study_rows_and_adds_the_new_methods() {
     let md = std::fs::read_to_string(extended.join("report.md")).unwrap();
     let section = &md[md.find("## Fastest to a given accuracy").expect("fastest section")..];
     let table: Vec<&str> = section.lines().filter(|l| l.starts_with("| 1e3 | 0.1 |")).collect();
-    assert_eq!(table.len(), 2, "{section}");
-    assert!(table[0].contains("(1 mm)") && table[1].contains("1 % of the sag"), "{table:?}");
+    // One table per accuracy measure (static bias, final error, trajectory error).
+    assert_eq!(table.len(), 6, "{section}");
+    for pair in table.chunks(2) {
+        assert!(pair[0].contains("(1 mm)") && pair[1].contains("1 % of the sag"), "{table:?}");
+    }
+    for measure in ["**By static bias**", "**By final error**", "**By trajectory error**"] {
+        assert!(section.contains(measure), "{measure} missing: {section}");
+    }
     let o = springbench(&["sweep", "--preset", "everything"]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping
 
 import numpy as np
 
@@ -293,18 +293,3 @@ def colouring(nodes: int, springs: np.ndarray) -> np.ndarray:
 def _to_dim(x3: np.ndarray, dim: int) -> np.ndarray:
     """(n, 3) back to the scene's (n, dim), float64, C-contiguous."""
     return np.ascontiguousarray(x3[:, :dim], dtype=np.float64)
-
-
-def _resolve_one(m: Any, iterations: Optional[int] = None, options: Optional[Mapping[str, Any]] = None) -> Any:
-    """A method argument with a peer name replaced by its class (iterations and options
-    applied); anything else returned as is."""
-    if not is_peer(m):
-        return m
-    opts = dict(options or {})
-    if iterations is not None:
-        if "iterations" not in PEERS[m]["options"]:
-            raise OptionError(f"peer method `{m}` has no iterations (iterations = {iterations})")
-        opts["iterations"] = iterations
-    return method(m, **opts)
-
-

@@ -56,8 +56,9 @@ pub struct Args {
     no_equilibrium: bool,
     /// With --method reference: estimate its own error over the first SECONDS (at most the
     /// horizon) by a second solve at tighter settings (DOP853: rtol and atol / 100; RK4:
-    /// half the internal step), reported as reference_error_estimate_m; 0 skips it.
-    #[arg(long, value_name = "SECONDS", default_value_t = 1.0, allow_negative_numbers = true)]
+    /// half the internal step), reported as reference_error_estimate_m [default: 0,
+    /// skipped: on the 30 x 30 cloth a 1 s window costs far more than the run].
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, allow_negative_numbers = true)]
     reference_error_window: f64,
 }
 

@@ -52,8 +52,8 @@ fn worst_error(scene: &Scene<2>, options: &MethodOptions, dt: f64, steps: usize,
 #[test]
 fn dop853_error_is_proportional_to_the_tolerance_on_the_hanging_spring() {
     let scene = hanging();
-    let (m, k, g) = (0.5, 100.0, 10.0);
-    let omega = (k / m as f64).sqrt();
+    let (m, k, g) = (0.5f64, 100.0f64, 10.0f64);
+    let omega = (k / m).sqrt();
     let exact = |t: f64| -1.0 - m * g / k * (1.0 - (omega * t).cos());
     let mut errors = Vec::new();
     for rtol in [1e-7, 1e-9, 1e-11] {

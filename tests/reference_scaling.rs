@@ -175,7 +175,7 @@ fn dop853_respects_the_work_limit_and_cancellation() {
         stop_at_rest: false,
         ..RunOptions::default()
     };
-    let e = tight.check_method(&cloth, "reference", 0.01, &options).err().expect("refused").to_string();
+    let e = tight.check_method(&cloth, "reference", 0.01, &options).expect_err("refused").to_string();
     assert!(e.contains("work of reference"), "{e}");
     // Counted while it runs: a limit above the estimate's first samples stops the run
     // once the steps actually tried pass it.

@@ -111,7 +111,7 @@ fn work_limits_count_iterations_substeps_and_internal_steps() {
     let sweep_file = temp_dir("file").join("huge.toml");
     std::fs::write(&sweep_file, "methods = [\"xpbd\"]\ntime_steps = [0.01]\n[iterations]\nxpbd = [1000000000000]\n")
         .expect("write sweep file");
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
         (
             &["run", "--method", "xpbd", "--iterations", "1000000000000", "--dt", "0.01"],
             "work of xpbd (steps 6.000e3 at time step 0.01 s x 1.000e12 iterations per step",

@@ -51,6 +51,14 @@ fn cheapest_reaching_row_wins_and_failures_say_why() {
     let stat = &advice.answers[0];
     assert_eq!(stat.ranked[0].method, "c");
     assert!(!advice.damping_measured);
+    // Trajectory error: these rows have no reference to compare with, so no method reaches
+    // the target and every one that did not diverge says its measure is undefined.
+    let traj = &advice.answers[2];
+    assert_eq!(traj.column, "trajectory_error_max_m");
+    assert!(traj.ranked.is_empty());
+    let undefined: Vec<_> =
+        traj.failures.iter().filter(|f| f.failure == Failure::Undefined).map(|f| f.method.as_str()).collect();
+    assert_eq!(undefined, vec!["a", "b", "c", "e"]);
 }
 
 /// The deterministic part of the estimate: the steps each stage of the study's sweep

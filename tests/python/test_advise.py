@@ -20,7 +20,7 @@ def test_advise_ranks_rows_of_its_own_sweep():
         scenes=["rope"], reference_window=1.0, jobs=2,
     )
     columns = [a["column"] for a in doc["advice"]["answers"]]
-    assert columns == ["static_bias_max_m", "error_max_m"]
+    assert columns == ["static_bias_max_m", "error_max_m", "trajectory_error_max_m"]
     for answer in doc["advice"]["answers"]:
         col = answer["column"]
 

@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::analysis::AccuracyMeasure;
 use crate::run::OutcomeKind;
 use crate::sweep::{SweepGrid, SweepRow};
 
@@ -16,45 +17,14 @@ pub const LADDER: &[usize] = &[1, 2, 5, 10, 20, 50, 100];
 /// The default accuracy target (m).
 pub const DEFAULT_ACCURACY: f64 = 1e-3;
 
-/// An accuracy measure: a column of `sweep.csv` in metres.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Measure {
-    /// The method's own rest shape against the exact equilibrium (`static_bias_max_m`).
-    Static,
-    /// Where the run ended against the exact equilibrium (`error_max_m`).
-    Final,
-}
+/// The measures ranked, in order: all three ([`AccuracyMeasure::ALL`]: static bias,
+/// final error, trajectory error), each on its own.
+pub const MEASURES: &[AccuracyMeasure] = &AccuracyMeasure::ALL;
 
-/// The measures ranked, in order. (Adding the dynamic `trajectory_error_max_m` measure is
-/// one entry here and one arm in [`Measure::column`] / [`Measure::value`].)
-pub const MEASURES: &[Measure] = &[Measure::Static, Measure::Final];
-
-impl Measure {
-    /// The `sweep.csv` column it reads.
-    pub fn column(self) -> &'static str {
-        match self {
-            Measure::Static => "static_bias_max_m",
-            Measure::Final => "error_max_m",
-        }
-    }
-
-    /// Its value in `row` (m), if defined.
-    pub fn value(self, row: &SweepRow) -> Option<f64> {
-        match self {
-            Measure::Static => row.static_bias_max_m,
-            Measure::Final => row.error_max_m,
-        }
-    }
-
-    /// Whether a row must be at rest to count: the final error of a run still moving at
-    /// its horizon is a snapshot of its swing, not its accuracy.
-    pub fn needs_rest(self) -> bool {
-        match self {
-            Measure::Static => false,
-            Measure::Final => true,
-        }
-    }
+/// Whether a row must be at rest to count: the final error of a run still moving at its
+/// horizon is a snapshot of its swing, not its accuracy.
+fn needs_rest(measure: AccuracyMeasure) -> bool {
+    measure == AccuracyMeasure::Final
 }
 
 /// The question: a scene, its time step and stiffness, and the accuracy wanted.
@@ -159,7 +129,7 @@ pub struct MethodFailure {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Answer {
     /// The measure.
-    pub measure: Measure,
+    pub measure: AccuracyMeasure,
     /// Its column.
     pub column: String,
     /// The target (m).
@@ -210,9 +180,7 @@ pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
             let mut failures = Vec::new();
             for &m in &methods {
                 let of: Vec<&&SweepRow> = rows.iter().filter(|r| r.method == m).collect();
-                let counts = |r: &SweepRow| {
-                    r.outcome != OutcomeKind::Diverged && (!measure.needs_rest() || r.outcome == OutcomeKind::Rest)
-                };
+                let counts = |r: &SweepRow| measure.ranks(r);
                 let reach = of
                     .iter()
                     .filter(|r| counts(r))
@@ -228,7 +196,7 @@ pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
                 }
                 let failure = if of.iter().all(|r| r.outcome == OutcomeKind::Diverged) {
                     Failure::Diverges
-                } else if measure.needs_rest() && !of.iter().any(|r| r.outcome == OutcomeKind::Rest) {
+                } else if needs_rest(measure) && !of.iter().any(|r| r.outcome == OutcomeKind::Rest) {
                     Failure::NeverRests
                 } else {
                     match of

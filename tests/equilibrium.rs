@@ -197,7 +197,7 @@ fn long_backward_euler_run_settles_on_the_exact_equilibrium() {
     let mut previous = f64::INFINITY;
     for threshold in [1e-6, 1e-9, 1e-12] {
         let mut be = backward_euler_5(&scene, dt, 1e-9);
-        let ro = RunOptions { horizon: 100.0, rest_threshold: threshold, ..RunOptions::default() };
+        let ro = RunOptions { horizon: 100.0, rest_threshold: Some(threshold), ..RunOptions::default() };
         let result = run(&scene, be.as_mut(), None, &ro).unwrap();
         assert_eq!(
             result.outcome,

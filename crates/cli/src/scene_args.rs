@@ -255,3 +255,10 @@ impl SceneArgs {
         }
     }
 }
+
+/// The `--dt` parser of every subcommand: seconds (`0.01`), a fraction (`1/60`) or a frame
+/// rate (`60fps`), [`springbench_core::units::parse_time_step`]; lists are split at commas
+/// first.
+pub fn parse_dt(text: &str) -> Result<f64, String> {
+    springbench_core::units::parse_time_step("time_step", text).map_err(|e| e.to_string())
+}

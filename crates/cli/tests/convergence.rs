@@ -124,3 +124,41 @@ fn the_extended_preset_keeps_the_study_rows_and_adds_the_new_methods() {
     let o = springbench(&["sweep", "--preset", "everything"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn convergence_json_says_from_which_iteration_a_method_stays_within() {
+    // Backward Euler converges monotonically (Newton): within 1e-6 m from its first rungs on;
+    // `--dt 1/60` is a fraction, and its chart is named dt1-60.
+    let dir = temp("json");
+    let d = dir.to_str().unwrap();
+    let o = springbench(&[
+        "convergence",
+        "--stiffness",
+        "1e6",
+        "--dt",
+        "1/60",
+        "--state",
+        "initial",
+        "--methods",
+        "backward-euler,fast-mass-spring",
+        "--max-iterations",
+        "20",
+        "--json",
+        "--out",
+        d,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let study = &json[0];
+    assert_eq!(study["time_step_s"], 1.0 / 60.0);
+    let be = &study["methods"][0];
+    assert_eq!(be["method"], "backward-euler");
+    let from = be["stays_within_from"].as_u64().unwrap();
+    assert!(from <= 3, "{be}");
+    assert_eq!(be["within"], format!("stays within from {from}"));
+    assert_eq!(be["diverges"], false);
+    // Plain fast mass-spring at k = 1e6 is far from the step after 20 iterations.
+    let fms = &study["methods"][1];
+    assert_eq!((fms["within"].as_str(), fms["stays_within_from"].is_null()), (Some("not within"), true), "{fms}");
+    assert!(dir.join("convergence-k1e6-dt1-60-initial.svg").exists());
+}

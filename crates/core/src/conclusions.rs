@@ -339,10 +339,10 @@ fn fmt_rel(v: f64) -> String {
     if v.is_infinite() { "diverged".into() } else { format!("{v:.3}") }
 }
 
-/// A stiffness or time step written shortly: 1e3, 1e6, 0.01, 0.001 (exponent form from
-/// 1000 up and below 1e-4).
+/// A stiffness or time step written shortly: 1e3, 1e6, 0.01, 0.001, 1/60, 0.0167
+/// ([`crate::units::fmt_short`], the one short form of titles, reports and messages).
 pub fn fmt_axis(v: f64) -> String {
-    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 1e-4) { format!("{v:e}") } else { format!("{v}") }
+    crate::units::fmt_short(v)
 }
 
 /// "xpbd 20 it" or "symplectic-euler".

@@ -272,14 +272,131 @@ pub fn convergence_study_within<const D: usize>(
     Ok(ConvergenceStudy { time_step_s: dt, state: which, exact_residual_n, points })
 }
 
-/// The first point of `method` within `tolerance` m of the backward-Euler step.
+/// The first point of `method` within `tolerance` m of the backward-Euler step (its first
+/// crossing; [`within`] says whether it stays).
 pub fn first_within<'a>(study: &'a ConvergenceStudy, method: &str, tolerance: f64) -> Option<&'a ConvergencePoint> {
     study.points.iter().find(|p| p.method == method && p.error_m <= tolerance)
+}
+
+/// How a method's curve meets a target, read over its whole ladder (not its first crossing:
+/// an accelerated iteration may cross the target and then diverge).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Within<'a> {
+    /// Within the target from this point to the end of the ladder (the first rung after the
+    /// last one above it).
+    Stays(&'a ConvergencePoint),
+    /// Within at `crosses` (the first crossing), above again at `leaves` (the first rung
+    /// above it after `crosses`) and still above at the end of the ladder.
+    Leaves {
+        /// The first point within the target.
+        crosses: &'a ConvergencePoint,
+        /// The first point above it after `crosses`.
+        leaves: &'a ConvergencePoint,
+        /// The error grows at the end of the ladder: the last point's is not finite, or above
+        /// the rung before it and more than 10 times the curve's minimum — more iterations
+        /// make it worse, the iteration diverges (rather than stalling above the target).
+        diverges: bool,
+    },
+    /// Never within the target on the ladder.
+    Never,
+}
+
+impl Within<'_> {
+    /// `stays within from 20`, `crosses at 15, leaves at 70 (diverges)`, `not within`: the
+    /// words of the summary, the chart notes and the JSON.
+    pub fn describe(&self) -> String {
+        match self {
+            Within::Stays(p) => format!("stays within from {}", p.iterations),
+            Within::Leaves { crosses, leaves, diverges } => format!(
+                "crosses at {}, leaves at {} ({})",
+                crosses.iterations,
+                leaves.iterations,
+                if *diverges { "diverges" } else { "ends above the target" }
+            ),
+            Within::Never => "not within".into(),
+        }
+    }
+
+    /// The iteration count from which the method stays within, if it does.
+    pub fn stays_from(&self) -> Option<usize> {
+        match self {
+            Within::Stays(p) => Some(p.iterations),
+            _ => None,
+        }
+    }
+}
+
+/// How `method`'s curve in `study` meets `tolerance` m ([`Within`]).
+pub fn within<'a>(study: &'a ConvergenceStudy, method: &str, tolerance: f64) -> Within<'a> {
+    let curve: Vec<&ConvergencePoint> = study.points.iter().filter(|p| p.method == method).collect();
+    // NaN compares false: a non-finite error is above every target.
+    let inside = |p: &ConvergencePoint| p.error_m <= tolerance;
+    let Some(first_in) = curve.iter().position(|p| inside(p)) else {
+        return Within::Never;
+    };
+    match curve.iter().rposition(|p| !inside(p)) {
+        None => Within::Stays(curve[first_in]),
+        Some(last_out) if last_out + 1 < curve.len() => Within::Stays(curve[last_out + 1]),
+        Some(_) => {
+            let leaves = first_in + curve[first_in..].iter().position(|p| !inside(p)).unwrap_or(0);
+            let last = curve[curve.len() - 1].error_m;
+            let before = curve.len().checked_sub(2).map_or(f64::INFINITY, |i| curve[i].error_m);
+            let least = curve.iter().map(|p| p.error_m).fold(f64::INFINITY, f64::min);
+            let diverges = !last.is_finite() || (last > before && last > 10.0 * least);
+            Within::Leaves { crosses: curve[first_in], leaves: curve[leaves], diverges }
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn study(curve: &[(usize, f64)]) -> ConvergenceStudy {
+        let points = curve
+            .iter()
+            .map(|&(iterations, error_m)| ConvergencePoint {
+                method: "m".into(),
+                iterations,
+                error_m,
+                potential_gap: 0.0,
+                wall_s: 0.0,
+            })
+            .collect();
+        ConvergenceStudy { time_step_s: 0.01, state: StartState::Initial, exact_residual_n: 0.0, points }
+    }
+
+    #[test]
+    fn within_reads_the_whole_curve_not_its_first_crossing() {
+        let monotone = study(&[(1, 1e-2), (2, 1e-4), (3, 1e-7), (5, 1e-9)]);
+        assert_eq!(within(&monotone, "m", 1e-6).describe(), "stays within from 3");
+        let back = study(&[(1, 1e-2), (2, 1e-7), (3, 1e-5), (5, 1e-8), (7, 1e-9)]);
+        assert_eq!(within(&back, "m", 1e-6).describe(), "stays within from 5");
+        assert_eq!(first_within(&back, "m", 1e-6).unwrap().iterations, 2);
+        let diverging = study(&[(1, 1e-2), (2, 1e-7), (3, 1e-8), (5, 1e-3), (7, 1.0)]);
+        assert_eq!(within(&diverging, "m", 1e-6).describe(), "crosses at 2, leaves at 5 (diverges)");
+        let nan = study(&[(1, 1e-2), (2, 1e-7), (3, f64::NAN)]);
+        assert_eq!(within(&nan, "m", 1e-6).describe(), "crosses at 2, leaves at 3 (diverges)");
+        // vbd+chebyshev on the 30 × 30 cloth, k = 1e4, dt = 1/60 s, from its initial state
+        // (`springbench convergence --scene cloth:nx=30,ny=30 --stiffness 1e4 --dt 1/60
+        // --methods vbd+chebyshev --state initial`): below 1e-6 m from 150 to 300, then growing.
+        let cloth = study(&[
+            (50, 1.83e-6),
+            (70, 1.38e-6),
+            (100, 1.17e-6),
+            (150, 9.29e-7),
+            (200, 7.02e-7),
+            (300, 4.06e-7),
+            (500, 1.42e-6),
+            (700, 9.78e-6),
+            (1000, 1.31e-4),
+        ]);
+        assert_eq!(within(&cloth, "m", 1e-6).describe(), "crosses at 150, leaves at 500 (diverges)");
+        // Above again but not growing: it stalls above the target.
+        let above = study(&[(1, 1e-2), (2, 1e-7), (3, 1e-5), (5, 5e-6)]);
+        assert_eq!(within(&above, "m", 1e-6).describe(), "crosses at 2, leaves at 3 (ends above the target)");
+        assert_eq!(within(&study(&[(1, 1.0)]), "m", 1e-6), Within::Never);
+    }
 
     #[test]
     fn the_ladder_is_one_two_three_five_seven_per_decade_with_fifteens() {

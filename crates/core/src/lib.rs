@@ -33,6 +33,7 @@ pub mod spec;
 pub mod spectrum;
 pub mod stability;
 pub mod sweep;
+pub mod units;
 
 pub use builders::{Block, Cloth, ClothPins};
 pub use custom::{CustomMethod, MethodSet};

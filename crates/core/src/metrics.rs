@@ -39,6 +39,9 @@ pub struct RunSummary {
     pub divergence: Option<Divergence>,
     /// Start of the final below-threshold window (s), if at rest.
     pub time_to_rest_s: Option<f64>,
+    /// The rest threshold the run used (J): the absolute one given, or the scene's own
+    /// ([`crate::run::scene_rest_threshold`]).
+    pub rest_threshold_j: f64,
     /// Final kinetic energy (J).
     pub kinetic_energy_j: f64,
     /// Final node positions (m).
@@ -83,6 +86,7 @@ impl RunSummary {
             diverged_at_s,
             divergence,
             time_to_rest_s: run.time_to_rest,
+            rest_threshold_j: run.rest_threshold_j,
             kinetic_energy_j: run.energies.last().map_or(0.0, |e| e.kinetic),
             positions_m: last.iter().map(|p| p.iter().copied().collect()).collect(),
             error_max_m,

@@ -17,13 +17,19 @@ use crate::scene::{Scene, State, Vector};
 pub struct RunOptions {
     /// Simulated time limit (s, default 60).
     pub horizon: f64,
-    /// Kinetic energy below which the scene may be at rest (J, default 1e-3, the study's).
-    pub rest_threshold: f64,
+    /// Kinetic energy below which the scene may be at rest (J): `None` (the default) is
+    /// the scene's own threshold, [`scene_rest_threshold`] (min(1e-3 J × S/S_rope, 2 % of
+    /// the energy released by the fall), exactly the study's 1e-3 J on its rope); a value
+    /// is an absolute threshold and wins. docs/rest-rule.md.
+    pub rest_threshold: Option<f64>,
     /// How long Ek must stay below the threshold, after having exceeded it once, for the
     /// run to count as at rest (s, default 1, > 0): a rope at a turning point is not at
     /// rest. A scene that starts in static equilibrium (zero velocity, no net force on a
     /// free node beyond round-off) is at rest from t = 0 once it has stayed still for
-    /// this long; a scene that moves without ever reaching the threshold is not at rest.
+    /// this long. Under the scene's threshold a run whose Ek never reaches it (a heavily
+    /// damped method that jumps or creeps to its rest shape) counts from its first Ek
+    /// peak; under an absolute threshold a scene that moves without ever reaching it is
+    /// not at rest (the threshold knows nothing of the scene's motion).
     pub settle: f64,
     /// Record node positions every this many steps (default: `None`, every 10 ms of
     /// simulated time, i.e. max(1, round(0.01/dt)) steps). Energies are recorded every step.
@@ -106,7 +112,7 @@ impl Default for RunOptions {
     fn default() -> Self {
         Self {
             horizon: 60.0,
-            rest_threshold: 1e-3,
+            rest_threshold: None,
             settle: 1.0,
             record_every: None,
             record_frames: true,
@@ -123,7 +129,9 @@ impl RunOptions {
     /// Checks every field, naming the offending one.
     pub fn validate(&self) -> Result<(), Error> {
         positive("horizon", self.horizon)?;
-        positive("rest_threshold", self.rest_threshold)?;
+        if let Some(threshold) = self.rest_threshold {
+            positive("rest_threshold", threshold)?;
+        }
         // A zero window would call a scene at rest before gravity has set it moving.
         positive("settle", self.settle)?;
         if self.record_every == Some(0) {
@@ -488,6 +496,9 @@ pub struct RunResult<const D: usize> {
     pub outcome: Outcome,
     /// Start of the final below-threshold window (s), if the run came to rest.
     pub time_to_rest: Option<f64>,
+    /// The rest threshold the run used (J): [`RunOptions::rest_threshold`] if set, else
+    /// the scene's own ([`scene_rest_threshold`]).
+    pub rest_threshold_j: f64,
     /// Steps taken (successful ones).
     pub steps: usize,
     /// Simulated time reached (s).
@@ -559,6 +570,9 @@ pub struct StepCheck {
     factor: f64,
     /// The floor S/10 (J) added to the available energy.
     floor: f64,
+    /// V(x_eq) (J) when it was solved (a pinned scene, a method that uses k): the rest
+    /// threshold reuses it rather than solving again.
+    exact_potential: Option<f64>,
 }
 
 impl StepCheck {
@@ -575,9 +589,7 @@ impl StepCheck {
     /// from the scene's initial state; [`StepCheck::start_at`] moves it to another start.
     pub fn counting_elastic<const D: usize>(scene: &Scene<D>, options: &RunOptions, uses_stiffness: bool) -> Self {
         let centre_of_mass_frame = scene.free_nodes().len() == scene.len();
-        let reference = if centre_of_mass_frame {
-            Some(0.0)
-        } else if uses_stiffness {
+        let exact_potential = if !centre_of_mass_frame && uses_stiffness {
             // A scene without an equilibrium (or whose solve fails) keeps the fallback.
             crate::equilibrium(scene).ok().map(|eq| {
                 crate::energy::elastic_energy(scene, &eq.positions)
@@ -586,6 +598,7 @@ impl StepCheck {
         } else {
             None
         };
+        let reference = if centre_of_mass_frame { Some(0.0) } else { exact_potential };
         let mut check = Self {
             energy_bound: f64::INFINITY,
             counts_elastic: uses_stiffness,
@@ -594,6 +607,7 @@ impl StepCheck {
             reference,
             factor: options.blow_up_factor,
             floor: energy_scale(scene) / 10.0,
+            exact_potential,
         };
         check.start_at(scene, &State::initial(scene));
         check
@@ -611,6 +625,7 @@ impl StepCheck {
             reference: None,
             factor: options.blow_up_factor,
             floor: energy_scale(scene) / 10.0,
+            exact_potential: None,
         }
     }
 
@@ -714,26 +729,98 @@ impl StepCheck {
     }
 }
 
-/// The rest rule: Ek has exceeded the threshold once and then stayed below it for
-/// `settle` seconds; or the scene starts in static equilibrium and stays still that long.
+/// The study's rest threshold (J, docs/STUDY.md §5): what [`scene_rest_threshold`] gives
+/// its rope, exactly.
+pub const STUDY_REST_THRESHOLD: f64 = 1e-3;
+
+/// [`energy_scale`] of the study's rope (J): 10 nodes of 0.1 kg summed in f64
+/// (0.9999999999999999 kg) × 9.81 m/s² × (1 m extent + 1 m). The weight term of
+/// [`scene_rest_threshold`] is [`STUDY_REST_THRESHOLD`] × S/S_rope, so on that rope the
+/// ratio is exactly 1 and the term exactly 1e-3 J (a test checks the bits).
+pub const STUDY_ENERGY_SCALE: f64 = 19.619999999999997;
+
+/// η of [`scene_rest_threshold`]: the fraction of the energy released by the fall below
+/// which Ek may be at rest. The study's 1e-3 J is 1.47 % of the 0.0679 J its rope releases
+/// at k = 1e6 (0.15 % at k = 1e3); 2 % is the round value above it, so the weight term
+/// still governs that rope at both stiffnesses.
+pub const REST_FRACTION: f64 = 0.02;
+
+/// The scene's own rest threshold (J), what a run uses unless given an absolute one
+/// ([`RunOptions::rest_threshold`]):
+///
+///   threshold = min(1e-3 J × S / S_rope, η · A),
+///
+/// S = [`energy_scale`] (Σ m·|g|·(extent + 1 m)), S_rope = [`STUDY_ENERGY_SCALE`], η =
+/// [`REST_FRACTION`] and A = E₀ − V(x_eq) the energy the scene releases between its initial
+/// state and the exact equilibrium (the most Ek the true motion can reach). The first term
+/// is the study's rule carried to the scene's weight and size (Ek/M below ≈ 1e-4·g·L, a
+/// speed); the second makes a scene that barely moves (a stiff block releases 8.7e-4 J) rest
+/// when its motion has died out rather than never, since its Ek never reaches 1e-3 J. The
+/// study's rope keeps exactly 1e-3 J (A = 0.683 J and 0.0679 J at k = 1e3 and 1e6). The
+/// second term is left out (the first alone) when A is not known or not meaningful: nothing
+/// pinned, no equilibrium found, a start in static equilibrium, or A below 1e-12 S
+/// (round-off). `exact_potential` is V(x_eq) (J) if the caller has it; `None` solves it.
+/// docs/rest-rule.md.
+pub fn scene_rest_threshold<const D: usize>(scene: &Scene<D>, exact_potential: Option<f64>) -> f64 {
+    let scale = energy_scale(scene);
+    let weight_term = STUDY_REST_THRESHOLD * (scale / STUDY_ENERGY_SCALE);
+    let initial = State::initial(scene);
+    if scene.free_nodes().len() == scene.len() || starts_in_equilibrium(scene, &initial) {
+        return weight_term;
+    }
+    let Some(v_eq) = exact_potential.or_else(|| {
+        crate::equilibrium(scene).ok().map(|eq| {
+            crate::energy::elastic_energy(scene, &eq.positions) + crate::energy::gravity_energy(scene, &eq.positions)
+        })
+    }) else {
+        return weight_term;
+    };
+    let released = Energies::of(scene, &initial.positions, &initial.velocities).total() - v_eq;
+    if released > 1e-12 * scale { weight_term.min(REST_FRACTION * released) } else { weight_term }
+}
+
+impl RunOptions {
+    /// The rest threshold (J) a run of `scene` uses: [`RunOptions::rest_threshold`] if
+    /// set, else [`scene_rest_threshold`] (`exact_potential` as there).
+    pub fn rest_threshold_for<const D: usize>(&self, scene: &Scene<D>, exact_potential: Option<f64>) -> f64 {
+        self.rest_threshold.unwrap_or_else(|| scene_rest_threshold(scene, exact_potential))
+    }
+}
+
+/// The rest rule: Ek has exceeded the threshold once (or, under the scene's threshold,
+/// passed its first peak) and then stayed below it for `settle` seconds; or the scene
+/// starts in static equilibrium and stays still that long.
 pub(crate) struct RestClock {
     armed: bool,
     below_since: Option<f64>,
     time_to_rest: Option<f64>,
-    threshold: f64,
+    /// The threshold in use (J).
+    pub(crate) threshold: f64,
     settle: f64,
+    /// Arm at the first fall of Ek (the scene's threshold): a method that damps the fall
+    /// so hard that Ek never reaches η·A has still moved and passed its fastest instant.
+    arm_at_peak: bool,
+    previous: f64,
 }
 
 impl RestClock {
-    /// The clock of a run from `initial` under `options`' threshold and settle time.
-    pub(crate) fn new<const D: usize>(scene: &Scene<D>, initial: &State<D>, options: &RunOptions) -> Self {
+    /// The clock of a run from `initial` under `options`' threshold and settle time
+    /// (`exact_potential` as in [`scene_rest_threshold`]).
+    pub(crate) fn new<const D: usize>(
+        scene: &Scene<D>,
+        initial: &State<D>,
+        options: &RunOptions,
+        exact_potential: Option<f64>,
+    ) -> Self {
         let armed = starts_in_equilibrium(scene, initial);
         Self {
             armed,
             below_since: armed.then_some(0.0),
             time_to_rest: None,
-            threshold: options.rest_threshold,
+            threshold: options.rest_threshold_for(scene, exact_potential),
             settle: options.settle,
+            arm_at_peak: options.rest_threshold.is_none(),
+            previous: 0.0,
         }
     }
 
@@ -745,9 +832,15 @@ impl RestClock {
             self.armed = true;
             self.below_since = None;
             self.time_to_rest = None;
-        } else if self.below_since.is_none() && self.armed {
-            self.below_since = Some(t);
+        } else {
+            if self.arm_at_peak && kinetic < self.previous {
+                self.armed = true;
+            }
+            if self.below_since.is_none() && self.armed {
+                self.below_since = Some(t);
+            }
         }
+        self.previous = kinetic;
         if let Some(since) = self.below_since
             && t - since >= self.settle - 1e-9 * dt
         {
@@ -833,6 +926,7 @@ fn run_inner<const D: usize>(
         time_step: dt,
         outcome: Outcome::Horizon,
         time_to_rest: None,
+        rest_threshold_j: 0.0,
         steps: 0,
         simulated: 0.0,
         final_state: current.clone(),
@@ -852,7 +946,8 @@ fn run_inner<const D: usize>(
     if let Some(p) = probe.as_mut() {
         p(&current.positions);
     }
-    let mut rest = RestClock::new(scene, &current, options);
+    let mut rest = RestClock::new(scene, &current, options, check.exact_potential);
+    result.rest_threshold_j = rest.threshold;
     let mut probe_s = 0.0;
     let start = Instant::now();
     for step in 1..=max_steps {

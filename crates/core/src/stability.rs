@@ -46,8 +46,9 @@ pub struct StabilityGrid {
     pub given: Option<AnyScene>,
     /// Simulated time limit per run (s, default 20).
     pub horizon: f64,
-    /// Rest threshold on Ek (J, default 1e-3).
-    pub rest_threshold: f64,
+    /// Absolute rest threshold on Ek (J); `None` (the default): the scene's own
+    /// ([`crate::run::scene_rest_threshold`], 1e-3 J on the study's rope).
+    pub rest_threshold: Option<f64>,
     /// Settle window (s, default 1).
     pub settle: f64,
     /// `ok` needs max error ≤ tolerance × exact sag (default 0.05).
@@ -88,7 +89,7 @@ impl Default for StabilityGrid {
             scene: None,
             given: None,
             horizon: 20.0,
-            rest_threshold: 1e-3,
+            rest_threshold: None,
             settle: 1.0,
             tolerance: 0.05,
             blow_up_factor: crate::RunOptions::default().blow_up_factor,

@@ -49,8 +49,9 @@ pub struct SweepGrid {
     pub scenes: Vec<String>,
     /// Simulated time limit of each run (s).
     pub horizon: f64,
-    /// Rest threshold on the kinetic energy (J).
-    pub rest_threshold: f64,
+    /// Rest threshold on the kinetic energy (J); `None` (the default): each scene's own,
+    /// [`crate::run::scene_rest_threshold`] (1e-3 J on the study's rope).
+    pub rest_threshold: Option<f64>,
     /// How long Ek must stay below the threshold (s).
     pub settle: f64,
     /// Length of the reference trajectory the dynamic metrics compare with (s); 0
@@ -82,7 +83,7 @@ impl Default for SweepGrid {
             nodes: vec![10],
             scenes: Vec::new(),
             horizon: 60.0,
-            rest_threshold: 1e-3,
+            rest_threshold: None,
             settle: 1.0,
             reference_window: 10.0,
             static_bias: true,
@@ -183,7 +184,7 @@ pub struct GridOverrides {
     pub scenes: Option<Vec<String>>,
     /// Simulated time limit of each run (s).
     pub horizon: Option<f64>,
-    /// Rest threshold on Ek (J).
+    /// Absolute rest threshold on Ek (J); unset: each scene's own.
     pub rest_threshold: Option<f64>,
     /// Settle window (s).
     pub settle: Option<f64>,
@@ -256,13 +257,15 @@ impl GridOverrides {
         if self.scenes.is_some() && self.nodes.is_none() {
             base.nodes = Vec::new();
         }
+        if self.rest_threshold.is_some() {
+            base.rest_threshold = self.rest_threshold;
+        }
         set!(
             time_steps,
             stiffnesses,
             nodes,
             scenes,
             horizon,
-            rest_threshold,
             settle,
             reference_window,
             static_bias,
@@ -304,8 +307,10 @@ pub struct Cell {
 pub struct CellSettings {
     /// Simulated time limit of each run (s).
     pub horizon: f64,
-    /// Rest threshold on Ek (J).
-    pub rest_threshold: f64,
+    /// Absolute rest threshold on Ek (J); `None`: the scene's own
+    /// ([`crate::run::scene_rest_threshold`]).
+    #[serde(default)]
+    pub rest_threshold: Option<f64>,
     /// Settle window (s).
     pub settle: f64,
     /// Divergence bound F of [`crate::StepCheck`] (default 10).
@@ -1087,7 +1092,7 @@ fn sampled<const D: usize>(
     let steps = fine.steps / m;
     let time: Vec<f64> = (0..=steps).map(|k| k as f64 * dt).collect();
     let energies: Vec<_> = (0..=steps).map(|k| fine.energies[k * m]).collect();
-    let mut rest = RestClock::new(scene, initial, options);
+    let mut rest = RestClock::new(scene, initial, options, None);
     let mut time_to_rest = None;
     for (t, e) in time.iter().zip(&energies).skip(1) {
         time_to_rest = rest.sample(*t, e.kinetic, dt);
@@ -1103,6 +1108,7 @@ fn sampled<const D: usize>(
         time_step: dt,
         outcome,
         time_to_rest,
+        rest_threshold_j: rest.threshold,
         steps,
         simulated: steps as f64 * dt,
         final_state: fine.final_state.clone(),

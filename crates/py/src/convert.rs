@@ -296,3 +296,16 @@ pub(crate) fn limits(
     }
     Ok(limits)
 }
+
+/// A time step given as a number (s) or a string (`"1/60"`, `"60fps"`, `"0.01"`, parsed by
+/// [`springbench_core::units::parse_time_step`]); `name` names the argument in errors.
+pub(crate) fn time_step(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    if obj.is_instance_of::<PyString>() {
+        let text: String = obj.extract()?;
+        return springbench_core::units::parse_time_step(name, &text)
+            .map_err(|e| PyErr::from(crate::errors::Failure::from(e)));
+    }
+    obj.extract::<f64>().map_err(|_| {
+        option_error(format!("invalid {name} = {obj}: expected seconds (0.01), or a string \"1/60\" or \"60fps\""))
+    })
+}

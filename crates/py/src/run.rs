@@ -77,7 +77,9 @@ fn record<const D: usize>(result: springbench_core::RunResult<D>, summary: RunSu
 /// Runs `method` on `scene` exactly like `springbench run` (GIL released) and
 /// compares the final shape with the exact equilibrium. `dt` time step (s);
 /// `iterations` (None: the method's default); `horizon` simulated time limit (s);
-/// `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
+/// `rest_threshold` (J; None: the scene's own, 1e-3 J on the study's rope, see
+/// docs/rest-rule.md) and `settle` (s) the rest rule; `dt` may also be a string, `"1/60"`
+/// or `"60fps"`; `record_every` steps between
 /// position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
 /// the method's options as keywords; `max_steps`, `max_memory` (GiB) and `max_work`
 /// (iterations summed over steps, substeps and the reference's internal steps counted)
@@ -96,16 +98,16 @@ fn record<const D: usize>(result: springbench_core::RunResult<D>, summary: RunSu
 /// arrays of the wrong shape or of a dtype other than float64, or moves a pinned node;
 /// a NaN it returns is a divergence.
 #[pyfunction]
-#[pyo3(signature = (scene, method, dt, iterations=None, horizon=60.0, rest_threshold=1e-3, settle=1.0, record_every=None, stop_at_rest=true, max_steps=None, max_memory=None, max_work=None, **options))]
+#[pyo3(signature = (scene, method, dt, iterations=None, horizon=60.0, rest_threshold=None, settle=1.0, record_every=None, stop_at_rest=true, max_steps=None, max_memory=None, max_work=None, **options))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     py: Python<'_>,
     scene: &Bound<'_, PyScene>,
     method: &Bound<'_, PyAny>,
-    dt: f64,
+    dt: &Bound<'_, PyAny>,
     iterations: Option<Int>,
     horizon: f64,
-    rest_threshold: f64,
+    rest_threshold: Option<f64>,
     settle: f64,
     record_every: Option<Int>,
     stop_at_rest: bool,
@@ -115,6 +117,7 @@ pub(crate) fn run(
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyRunResult> {
     let limits = crate::convert::limits(max_steps, max_memory, max_work)?;
+    let dt = crate::convert::time_step(dt, "time_step")?;
     let method = MethodArg::extract(method)?;
     let options = match &method {
         MethodArg::Name(name) => method_options(check(method_info(name))?, iterations, options)?.0,
@@ -299,6 +302,11 @@ impl PyRunResult {
     fn time_to_rest_s(&self) -> f64 {
         missing_as_nan(self.r.summary.time_to_rest_s)
     }
+    /// The rest threshold the run used (J): the `rest_threshold` given, or the scene's own.
+    #[getter]
+    fn rest_threshold_j(&self) -> f64 {
+        self.r.summary.rest_threshold_j
+    }
     /// Final kinetic energy (J); the series is `kinetic_j`.
     #[getter]
     fn kinetic_energy_j(&self) -> f64 {
@@ -401,6 +409,7 @@ impl PyRunResult {
         d.set_item("diverged_at_s", s.diverged_at_s)?;
         d.set_item("divergence", s.divergence.as_ref().map(|d| d.to_string()))?;
         d.set_item("time_to_rest_s", s.time_to_rest_s)?;
+        d.set_item("rest_threshold_j", s.rest_threshold_j)?;
         d.set_item("kinetic_energy_j", s.kinetic_energy_j)?;
         d.set_item("positions_m", positions_list(py, s)?)?;
         d.set_item("error_max_m", s.error_max_m)?;

@@ -238,7 +238,7 @@ pub(crate) fn sweep<'py>(
     py: Python<'py>,
     methods: Option<Vec<Bound<'py, PyAny>>>,
     iterations: Option<BTreeMap<String, Vec<Int>>>,
-    time_steps: Option<Vec<f64>>,
+    time_steps: Option<Vec<Bound<'py, PyAny>>>,
     stiffnesses: Option<Vec<f64>>,
     nodes: Option<Vec<Int>>,
     horizon: Option<f64>,
@@ -258,6 +258,10 @@ pub(crate) fn sweep<'py>(
         return Err(option_error("give either scene (one Scene) or scenes (a list of specs), not both"));
     }
     let limits = crate::convert::limits(max_steps, max_memory, max_work)?;
+    let time_steps = match time_steps {
+        Some(v) => Some(v.iter().map(|dt| crate::convert::time_step(dt, "time_steps")).collect::<PyResult<Vec<_>>>()?),
+        None => None,
+    };
     let (methods, python) = match methods {
         Some(m) => {
             let (names, python) = method_args(&m)?;
@@ -344,7 +348,7 @@ pub(crate) fn stability_map<'py>(
     py: Python<'py>,
     methods: Option<Vec<Bound<'py, PyAny>>>,
     iterations: Option<Vec<Int>>,
-    time_steps: Option<Vec<f64>>,
+    time_steps: Option<Vec<Bound<'py, PyAny>>>,
     stiffnesses: Option<Vec<f64>>,
     nodes: Option<Int>,
     horizon: Option<f64>,
@@ -386,7 +390,8 @@ pub(crate) fn stability_map<'py>(
         grid.iterations = counts("iterations", &i)?;
     }
     if let Some(t) = time_steps {
-        grid.time_steps = t;
+        grid.time_steps =
+            t.iter().map(|dt| crate::convert::time_step(dt, "time_steps")).collect::<PyResult<Vec<_>>>()?;
     }
     if let Some(k) = stiffnesses {
         grid.stiffnesses = k;

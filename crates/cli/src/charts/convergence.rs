@@ -4,7 +4,7 @@
 //! per (scene, k, dt, start state). Colour per method, line style per acceleration.
 
 use plotters::style::RGBColor;
-use springbench_core::convergence::{ConvergenceStudy, first_within};
+use springbench_core::convergence::{ConvergenceStudy, Within, within};
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::{Built, short};
@@ -129,9 +129,10 @@ pub(crate) fn chart(study: &ConvergenceStudy, scene: &str, k: f64) -> Built {
     ));
     let reached: Vec<String> = names
         .iter()
-        .map(|n| match first_within(study, n, TARGET_M) {
-            Some(p) => format!("{n} {} it / {:.2e} s", p.iterations, p.wall_s),
-            None => format!("{n} not within {} iterations", max_iterations),
+        .map(|n| match within(study, n, TARGET_M) {
+            Within::Stays(p) => format!("{n} from {} it / {:.2e} s", p.iterations, p.wall_s),
+            Within::Never => format!("{n} not within {} iterations", max_iterations),
+            w => format!("{n} {}", w.describe()),
         })
         .collect();
     let notes = vec![
@@ -146,9 +147,14 @@ pub(crate) fn chart(study: &ConvergenceStudy, scene: &str, k: f64) -> Built {
             short(FLOOR_M),
             short(GAP_FLOOR)
         ),
-        format!("First within {} m: {}.", short(TARGET_M), reached.join("; ")),
+        format!("Stays within {} m (to the last rung): {}.", short(TARGET_M), reached.join("; ")),
     ];
-    let stem = format!("convergence-k{}-dt{}-{}", short(k), short(study.time_step_s), study.state.name());
+    let stem = format!(
+        "convergence-k{}-dt{}-{}",
+        super::file_short(k),
+        super::file_short(study.time_step_s),
+        study.state.name()
+    );
     let figure = Figure {
         title: format!(
             "Convergence within one step — {scene}, k = {} N/m, dt = {} s",

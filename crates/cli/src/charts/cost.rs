@@ -192,5 +192,5 @@ fn chart(
         legend_width: 250,
         notes,
     };
-    Built { stem: format!("cost-accuracy-k{}", short(k)), figure, diverged }
+    Built { stem: format!("cost-accuracy-k{}", super::file_short(k)), figure, diverged }
 }

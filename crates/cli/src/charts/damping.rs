@@ -188,5 +188,5 @@ fn chart(rows: &[SweepRow], style: &Style, k: f64, x: (f64, f64)) -> Built {
         legend_width: 260,
         notes,
     };
-    Built { stem: format!("damping-mode1-k{}", short(k)), figure, diverged: Vec::new() }
+    Built { stem: format!("damping-mode1-k{}", super::file_short(k)), figure, diverged: Vec::new() }
 }

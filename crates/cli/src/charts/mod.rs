@@ -252,9 +252,16 @@ pub fn series_label(method: &str, iterations: Option<usize>) -> String {
     }
 }
 
-/// A stiffness or time step as written in file names and titles: 1e3, 0.01.
+/// A stiffness or time step as written in titles, captions and messages: 1e3, 0.01, 1/60,
+/// 0.0167 ([`springbench_core::units::fmt_short`]).
 pub fn short(v: f64) -> String {
-    springbench_core::conclusions::fmt_axis(v)
+    springbench_core::units::fmt_short(v)
+}
+
+/// A stiffness or time step as written in file names: 1e3, 0.01, 1-60, never shared by two
+/// values ([`springbench_core::units::fmt_file`]).
+pub fn file_short(v: f64) -> String {
+    springbench_core::units::fmt_file(v)
 }
 
 /// The distinct stiffnesses of a sweep, in row order.

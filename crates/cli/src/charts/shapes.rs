@@ -256,7 +256,7 @@ fn chart(s: &Shapes, style: &Style, k: f64, dt: f64) -> Built {
         legend_width: 250,
         notes,
     };
-    Built { stem: format!("rest-shapes-k{}", short(k)), figure, diverged: Vec::new() }
+    Built { stem: format!("rest-shapes-k{}", super::file_short(k)), figure, diverged: Vec::new() }
 }
 
 /// 1, 20, 5000, 2e5.
@@ -564,7 +564,7 @@ fn chart3(s: &Shapes3, style: &Style, k: f64, dt: f64) -> Built {
         legend_width: 260,
         notes,
     };
-    Built { stem: format!("rest-shapes-k{}", short(k)), figure, diverged: Vec::new() }
+    Built { stem: format!("rest-shapes-k{}", super::file_short(k)), figure, diverged: Vec::new() }
 }
 
 #[cfg(test)]

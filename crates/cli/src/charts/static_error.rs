@@ -278,5 +278,5 @@ fn chart(
         legend_width: 260,
         notes,
     };
-    Built { stem: format!("{}-k{}", stem(measure), short(k)), figure, diverged }
+    Built { stem: format!("{}-k{}", stem(measure), super::file_short(k)), figure, diverged }
 }

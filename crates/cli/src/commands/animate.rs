@@ -33,8 +33,8 @@ pub struct Args {
     /// that takes iterations [default: the study's middle count of each].
     #[arg(long, value_name = "[METHOD=]N,N")]
     iterations: Vec<String>,
-    /// Time steps (s), comma separated; one panel per method, count and time step.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_value = "0.01")]
+    /// Time steps (s: seconds, a fraction `1/60` or a frame rate `60fps`), comma separated; one panel per method, count and time step.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_value = "0.01", value_parser = crate::scene_args::parse_dt)]
     dt: Vec<f64>,
     #[command(flatten)]
     scene: SceneArgs,

@@ -14,8 +14,8 @@ pub struct DynamicsArgs {
     /// Stiffness of the dynamics runs (N/m).
     #[arg(long, default_value_t = 1e3, allow_negative_numbers = true)]
     pub dynamics_stiffness: f64,
-    /// Time step of the dynamics and rest-shape runs (s).
-    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    /// Time step of the dynamics and rest-shape runs (s: seconds, a fraction `1/60` or a frame rate `60fps`).
+    #[arg(long, default_value = "0.01", allow_hyphen_values = true, value_parser = crate::scene_args::parse_dt)]
     pub dynamics_dt: f64,
     /// Simulated time shown by the dynamics charts (s).
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]

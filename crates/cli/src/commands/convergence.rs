@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 use springbench_core::convergence::{
-    ConvergenceStudy, DEFAULT_LABELS, StartState, convergence_study_within, first_within,
+    ConvergenceStudy, DEFAULT_LABELS, StartState, Within, convergence_study_within, within,
 };
 use springbench_core::{AnyScene, Scene};
 
@@ -15,8 +15,9 @@ use crate::scene_args::SceneArgs;
 /// Convergence within one time step: for each method (plain and accelerated), the error of
 /// its iterate against the converged backward-Euler step (implicit-midpoint, newmark and
 /// bdf2: against their own converged step) and the relative incremental-potential gap, against iterations and wall time. Writes convergence.csv and one chart per
-/// (dt, start state) into --out, and prints, per method, the iterations and wall time to
-/// reach --target.
+/// (dt, start state) into --out, and prints, per method, the iterations from which it stays
+/// within --target (not its first crossing: "crosses at N, leaves at M (diverges)" when it
+/// leaves again) and the wall time of that step; --json prints the same as JSON.
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
     springbench convergence --stiffness 1e6 --dt 0.01 --out out/convergence\n  \
@@ -25,8 +26,8 @@ use crate::scene_args::SceneArgs;
 pub struct Args {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Time steps (s), comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "0.01", allow_negative_numbers = true)]
+    /// Time steps (s: seconds, a fraction `1/60` or a frame rate `60fps`), comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "0.01", allow_hyphen_values = true, value_parser = crate::scene_args::parse_dt)]
     dt: Vec<f64>,
     /// Start states: initial (the scene at rest) and/or mid-fall (t = 0.3 s of converged
     /// backward Euler).
@@ -46,6 +47,34 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "out/convergence")]
     out: PathBuf,
+    /// Print the summary as JSON on stdout: one object per (dt, state) with, per method,
+    /// `within` (its words), `stays_within_from` (iterations or null), `crosses_at`,
+    /// `leaves_at`, `diverges`, and the wall time and error at `stays_within_from`.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One method's line of the summary, as JSON.
+fn within_json(label: &str, w: &Within<'_>) -> serde_json::Value {
+    let (crosses, leaves, diverges) = match w {
+        Within::Leaves { crosses, leaves, diverges } => (Some(crosses.iterations), Some(leaves.iterations), *diverges),
+        Within::Stays(p) => (Some(p.iterations), None, false),
+        Within::Never => (None, None, false),
+    };
+    let stays = match w {
+        Within::Stays(p) => Some(*p),
+        _ => None,
+    };
+    serde_json::json!({
+        "method": label,
+        "within": w.describe(),
+        "stays_within_from": stays.map(|p| p.iterations),
+        "crosses_at": crosses,
+        "leaves_at": leaves,
+        "diverges": diverges,
+        "wall_s": stays.map(|p| p.wall_s),
+        "error_m": stays.map(|p| p.error_m),
+    })
 }
 
 fn parse_state(text: &str) -> Result<StartState, String> {
@@ -90,28 +119,61 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let tagged: Vec<(String, f64, ConvergenceStudy)> = list.iter().map(|s| (name.clone(), k, s.clone())).collect();
     out.write("convergence.csv", &csv(&tagged)?)?;
     let mut text = String::new();
+    let mut json = Vec::new();
     for study in &list {
         let built = chart(study, &name, k);
         built.figure.save(&out, &built.stem)?;
         use std::fmt::Write as _;
+        let short = springbench_core::units::fmt_short;
         let _ = writeln!(
             text,
-            "# {name}, k = {k:e} N/m, dt = {} s, from the {} state: first within {:e} m of the converged step (backward Euler's; implicit-midpoint, newmark, bdf2: their own)",
-            study.time_step_s,
+            "# {name}, k = {} N/m, dt = {} s, from the {} state: iterations from which each method stays within {} m of the converged step (backward Euler's; implicit-midpoint, newmark, bdf2: their own), up to {}",
+            short(k),
+            short(study.time_step_s),
             study.state.name(),
-            args.target
+            short(args.target),
+            args.max_iterations
         );
-        let _ = writeln!(text, "{:<28} {:>10} {:>12} {:>14}", "method", "iterations", "wall_s", "error_m");
+        let _ = writeln!(text, "{:<28} {:>12} {:>12} {:>14}  within", "method", "stays from", "wall_s", "error_m");
+        let mut methods = Vec::new();
         for label in &labels {
-            let _ = match first_within(study, label, args.target) {
-                Some(p) => writeln!(text, "{label:<28} {:>10} {:>12.3e} {:>14.3e}", p.iterations, p.wall_s, p.error_m),
-                None => {
-                    writeln!(text, "{label:<28} {:>10} {:>12} {:>14}", format!(">{}", args.max_iterations), "-", "-")
-                }
+            let w = within(study, label, args.target);
+            let _ = match &w {
+                Within::Stays(p) => writeln!(
+                    text,
+                    "{label:<28} {:>12} {:>12.3e} {:>14.3e}  {}",
+                    p.iterations,
+                    p.wall_s,
+                    p.error_m,
+                    w.describe()
+                ),
+                _ => writeln!(
+                    text,
+                    "{label:<28} {:>12} {:>12} {:>14}  {}",
+                    format!(">{}", args.max_iterations),
+                    "-",
+                    "-",
+                    w.describe()
+                ),
             };
+            methods.push(within_json(label, &w));
         }
+        json.push(serde_json::json!({
+            "scene": name,
+            "stiffness_n_per_m": k,
+            "time_step_s": study.time_step_s,
+            "state": study.state.name(),
+            "target_m": args.target,
+            "max_iterations": args.max_iterations,
+            "methods": methods,
+        }));
     }
     eprintln!("springbench: wrote convergence.csv and {} charts to {}", list.len(), args.out.display());
     out.remove_stale()?;
+    if args.json {
+        let text =
+            serde_json::to_string_pretty(&json).map_err(|e| Failure::input(format!("cannot write JSON: {e}")))?;
+        return crate::output::print(&format!("{text}\n"));
+    }
     crate::output::print(&text)
 }

@@ -20,17 +20,17 @@ use crate::scene_args::SceneArgs;
 pub struct Args {
     #[command(flatten)]
     method: MethodArgs,
-    /// Time step (s).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.01)]
+    /// Time step (s: seconds, a fraction `1/60` or a frame rate `60fps`).
+    #[arg(long, allow_hyphen_values = true, default_value = "0.01", value_parser = crate::scene_args::parse_dt)]
     dt: f64,
     #[command(flatten)]
     scene: SceneArgs,
     /// Simulated time limit (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 60.0)]
     horizon: f64,
-    /// Kinetic energy below which the scene may be at rest (J).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1e-3)]
-    rest_threshold: f64,
+    /// Kinetic energy below which a run may be at rest (J), absolute; it wins over the scene's own [default: the scene's, min(1e-3 J × S/S_rope, 2 % of the energy its fall releases): exactly 1e-3 J on the study's rope, 1.74e-5 J on the default block; docs/rest-rule.md].
+    #[arg(long, allow_negative_numbers = true)]
+    rest_threshold: Option<f64>,
     /// How long Ek must stay below the threshold to count as rest (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     settle: f64,

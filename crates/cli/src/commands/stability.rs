@@ -32,8 +32,8 @@ pub struct Args {
     /// Iteration counts for every method that has them [default: 1,5,20,100].
     #[arg(long, value_delimiter = ',')]
     iterations: Option<Vec<usize>>,
-    /// Time steps (s), comma separated [default: 7 log-spaced from 1e-4 to 1e-1].
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, conflicts_with = "dt_range")]
+    /// Time steps (s: seconds, a fraction `1/60` or a frame rate `60fps`), comma separated [default: 7 log-spaced from 1e-4 to 1e-1].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "dt_range", value_parser = crate::scene_args::parse_dt)]
     dt: Option<Vec<f64>>,
     /// Time steps as MIN,MAX,COUNT, log-spaced.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
@@ -58,7 +58,7 @@ pub struct Args {
     /// Divergence bound F: a run diverges when its energy above the exact equilibrium exceeds F × (the energy available above it at the start + Σ m·|g|·(extent + 1 m)/10) [default: 10].
     #[arg(long, allow_negative_numbers = true)]
     blow_up_factor: Option<f64>,
-    /// Rest threshold on the kinetic energy (J) [default: 1e-3].
+    /// Kinetic energy below which a run may be at rest (J), absolute; it wins over the scene's own [default: the scene's, min(1e-3 J × S/S_rope, 2 % of the energy its fall releases): exactly 1e-3 J on the study's rope, 1.74e-5 J on the default block; docs/rest-rule.md].
     #[arg(long, allow_negative_numbers = true)]
     rest_threshold: Option<f64>,
     /// How long Ek must stay below the threshold (s) [default: 1].
@@ -134,7 +134,7 @@ impl Args {
         g.horizon = self.horizon.unwrap_or(g.horizon);
         g.tolerance = self.tolerance.unwrap_or(g.tolerance);
         g.blow_up_factor = self.blow_up_factor.unwrap_or(g.blow_up_factor);
-        g.rest_threshold = self.rest_threshold.unwrap_or(g.rest_threshold);
+        g.rest_threshold = self.rest_threshold.or(g.rest_threshold);
         g.settle = self.settle.unwrap_or(g.settle);
         g.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?;
         g.validate()?;

@@ -63,8 +63,8 @@ pub struct Args {
     /// Iteration counts of one method, METHOD=N,N,… (repeatable) [default: the study's].
     #[arg(long, value_name = "METHOD=N,N")]
     iterations: Vec<String>,
-    /// Time steps (s), comma separated [default: 0.1,0.01,0.001].
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    /// Time steps (s: seconds, a fraction `1/60` or a frame rate `60fps`, e.g. `1/60,1/120`), comma separated [default: 0.1,0.01,0.001].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::scene_args::parse_dt)]
     dt: Option<Vec<f64>>,
     /// Stiffnesses (N/m), comma separated [default: 1e3,1e6].
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
@@ -85,7 +85,7 @@ pub struct Args {
     /// Simulated time limit per run (s) [default: 60].
     #[arg(long, allow_negative_numbers = true)]
     horizon: Option<f64>,
-    /// Kinetic energy below which a run may be at rest (J) [default: 1e-3].
+    /// Kinetic energy below which a run may be at rest (J), absolute; it wins over the scene's own [default: the scene's, min(1e-3 J × S/S_rope, 2 % of the energy its fall releases): exactly 1e-3 J on the study's rope, 1.74e-5 J on the default block; docs/rest-rule.md].
     #[arg(long, allow_negative_numbers = true)]
     rest_threshold: Option<f64>,
     /// How long Ek must stay below the threshold (s) [default: 1].
@@ -133,9 +133,9 @@ pub struct Args {
     /// if the grid has it, else its first stiffness].
     #[arg(long, allow_negative_numbers = true)]
     dynamics_stiffness: Option<f64>,
-    /// Time step of the dynamics and rest-shape runs (s) [default: 0.01 if the grid has it,
-    /// else its middle time step].
-    #[arg(long, allow_negative_numbers = true)]
+    /// Time step of the dynamics and rest-shape runs (s, or `1/60`, `60fps`) [default: 0.01
+    /// if the grid has it, else its middle time step].
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::scene_args::parse_dt)]
     dynamics_dt: Option<f64>,
     /// Simulated time shown by the dynamics charts and the player (s) [default: 5].
     #[arg(long, allow_negative_numbers = true)]

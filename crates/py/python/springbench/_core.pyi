@@ -374,6 +374,9 @@ class RunResult:
         """Start of the final below-threshold window (s), NaN if the run did not come to
         rest."""
     @property
+    def rest_threshold_j(self) -> float:
+        """The rest threshold the run used (J): the `rest_threshold` given, or the scene's own."""
+    @property
     def kinetic_energy_j(self) -> float:
         """Final kinetic energy (J); the series is `kinetic_j`."""
     @property
@@ -437,10 +440,10 @@ def methods() -> List[_MethodInfo]:
 def run(
     scene: Scene,
     method: _Method,
-    dt: float,
+    dt: Union[float, str],
     iterations: Optional[int] = None,
     horizon: float = 60.0,
-    rest_threshold: float = 1e-3,
+    rest_threshold: Optional[float] = None,
     settle: float = 1.0,
     record_every: Optional[int] = None,
     stop_at_rest: bool = True,
@@ -452,7 +455,9 @@ def run(
     """Runs `method` on `scene` exactly like `springbench run` (GIL released) and
     compares the final shape with the exact equilibrium. `dt` time step (s);
     `iterations` (None: the method's default); `horizon` simulated time limit (s);
-    `rest_threshold` (J) and `settle` (s) the rest rule; `record_every` steps between
+    `rest_threshold` (J; None: the scene's own, 1e-3 J on the study's rope, see
+    docs/rest-rule.md) and `settle` (s) the rest rule; `dt` may also be a string, `"1/60"`
+    or `"60fps"`; `record_every` steps between
     position frames (None: every 10 ms); `stop_at_rest` ends the run at rest; `options`
     the method's options as keywords; `max_steps`, `max_memory` (GiB) and `max_work`
     (iterations summed over steps, substeps and the reference's internal steps counted)
@@ -490,7 +495,7 @@ def modes(scene: Scene, count: int = 6, solver: str = "auto") -> Tuple[_F64Array
 def sweep(
     methods: Optional[Sequence[_Method]] = None,
     iterations: Optional[Mapping[str, Sequence[int]]] = None,
-    time_steps: Optional[Sequence[float]] = None,
+    time_steps: Optional[Sequence[Union[float, str]]] = None,
     stiffnesses: Optional[Sequence[float]] = None,
     nodes: Optional[Sequence[int]] = None,
     horizon: Optional[float] = None,
@@ -528,7 +533,7 @@ def sweep(
 def stability_map(
     methods: Optional[Sequence[_Method]] = None,
     iterations: Optional[Sequence[int]] = None,
-    time_steps: Optional[Sequence[float]] = None,
+    time_steps: Optional[Sequence[Union[float, str]]] = None,
     stiffnesses: Optional[Sequence[float]] = None,
     nodes: Optional[int] = None,
     horizon: Optional[float] = None,

@@ -36,6 +36,7 @@ pub mod spectrum;
 pub mod stability;
 pub mod suite;
 pub mod sweep;
+pub mod units;
 
 pub use analysis::AccuracyMeasure;
 pub use builders::{Block, Cloth, ClothPins};

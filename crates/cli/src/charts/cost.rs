@@ -260,5 +260,5 @@ fn chart(
         legend_width: 250,
         notes,
     };
-    Built { stem: format!("cost-accuracy-{}-k{}", measure.key(), short(k)), figure, diverged }
+    Built { stem: format!("cost-accuracy-{}-k{}", measure.key(), super::file_short(k)), figure, diverged }
 }

@@ -30,8 +30,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE|SPEC")]
     scene: String,
     /// Time step: seconds (`0.01`), a fraction (`1/60`) or a frame rate (`60fps`).
-    #[arg(long)]
-    dt: String,
+    #[arg(long, value_parser = crate::scene_args::parse_dt)]
+    dt: f64,
     /// Structural spring stiffness (N/m).
     #[arg(long)]
     stiffness: f64,
@@ -57,26 +57,6 @@ pub struct Args {
     /// Print the answer as JSON on stdout (schema: docs/advise.md).
     #[arg(long)]
     json: bool,
-}
-
-/// A time step as given: seconds, `A/B` seconds or `Nfps`. (A local parser until the
-/// core one of the `rest` branch lands.)
-fn parse_dt(text: &str) -> Result<f64, Failure> {
-    let t = text.trim();
-    let bad =
-        || Failure::input(format!("--dt {text}: expected seconds (0.01), a fraction (1/60) or a frame rate (60fps)"));
-    let number = |s: &str| s.trim().parse::<f64>().map_err(|_| bad());
-    let dt = if let Some(rate) = t.strip_suffix("fps") {
-        1.0 / number(rate)?
-    } else if let Some((a, b)) = t.split_once('/') {
-        number(a)? / number(b)?
-    } else {
-        number(t)?
-    };
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(Failure::input(format!("--dt {text}: must be a finite time step > 0 s (got {dt})")));
-    }
-    Ok(dt)
 }
 
 /// The `springbench sweep` arguments that run the question (without the program name).
@@ -226,7 +206,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let start = Instant::now();
     let q = Question {
         scene: args.scene.clone(),
-        dt: parse_dt(&args.dt)?,
+        dt: args.dt,
         stiffness: args.stiffness,
         accuracy: args.accuracy,
     };
@@ -263,17 +243,4 @@ pub fn main(args: Args) -> Result<(), Failure> {
         outln!("advise took {:.1} s", wall_s);
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::parse_dt;
-
-    #[test]
-    fn time_steps_as_seconds_fractions_and_frame_rates() {
-        assert_eq!(parse_dt("0.01").unwrap(), 0.01);
-        assert_eq!(parse_dt("1/60").unwrap(), 1.0 / 60.0);
-        assert_eq!(parse_dt("60fps").unwrap(), 1.0 / 60.0);
-        assert!(parse_dt("0").is_err() && parse_dt("1/0").is_err() && parse_dt("fast").is_err());
-    }
 }

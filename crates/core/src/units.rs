@@ -33,7 +33,9 @@ pub fn parse_time_step(field: &str, text: &str) -> Result<f64, Error> {
         number(t)?
     };
     if !(dt.is_finite() && dt > 0.0) {
-        return Err(bad("must be a finite time step > 0 (s)"));
+        // A NaN is named as the value it parsed to (`nan`, `NaN` are one value).
+        let shown = if dt.is_nan() { dt.to_string() } else { t.to_string() };
+        return Err(Error::parameter(field, shown, "must be a finite time step > 0 (s)"));
     }
     Ok(dt)
 }

@@ -15,7 +15,7 @@ import springbench as sb
 
 SUMMARY_FIELDS = [
     "method", "time_step_s", "iterations", "steps", "simulated_s", "outcome", "diverged_at_s", "divergence",
-    "time_to_rest_s", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "equilibrium_error",
+    "time_to_rest_s", "rest_threshold_j", "kinetic_energy_j", "positions_m", "error_max_m", "error_rms_m", "equilibrium_error",
     "mean_iterations",
     "max_residual", "max_violation_m", "wall_s", "wall_per_step_s",
 ]  # fmt: skip

@@ -52,7 +52,7 @@ def test_default_sweep_has_the_study_grid():
             "static_bias_max_m", "ek_period_s", "energy_loss_per_oscillation", "wall_s"} <= set(rows[0])
 
 
-TEXT_COLUMNS = {"method", "outcome", "divergence", "scene", "damping_window_mode1"}
+TEXT_COLUMNS = {"method", "outcome", "divergence", "scene", "damping_window_mode1", "static_status"}
 
 
 def test_empty_cells_are_nan_in_numeric_columns_and_none_in_text_columns():

@@ -19,6 +19,7 @@ pub mod custom;
 pub mod energy;
 pub mod equilibrium;
 mod error;
+pub mod fixed_point;
 pub mod input;
 pub mod linsys;
 pub mod mesh;

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::run::{Divergence, OutcomeKind, RunOptions, RunResult, StepCheck};
+use crate::run::{Divergence, OutcomeKind, RunResult};
 use crate::scene::{Scene, Vector};
 
 /// Max and RMS over nodes of the distance between two shapes (m).
@@ -98,12 +98,14 @@ impl RunSummary {
 }
 
 /// The quasi-static fixed point of an integrator: from `start` (normally the exact
-/// equilibrium), repeat its step with the velocity reset to zero until no position
-/// moves by more than `tolerance` (m) in one step, at most `max_steps` steps. Returns
-/// the positions and the steps taken, or an error if it has not converged by then (a
-/// slowly contracting map, e.g. at very small dt). For methods whose fixed point is the exact
-/// equilibrium this stays at `start`; for PBD and XPBD it is their own rest shape. Each
-/// step is the checked step of [`StepCheck`], so a blow-up is an error, never a NaN.
+/// equilibrium), its step with the velocity reset to zero applied until no position
+/// moves by more than `tolerance` (m) in one application, at most `max_steps`
+/// applications — plain iteration, Anderson-accelerated when that is predicted to be slow
+/// ([`crate::fixed_point::solve`] with its default window and plain budget). Returns the
+/// positions and the applications taken, or an error if the iteration diverged or has not
+/// converged within the budget. For methods whose fixed point is the exact equilibrium
+/// this stays at `start`; for PBD and XPBD it is their own rest shape. Each application is
+/// the checked step of [`crate::StepCheck`], so a blow-up is an error, never a NaN.
 pub fn static_fixed_point<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn crate::Integrator<D>,
@@ -111,32 +113,18 @@ pub fn static_fixed_point<const D: usize>(
     tolerance: f64,
     max_steps: usize,
 ) -> Result<(Vec<Vector<D>>, usize), crate::Error> {
-    let mut current = crate::State::at_rest(start.to_vec());
-    StepCheck::validate(scene, &current, "static fixed point start")?;
-    // Velocities are reset every step, so there is no motion whose energy could blow up: a
-    // fixed-point iteration fails by going non-finite or running away in size, not by a
-    // stretched (but still) rest shape's elastic energy.
-    let check = StepCheck::size_only(scene, &RunOptions::default());
-    let mut next = current.clone();
-    for step in 1..=max_steps {
-        if let Err(reason) = check.step(scene, integrator, &current, &mut next) {
-            return Err(crate::Error::parameter(
-                "static fixed point",
-                format!("step {step}"),
-                format!("the iteration diverged: {reason}"),
-            ));
-        }
-        let change = shape_error(&current.positions, &next.positions).0;
-        current.positions.copy_from_slice(&next.positions);
-        if change <= tolerance {
-            return Ok((current.positions, step));
-        }
+    let options =
+        crate::fixed_point::FixedPointOptions { tolerance, max_applications: max_steps, ..Default::default() };
+    let fp = crate::fixed_point::solve(scene, integrator, start, &options)?;
+    if fp.status.converged() {
+        Ok((fp.positions, fp.applications))
+    } else {
+        let value = match fp.status {
+            crate::fixed_point::FixedPointStatus::Diverged => format!("application {}", fp.applications),
+            _ => max_steps.to_string(),
+        };
+        Err(crate::Error::parameter("static fixed point", value, fp.failure.unwrap_or_default()))
     }
-    Err(crate::Error::parameter(
-        "static fixed point",
-        max_steps,
-        format!("not converged to {tolerance:e} m within that many steps"),
-    ))
 }
 
 /// A local maximum of a sampled signal, refined by parabolic interpolation.

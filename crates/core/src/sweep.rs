@@ -18,10 +18,10 @@ use serde::{Deserialize, Serialize};
 use crate::custom::MethodSet;
 use crate::energy::{elastic_energy, gravity_energy};
 use crate::error::{Error, positive};
+use crate::fixed_point::{self, FixedPointOptions, FixedPointStatus};
 use crate::method::{MethodOptions, build_integrator, method_info, study_methods};
 use crate::metrics::{
     DecayWindow, Peak, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks, shape_error,
-    static_fixed_point,
 };
 use crate::modal::{Mode, Solver, modal_analysis};
 use crate::run::{Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed};
@@ -574,8 +574,21 @@ pub struct SweepRow {
     pub error_vs_study_base_max_m: Option<f64>,
     /// RMS distance to the study's base solution (m).
     pub error_vs_study_base_rms_m: Option<f64>,
-    /// Max distance of the method's quasi-static fixed point to the exact equilibrium (m).
+    /// Max distance of the method's quasi-static fixed point to the exact equilibrium (m);
+    /// empty when the fixed point was not found (see `static_status`).
     pub static_bias_max_m: Option<f64>,
+    /// How the fixed point solve ended ([`crate::fixed_point::FixedPointStatus`]): `plain` or
+    /// `anderson` (converged by that solver), `not-converged` (not within the budget) or
+    /// `diverged` (the repeated step ran away); empty without static bias.
+    #[serde(default)]
+    pub static_status: Option<FixedPointStatus>,
+    /// Its residual max over nodes |Φ(x) − x| (m): ≤ 1e-14 when converged, the best
+    /// reached when not; empty without static bias or when the first application diverged.
+    #[serde(default)]
+    pub static_residual_m: Option<f64>,
+    /// Applications of the method's step the fixed point took.
+    #[serde(default)]
+    pub static_applications: Option<usize>,
     /// Height of the first Ek maximum (J).
     pub ek_first_peak_j: Option<f64>,
     /// Time of the first Ek maximum (s).
@@ -1274,14 +1287,14 @@ fn row_from_run<const D: usize>(
     let last = &r.final_state.positions;
     let (error_max, error_rms) = shape_error(last, &ctx.exact);
     let base_error = ctx.base.as_ref().map(|b| shape_error(last, b));
-    let static_bias = if settings.static_bias {
+    let fixed_point = if settings.static_bias {
         let mut fresh = methods.build(&cell.method, scene, cell.time_step, options)?;
-        static_fixed_point(scene, fresh.as_mut(), &ctx.exact, 1e-14, 100_000)
-            .ok()
-            .map(|(x, _)| shape_error(&x, &ctx.exact).0)
+        Some(fixed_point::solve(scene, fresh.as_mut(), &ctx.exact, &FixedPointOptions::default())?)
     } else {
         None
     };
+    let static_bias =
+        fixed_point.as_ref().filter(|f| f.status.converged()).map(|f| shape_error(&f.positions, &ctx.exact).0);
     let all = ek_peaks(r, r.time.len());
     let before_rest: Vec<Peak> = match r.time_to_rest {
         Some(t) => all.iter().copied().filter(|p| p.time <= t).collect(),
@@ -1318,6 +1331,9 @@ fn row_from_run<const D: usize>(
         error_vs_study_base_max_m: base_error.and_then(|e| finite(e.0)),
         error_vs_study_base_rms_m: base_error.and_then(|e| finite(e.1)),
         static_bias_max_m: static_bias.and_then(finite),
+        static_status: fixed_point.as_ref().map(|f| f.status),
+        static_residual_m: fixed_point.as_ref().and_then(|f| finite(f.residual_m)),
+        static_applications: fixed_point.as_ref().map(|f| f.applications),
         ek_first_peak_j: peak(0).and_then(|p| finite(p.value)),
         ek_first_peak_time_s: peak(0).map(|p| p.time),
         ek_peak_2_j: peak(1).and_then(|p| finite(p.value)),

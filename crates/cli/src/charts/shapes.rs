@@ -4,7 +4,7 @@
 //! (side x–y, front z–y) and a top-view (x–z) colour map of each node's deviation.
 
 use plotters::style::RGBColor;
-use springbench_core::metrics::static_fixed_point;
+use springbench_core::fixed_point::{FixedPointOptions, solve};
 use springbench_core::sweep::SweepRow;
 use springbench_core::{AnyScene, Scene, build_integrator, equilibrium};
 
@@ -55,6 +55,24 @@ fn check_fixed_points<const D: usize>(
 /// Steps the rest-shape runs take at most.
 const FIXED_POINT_STEPS: usize = 100_000;
 
+/// The method's rest shape: its static fixed point from the exact equilibrium, solved as
+/// the sweep's `static_bias_max_m` is ([`solve`], tolerance 1e-14 m, at most
+/// [`FIXED_POINT_STEPS`] applications); an error with the solver's reason (diverged, or not
+/// converged with its residual) when it is not found.
+fn rest_shape<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn springbench_core::Integrator<D>,
+    exact: &[springbench_core::Vector<D>],
+) -> Result<Vec<springbench_core::Vector<D>>, String> {
+    let options = FixedPointOptions { tolerance: 1e-14, max_applications: FIXED_POINT_STEPS, ..Default::default() };
+    let fp = solve(scene, integrator, exact, &options).map_err(|e| e.to_string())?;
+    if fp.status.converged() {
+        Ok(fp.positions)
+    } else {
+        Err(format!("{} ({})", fp.status.label(), fp.failure.unwrap_or_default()))
+    }
+}
+
 fn xy<const D: usize>(p: &springbench_core::Vector<D>) -> (f64, f64) {
     (p[0], if D > 1 { p[1] } else { 0.0 })
 }
@@ -72,13 +90,11 @@ fn shapes<const D: usize>(
     for (m, it) in methods {
         let it = *it;
         let label = series_label(m, it);
-        let result = build_integrator(m, scene, dt, &options_for(it)).and_then(|mut integrator| {
-            static_fixed_point(scene, integrator.as_mut(), &exact, 1e-14, FIXED_POINT_STEPS)
-        });
+        let result = build_integrator(m, scene, dt, &options_for(it))
+            .map_err(|e| e.to_string())
+            .and_then(|mut integrator| rest_shape(scene, integrator.as_mut(), &exact));
         match result {
-            Ok((x, _)) => {
-                out.push(Shape2 { label, method: m.clone(), iterations: it, nodes: x.iter().map(xy).collect() })
-            }
+            Ok(x) => out.push(Shape2 { label, method: m.clone(), iterations: it, nodes: x.iter().map(xy).collect() }),
             Err(e) => failed.push(format!("{label}: {e}")),
         }
     }
@@ -230,8 +246,8 @@ fn chart(s: &Shapes, style: &Style, k: f64, dt: f64) -> Built {
     let mut notes = vec![
         format!(
             "Rest shape of each method = its quasi-static fixed point at dt = {} s: its step repeated from the exact \
-             equilibrium with zero velocity until no node moves by more than 1e-14 m (iterations as in the dynamics \
-             charts). Thick grey: the exact equilibrium (sag {:.3} m); coloured: the method's shape with its \
+             equilibrium with zero velocity until no node moves by more than 1e-14 m, Anderson-accelerated when that \
+             is slow (docs/fixed-points.md; iterations as in the dynamics charts). Thick grey: the exact equilibrium (sag {:.3} m); coloured: the method's shape with its \
              deviation from the exact one multiplied by the factor in the panel title, chosen per method so that it \
              shows ({}). The axes are not to the same scale. Last panel: the true deviations on a log axis.",
             short(dt),
@@ -293,11 +309,11 @@ fn shapes3(
     let mut failed = Vec::new();
     for (m, it) in methods {
         let label = series_label(m, *it);
-        let result = build_integrator(m, scene, dt, &options_for(*it)).and_then(|mut integrator| {
-            static_fixed_point(scene, integrator.as_mut(), &exact, 1e-14, FIXED_POINT_STEPS)
-        });
+        let result = build_integrator(m, scene, dt, &options_for(*it))
+            .map_err(|e| e.to_string())
+            .and_then(|mut integrator| rest_shape(scene, integrator.as_mut(), &exact));
         match result {
-            Ok((x, _)) => out.push((label, m.clone(), *it, x.iter().map(xyz).collect())),
+            Ok(x) => out.push((label, m.clone(), *it, x.iter().map(xyz).collect())),
             Err(e) => failed.push(format!("{label}: {e}")),
         }
     }

@@ -1,0 +1,537 @@
+//! The static fixed point of an integrator: the shape x with x = Φ(x), where Φ(x) is the
+//! method's step from (x, v = 0) — the method's own rest shape (its quasi-static fixed
+//! point, the `static_bias_max_m` column). Long explanation and measurements:
+//! docs/fixed-points.md.
+//!
+//! Φ is applied as the sweep always did: from the given start (the exact equilibrium),
+//! each application steps from the previous image with the velocities reset to zero,
+//! checked by [`StepCheck::size_only`] (a blow-up is an error, never a NaN). Converged
+//! means one application moves no node by more than the tolerance:
+//! ‖Φ(x) − x‖ = max over nodes of |Φ(x)ₙ − xₙ| ≤ tol (m), and the result is that image
+//! Φ(x).
+//!
+//! Solver: plain iteration x ← Φ(x) first, then, if it is contracting but predicted to
+//! be expensive, **Anderson acceleration** (Walker & Ni 2011, "Anderson acceleration for
+//! fixed-point iterations", SIAM J. Numer. Anal. 49(4), Alg. AA with mixing β = 1, the
+//! "type-II" form of Fang & Saad): with fₖ = Φ(xₖ) − xₖ, gₖ = Φ(xₖ) and the last mₖ ≤ m
+//! differences ΔFₖ = [Δf_{k−mₖ} … Δf_{k−1}], ΔGₖ likewise,
+//!
+//!   γₖ = argmin_γ ‖fₖ − ΔFₖ γ‖₂ (solved by a QR factorisation of ΔFₖ, §4 of the paper),
+//!   xₖ₊₁ = gₖ − ΔGₖ γₖ.
+//!
+//! Why Anderson and not Newton–Krylov: Φ is a black box (any registered or custom method,
+//! PBD's non-smooth Gauss–Seidel projections, truncated inner solvers), so Anderson needs
+//! nothing but one application of Φ per iteration; on a linear map it is essentially
+//! GMRES (Walker & Ni, Thm 2.2) — Krylov speed without JFNK's finite-difference
+//! directional derivatives, whose √ε error would stall the outer iteration long before a
+//! 1e-14 m residual, and without its extra applications per Krylov vector.
+//!
+//! Why plain iteration first: it is the definition the study's numbers were computed with
+//! (their `static_bias_max_m` stays byte-identical), and on a cheap problem its cost does
+//! not matter. The switch is decided from the **measured contraction rate**: after
+//! [`WARM_UP`] applications, ρ̂ = (δₖ/δₐ)^(1/(k−a)), the mean rate of the changes
+//! δ = ‖Φ(x) − x‖ over the second half of the iteration so far (a the largest power of two
+//! ≤ k/2), predicts the applications plain iteration still needs,
+//! n̂ = ln(tol/δₖ)/ln ρ̂, and so its cost (applications × the step's iterations × the
+//! scene's nodes + springs, "element visits"). Plain iteration continues while that total is
+//! within [`FixedPointOptions::plain_budget`]; a contracting iteration (ρ̂ < 1) predicted
+//! to cost more switches to Anderson from its current iterate. A non-contracting one
+//! (ρ̂ ≥ 1) stays plain: Anderson could land on a fixed point the repeated step runs away
+//! from, which is not what the repeated step defines; it diverges or runs out of budget
+//! and is reported as such.
+//!
+//! Safeguards: the least-squares problem drops the older differences that are nearly
+//! dependent on the newer ones (the diagonal of R below [`DROP_TOLERANCE`] × the column's
+//! norm, Walker & Ni §4's condition control); the history restarts (cleared, next iterate
+//! the plain image of the best iterate so far) when ‖fₖ‖₂ grows beyond [`GROWTH`] × the
+//! best, when no new best has been seen for [`STAGNATION`] × m applications, or when an
+//! extrapolated point fails the checked step; after [`MAX_RESTARTS`] restarts in a row
+//! without a new best the solver falls back to plain iteration from the best iterate,
+//! resumes Anderson once plain iteration has halved that residual (past a non-monotone
+//! stretch, e.g. the shape passing a fold), and stops, not converged, after
+//! [`FALLBACK_PATIENCE`] × m plain applications without a new best. A failed step at a plain image is
+//! a divergence. Everything is allocated once, before the first application.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::method::Integrator;
+use crate::metrics::shape_error;
+use crate::run::{RunOptions, StepCheck};
+use crate::scene::{Scene, State, Vector};
+
+/// Applications of plain iteration before its contraction rate is first estimated.
+pub const WARM_UP: usize = 16;
+/// A restart when ‖f‖₂ exceeds this many times the best so far.
+pub const GROWTH: f64 = 10.0;
+/// A restart after this many × m applications without a new best ‖f‖₂.
+pub const STAGNATION: usize = 4;
+/// Stagnation restarts in a row without a new best before the fallback to plain iteration.
+pub const MAX_RESTARTS: usize = 4;
+/// The plain fallback stops (not converged) after this many × m applications without a
+/// new best ‖f‖₂.
+pub const FALLBACK_PATIENCE: usize = 100;
+/// A difference column whose orthogonal part is below this fraction of its norm is
+/// (with every older one) left out of the least-squares problem.
+pub const DROP_TOLERANCE: f64 = 1e-10;
+
+/// The default [`FixedPointOptions::plain_budget`] (element visits): 5e7, about a second
+/// of Gauss–Seidel sweeps on this project's machine. The study's costliest fixed point
+/// (XPBD, 50 iterations, k = 1e3, dt = 0.001: 49 462 applications × 50 × 19) needs 4.7e7,
+/// so every study row stays plain.
+pub const PLAIN_BUDGET: f64 = 5e7;
+
+/// How [`solve`] looks for the fixed point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedPointOptions {
+    /// Convergence: max over nodes of |Φ(x) − x| at most this (m, default 1e-14, the sweep's).
+    pub tolerance: f64,
+    /// Applications of the step at most, over all phases (default 100 000, the sweep's).
+    pub max_applications: usize,
+    /// Anderson window m: differences kept (default 8).
+    pub window: usize,
+    /// Predicted cost, in element visits (applications × the step's reported iterations ×
+    /// (nodes + springs)), up to which plain iteration is kept (default [`PLAIN_BUDGET`]);
+    /// 0 switches a contracting iteration to Anderson as soon as its rate is measured,
+    /// infinity keeps plain iteration throughout.
+    pub plain_budget: f64,
+}
+
+impl Default for FixedPointOptions {
+    fn default() -> Self {
+        Self { tolerance: 1e-14, max_applications: 100_000, window: 8, plain_budget: PLAIN_BUDGET }
+    }
+}
+
+impl FixedPointOptions {
+    /// Checks every field, naming the bad one.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(Error::parameter("fixed point tolerance", self.tolerance, "must be a finite number > 0"));
+        }
+        if self.max_applications == 0 {
+            return Err(Error::parameter("fixed point max_applications", 0, "must be at least 1"));
+        }
+        if !(1..=64).contains(&self.window) {
+            return Err(Error::parameter("fixed point window", self.window, "must be in 1..=64"));
+        }
+        if self.plain_budget.is_nan() || self.plain_budget < 0.0 {
+            return Err(Error::parameter(
+                "fixed point plain_budget",
+                self.plain_budget,
+                "must be >= 0 (inf: plain only)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How a fixed-point solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FixedPointStatus {
+    /// Converged by plain iteration.
+    Plain,
+    /// Converged after switching to Anderson acceleration (or its plain fallback).
+    Anderson,
+    /// Not converged within the application budget.
+    NotConverged,
+    /// The plain iteration left the size bound, went non-finite or its solver failed.
+    Diverged,
+}
+
+impl FixedPointStatus {
+    /// `plain`, `anderson`, `not-converged` or `diverged`.
+    pub fn label(self) -> &'static str {
+        match self {
+            FixedPointStatus::Plain => "plain",
+            FixedPointStatus::Anderson => "anderson",
+            FixedPointStatus::NotConverged => "not-converged",
+            FixedPointStatus::Diverged => "diverged",
+        }
+    }
+
+    /// Whether the fixed point was found.
+    pub fn converged(self) -> bool {
+        matches!(self, FixedPointStatus::Plain | FixedPointStatus::Anderson)
+    }
+}
+
+/// The outcome of [`solve`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FixedPoint<const D: usize> {
+    /// Converged: the last image Φ(x). Not converged: the image of the iterate with the
+    /// smallest residual. Diverged: the last finite iterate.
+    pub positions: Vec<Vector<D>>,
+    /// How it ended.
+    pub status: FixedPointStatus,
+    /// max over nodes of |Φ(x) − x| at the returned point's preimage (m): ≤ the tolerance
+    /// when converged; the best reached otherwise (infinite if the first step diverged).
+    pub residual_m: f64,
+    /// Applications of the step.
+    pub applications: usize,
+    /// Applications of the plain phase (before any switch to Anderson).
+    pub plain_applications: usize,
+    /// Work: the step's reported iterations summed over all applications.
+    pub work: usize,
+    /// Anderson restarts.
+    pub restarts: usize,
+    /// The last measured contraction rate ρ̂ of the plain phase, if measured.
+    pub contraction: Option<f64>,
+    /// Why it did not converge (diverged or out of budget), if it did not.
+    pub failure: Option<String>,
+}
+
+/// Solves x = Φ(x) for `integrator` on `scene` from `start` (normally the exact
+/// equilibrium); see the module docs. Errors only for a bad start or bad options; a
+/// diverged or unconverged solve is a [`FixedPoint`] with that status.
+pub fn solve<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    start: &[Vector<D>],
+    options: &FixedPointOptions,
+) -> Result<FixedPoint<D>, Error> {
+    options.validate()?;
+    let mut current = State::at_rest(start.to_vec());
+    StepCheck::validate(scene, &current, "static fixed point start")?;
+    // Velocities are reset every step, so there is no motion whose energy could blow up: a
+    // fixed-point iteration fails by going non-finite or running away in size, not by a
+    // stretched (but still) rest shape's elastic energy.
+    let check = StepCheck::size_only(scene, &RunOptions::default());
+    let mut next = current.clone();
+    let size = (scene.len() + scene.springs().len()) as f64;
+    let tol = options.tolerance;
+    let mut out = FixedPoint {
+        positions: Vec::new(),
+        status: FixedPointStatus::NotConverged,
+        residual_m: f64::INFINITY,
+        applications: 0,
+        plain_applications: 0,
+        work: 0,
+        restarts: 0,
+        contraction: None,
+        failure: None,
+    };
+    // The change at every power-of-two application (1, 2, 4, …), for ρ̂.
+    let mut anchors = [0.0f64; 64];
+    let mut cost = 0.0;
+    // Phase 1: plain iteration, exactly the sweep's historical loop.
+    while out.applications < options.max_applications {
+        let report = match check.step(scene, integrator, &current, &mut next) {
+            Ok((report, _)) => report,
+            Err(reason) => {
+                out.applications += 1;
+                out.status = FixedPointStatus::Diverged;
+                out.failure = Some(format!("application {}: the iteration diverged: {reason}", out.applications));
+                out.positions = current.positions;
+                return Ok(out);
+            }
+        };
+        out.applications += 1;
+        out.work += report.iterations;
+        cost += report.iterations.max(1) as f64 * size;
+        let change = shape_error(&current.positions, &next.positions).0;
+        current.positions.copy_from_slice(&next.positions);
+        out.residual_m = out.residual_m.min(change);
+        if change <= tol {
+            out.status = FixedPointStatus::Plain;
+            out.residual_m = change;
+            out.plain_applications = out.applications;
+            out.positions = current.positions;
+            return Ok(out);
+        }
+        let k = out.applications;
+        if k.is_power_of_two() {
+            anchors[k.trailing_zeros() as usize] = change;
+        }
+        if k >= WARM_UP {
+            // The mean rate over the second half of the iteration so far: [a, k] with a the
+            // largest power of two ≤ k/2 (single ratios are noisy near round-off, and
+            // oscillate for non-normal maps such as ADMM's).
+            let j = (k / 2).ilog2();
+            let a = 1usize << j;
+            let rho = (change / anchors[j as usize]).powf(1.0 / (k - a) as f64);
+            out.contraction = Some(rho);
+            if rho < 1.0 {
+                let remaining = ((tol / change).ln() / rho.ln()).max(0.0);
+                if cost + remaining * cost / k as f64 > options.plain_budget {
+                    break;
+                }
+            }
+        }
+    }
+    out.plain_applications = out.applications;
+    if out.applications >= options.max_applications {
+        out.failure = Some(not_converged(options, out.residual_m));
+        out.positions = current.positions;
+        return Ok(out);
+    }
+    anderson(scene, integrator, &check, current, next, options, out)
+}
+
+fn not_converged(options: &FixedPointOptions, residual: f64) -> String {
+    format!(
+        "not converged to {:e} m within {} applications (residual {residual:e} m)",
+        options.tolerance, options.max_applications
+    )
+}
+
+/// Phase 2: Anderson acceleration from `current` (a plain image), with its safeguards and
+/// the plain fallback. `next` is scratch.
+#[allow(clippy::too_many_arguments)]
+fn anderson<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    check: &StepCheck,
+    mut current: State<D>,
+    mut next: State<D>,
+    options: &FixedPointOptions,
+    mut out: FixedPoint<D>,
+) -> Result<FixedPoint<D>, Error> {
+    let n = scene.free_nodes().len() * D;
+    let m = options.window;
+    let tol = options.tolerance;
+    let mut ls = LeastSquares::new(m, n);
+    let (mut x, mut g, mut f) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    // The image of the last accepted iterate, and of the best one.
+    let (mut g_prev, mut g_best) = (vec![0.0; n], vec![0.0; n]);
+    let (mut prev, mut best) = (f64::INFINITY, f64::INFINITY);
+    let mut best_residual = out.residual_m;
+    let (mut since_best, mut restarts_since_best) = (0usize, 0usize);
+    let mut plain_fallback = false;
+    // ‖f‖₂² of the best iterate when the plain fallback began: Anderson resumes once the
+    // plain iteration has halved its residual (a mere round-off "improvement" near the floor
+    // would otherwise toggle between the two forever).
+    let mut fallback_best = f64::INFINITY;
+    // Whether x is a plain image (a failed step there is a divergence, not a bad guess).
+    let mut x_is_plain = true;
+    pack(scene, &current.positions, &mut x);
+    out.status = FixedPointStatus::NotConverged;
+    while out.applications < options.max_applications {
+        unpack(scene, &x, &mut current.positions);
+        out.applications += 1;
+        let stepped = check.step(scene, integrator, &current, &mut next);
+        let mut norm2 = f64::INFINITY;
+        let mut residual = f64::INFINITY;
+        match &stepped {
+            Ok((report, _)) => {
+                out.work += report.iterations;
+                pack(scene, &next.positions, &mut g);
+                norm2 = 0.0;
+                for i in 0..n {
+                    f[i] = g[i] - x[i];
+                    norm2 += f[i] * f[i];
+                }
+                residual = shape_error(&current.positions, &next.positions).0;
+                if residual <= tol {
+                    out.status = FixedPointStatus::Anderson;
+                    out.residual_m = residual;
+                    out.positions = next.positions;
+                    return Ok(out);
+                }
+            }
+            Err(reason) if x_is_plain => {
+                out.status = FixedPointStatus::Diverged;
+                out.failure = Some(format!("application {}: the iteration diverged: {reason}", out.applications));
+                out.positions = current.positions;
+                return Ok(out);
+            }
+            Err(_) => {}
+        }
+        // Safeguard: an extrapolated point whose step failed or whose residual grew beyond
+        // GROWTH × the last accepted one is rejected; the history restarts from the plain
+        // image of the last accepted iterate.
+        if !x_is_plain && (norm2.is_nan() || norm2 > GROWTH * GROWTH * prev) {
+            out.restarts += 1;
+            // A rejected application brings no new best either: repeated rejections end in
+            // the stagnation restarts and the plain fallback, not in an endless loop.
+            since_best += 1;
+            ls.clear();
+            x.copy_from_slice(&g_prev);
+            x_is_plain = true;
+            continue;
+        }
+        prev = norm2;
+        g_prev.copy_from_slice(&g);
+        if norm2 < best {
+            best = norm2;
+            best_residual = residual;
+            g_best.copy_from_slice(&g);
+            since_best = 0;
+            restarts_since_best = 0;
+            if plain_fallback && norm2 < 0.25 * fallback_best {
+                // The plain iteration is past what stalled Anderson (a non-monotone stretch of
+                // the residual, e.g. the shape passing a fold) and improving again: Anderson
+                // resumes from here with a fresh history.
+                plain_fallback = false;
+                ls.clear();
+            }
+        } else {
+            since_best += 1;
+        }
+        if plain_fallback {
+            if since_best > FALLBACK_PATIENCE * m {
+                // The plain iteration no longer improves on the best iterate: it is not
+                // converging (it hovers or cycles near the fixed point).
+                break;
+            }
+            x.copy_from_slice(&g);
+            continue;
+        }
+        if since_best > STAGNATION * m {
+            out.restarts += 1;
+            restarts_since_best += 1;
+            plain_fallback = restarts_since_best >= MAX_RESTARTS;
+            fallback_best = best;
+            ls.clear();
+            x.copy_from_slice(&g_best);
+            x_is_plain = true;
+            since_best = 0;
+            continue;
+        }
+        x_is_plain = !ls.candidate(&g, &f, &mut x);
+    }
+    out.residual_m = best_residual;
+    out.failure = Some(if out.applications < options.max_applications {
+        format!(
+            "not converged to {:e} m: stagnated at residual {best_residual:e} m after {} applications",
+            options.tolerance, out.applications
+        )
+    } else {
+        not_converged(options, best_residual)
+    });
+    unpack(scene, &g_best, &mut current.positions);
+    out.positions = current.positions;
+    Ok(out)
+}
+
+fn pack<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], q: &mut [f64]) {
+    for (i, &node) in scene.free_nodes().iter().enumerate() {
+        q[i * D..(i + 1) * D].copy_from_slice(x[node].as_slice());
+    }
+}
+
+fn unpack<const D: usize>(scene: &Scene<D>, q: &[f64], x: &mut [Vector<D>]) {
+    for (i, &node) in scene.free_nodes().iter().enumerate() {
+        x[node].as_mut_slice().copy_from_slice(&q[i * D..(i + 1) * D]);
+    }
+}
+
+/// The Anderson history and its least-squares problem, all allocated once: rings of the
+/// last m differences Δf, Δg, a thin QR (Q: m × n, R: m × m) rebuilt each iteration by
+/// modified Gram–Schmidt, newest column first, and γ.
+struct LeastSquares {
+    window: usize,
+    len: usize,
+    df: Vec<f64>,
+    dg: Vec<f64>,
+    f_last: Vec<f64>,
+    g_last: Vec<f64>,
+    has_last: bool,
+    columns: usize,
+    newest: usize,
+    q: Vec<f64>,
+    r: Vec<f64>,
+    c: Vec<f64>,
+    order: Vec<usize>,
+}
+
+impl LeastSquares {
+    fn new(window: usize, len: usize) -> Self {
+        Self {
+            window,
+            len,
+            df: vec![0.0; window * len],
+            dg: vec![0.0; window * len],
+            f_last: vec![0.0; len],
+            g_last: vec![0.0; len],
+            has_last: false,
+            columns: 0,
+            newest: 0,
+            q: vec![0.0; window * len],
+            r: vec![0.0; window * window],
+            c: vec![0.0; window],
+            order: vec![0; window],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.has_last = false;
+        self.columns = 0;
+    }
+
+    /// Records (g, f) and writes xₖ₊₁ = g − ΔG γ into `x`; returns false (x = g) without
+    /// a usable history.
+    fn candidate(&mut self, g: &[f64], f: &[f64], x: &mut [f64]) -> bool {
+        let (len, m) = (self.len, self.window);
+        if self.has_last {
+            self.newest = if self.columns == 0 { 0 } else { (self.newest + 1) % m };
+            let c = self.newest * len;
+            for i in 0..len {
+                self.df[c + i] = f[i] - self.f_last[i];
+                self.dg[c + i] = g[i] - self.g_last[i];
+            }
+            self.columns = (self.columns + 1).min(m);
+        }
+        self.f_last.copy_from_slice(f);
+        self.g_last.copy_from_slice(g);
+        self.has_last = true;
+        x.copy_from_slice(g);
+        // Thin QR of ΔF, newest column first; stop at the first nearly dependent column.
+        let mut used = 0;
+        for j in 0..self.columns {
+            let col = (self.newest + m - j) % m;
+            self.order[j] = col;
+            let qj = &mut self.q[j * len..(j + 1) * len];
+            qj.copy_from_slice(&self.df[col * len..(col + 1) * len]);
+            let norm0 = qj.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(norm0.is_finite() && norm0 > 0.0) {
+                break;
+            }
+            for i in 0..j {
+                let qi = &self.q[i * len..(i + 1) * len];
+                let qj = &self.q[j * len..(j + 1) * len];
+                let rij: f64 = qi.iter().zip(qj).map(|(a, b)| a * b).sum();
+                self.r[i * m + j] = rij;
+                let (head, tail) = self.q.split_at_mut(j * len);
+                for (b, a) in tail[..len].iter_mut().zip(&head[i * len..(i + 1) * len]) {
+                    *b -= rij * a;
+                }
+            }
+            let qj = &mut self.q[j * len..(j + 1) * len];
+            let rjj = qj.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if rjj.is_nan() || rjj <= DROP_TOLERANCE * norm0 {
+                break;
+            }
+            self.r[j * m + j] = rjj;
+            for v in qj.iter_mut() {
+                *v /= rjj;
+            }
+            used = j + 1;
+        }
+        if used == 0 {
+            return false;
+        }
+        // c = Qᵀ f, then R γ = c (γ in c).
+        for j in 0..used {
+            self.c[j] = self.q[j * len..(j + 1) * len].iter().zip(f).map(|(a, b)| a * b).sum();
+        }
+        for j in (0..used).rev() {
+            let mut v = self.c[j];
+            for i in j + 1..used {
+                v -= self.r[j * m + i] * self.c[i];
+            }
+            self.c[j] = v / self.r[j * m + j];
+        }
+        if !self.c[..used].iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        for j in 0..used {
+            let (gamma, col) = (self.c[j], self.order[j]);
+            for (xi, d) in x.iter_mut().zip(&self.dg[col * len..(col + 1) * len]) {
+                *xi -= gamma * d;
+            }
+        }
+        true
+    }
+}

@@ -21,6 +21,7 @@ pub mod energy;
 pub mod equilibrium;
 mod error;
 pub mod estimate;
+pub mod fixed_point;
 pub mod input;
 pub mod linsys;
 pub mod mesh;

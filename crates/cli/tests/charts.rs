@@ -324,7 +324,8 @@ fn dynamics_use_the_sweeps_iteration_counts_and_flags() {
     assert!(!html.contains("<figcaption>"), "charts draw their notes; no caption repeats them");
     let o = Command::new(binary()).args(["sweep", "--dynamics-dt", "0"]).arg("--out").arg(&dir).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--dynamics-dt 0"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("'0' for '--dynamics-dt") && err.contains("must be a finite time step > 0"), "{err}");
 }
 
 /// Several scenes, 3-D ones among them: a set of charts per scene (file names suffixed

@@ -204,12 +204,7 @@ fn answer_lines(q: &Question, advice: &Advice) -> Vec<String> {
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let start = Instant::now();
-    let q = Question {
-        scene: args.scene.clone(),
-        dt: args.dt,
-        stiffness: args.stiffness,
-        accuracy: args.accuracy,
-    };
+    let q = Question { scene: args.scene.clone(), dt: args.dt, stiffness: args.stiffness, accuracy: args.accuracy };
     if !(q.accuracy.is_finite() && q.accuracy > 0.0) {
         return Err(Failure::input(format!("--accuracy {}: must be finite and > 0 (m)", q.accuracy)));
     }

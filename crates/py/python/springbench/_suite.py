@@ -42,6 +42,7 @@ def _peer_methods(quick: bool) -> list[Any]:
         if not peers.available(name):
             continue
         tag = " ".join(f"{d} {v}" for d, v in peers.versions(name).items())
+        budgets: list[tuple[Optional[int], Any]]
         if "iterations" in peers.info(name)["options"]:
             budgets = [(n, peers.method(name, iterations=n)) for n in PEER_BUDGETS[quick]]
         else:

@@ -213,7 +213,10 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 
 /// Runs a sweep like `springbench sweep` (arguments left None take the study's
 /// values; GIL released) and returns one dict per row with sweep.csv's column names,
-/// so `pandas.DataFrame(springbench.sweep())` is the table. An empty cell of a numeric
+/// so `pandas.DataFrame(springbench.sweep())` is the table (accuracy three ways:
+/// `static_bias_max_m`, `error_max_m`, and `trajectory_error_max_m` /
+/// `trajectory_error_rms_m` / `trajectory_error_window_s` against the reference
+/// trajectory, docs/accuracy.md). An empty cell of a numeric
 /// column is NaN (its pandas column stays float64), of a text column (`divergence`)
 /// None. `max_steps`, `max_memory` (GiB) and `max_work` (iterations summed over a run's
 /// steps) raise the resource limits (None: 1e8 steps per run, 8 GiB, 1e10), every run

@@ -20,7 +20,8 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use springbench::linsys::{BlockSlots, SparseCholesky};
-use springbench::{Cloth, MethodOptions, OptionValue, Rope, Scene, State, build_integrator, methods};
+use springbench::method::catalogue::accelerated_labels;
+use springbench::{Cloth, MethodOptions, OptionValue, Rope, Scene, State, build_integrator, method_info, methods};
 
 /// The methods with a prefactored (or refactored sparse) global solve, benched at 1e6 nodes.
 const PREFACTORED: [&str; 4] = ["fast-mass-spring", "admm-pd", "backward-euler", "quasi-newton"];
@@ -28,28 +29,17 @@ const PREFACTORED: [&str; 4] = ["fast-mass-spring", "admm-pd", "backward-euler",
 /// The rope size of the `large` group.
 const HUGE: usize = 1_000_000;
 
-/// The accelerated labels benched beside the registry's methods.
-const ACCELERATED: [&str; 5] = [
-    "fast-mass-spring+chebyshev",
-    "fast-mass-spring+anderson",
-    "admm-pd+chebyshev",
-    "admm-pd+anderson",
-    "vbd+chebyshev",
-];
-
-/// Every benched label: the registry's methods, then the accelerated variants.
+/// Every benched label: the registry's methods, then the catalogue's accelerated variants.
 fn labels() -> Vec<String> {
-    methods().iter().map(|m| m.name.to_string()).chain(ACCELERATED.iter().map(|s| s.to_string())).collect()
+    methods().iter().map(|m| m.name.to_string()).chain(accelerated_labels().map(|l| l.to_string())).collect()
 }
 
+/// The study's middle iteration count of a label's method (variants run their plain
+/// method's), `None` for methods outside the study or without iterations.
 fn iterations(label: &str) -> Option<i64> {
-    let method = label.split('+').next().unwrap_or(label);
-    match method {
-        "backward-euler" => Some(5),
-        "pbd" | "xpbd" | "admm-pd" => Some(20),
-        "fast-mass-spring" => Some(30),
-        _ => None,
-    }
+    let info = method_info(label).ok()?;
+    info.study?;
+    info.study_middle_iterations().and_then(|n| i64::try_from(n).ok())
 }
 
 /// The scene after 0.05 s of falling, so every spring is stretched and moving.

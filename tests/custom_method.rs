@@ -121,3 +121,75 @@ fn names_are_checked() {
     assert!(set.build("a", &scene, 0.01, &options).is_err());
     assert!(set.build("a", &scene, 0.01, &MethodOptions::new()).is_ok());
 }
+
+/// A custom method that breaks the step contract in one way: `Pin` moves pinned node 0 by
+/// 1 mm, `NaN` writes NaN into node 1's velocity; otherwise the registry's symplectic Euler.
+#[derive(Clone, Copy)]
+enum Breach {
+    Pin,
+    NaN,
+}
+
+struct Breaking<const D: usize> {
+    inner: Box<dyn Integrator<D>>,
+    breach: Breach,
+}
+
+impl<const D: usize> Integrator<D> for Breaking<D> {
+    fn name(&self) -> &str {
+        "breaking"
+    }
+    fn time_step(&self) -> f64 {
+        self.inner.time_step()
+    }
+    fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
+        let report = self.inner.step(current, next)?;
+        match self.breach {
+            Breach::Pin => next.positions[0][0] -= 1e-3,
+            Breach::NaN => next.velocities[1][0] = f64::NAN,
+        }
+        Ok(report)
+    }
+}
+
+fn breaking(breach: Breach, hook: Arc<springbench::custom::ViolationHook>) -> CustomMethod {
+    fn make<const D: usize>(breach: Breach) -> Arc<Factory<D>> {
+        Arc::new(move |scene: &Scene<D>, dt: f64| {
+            let inner = build_integrator("symplectic-euler", scene, dt, &MethodOptions::new())?;
+            Ok(Box::new(Breaking { inner, breach }) as Box<dyn Integrator<D>>)
+        })
+    }
+    CustomMethod::new("breaking", true, make::<2>(breach), make::<3>(breach)).on_violation(hook)
+}
+
+#[test]
+fn core_checks_the_step_contract_of_every_custom_method() {
+    use std::sync::Mutex;
+    let scene: Scene<2> = springbench::Rope::default().build().unwrap();
+    let state = State::initial(&scene);
+    for (breach, needle, hooked) in [
+        (Breach::Pin, "step() at t = 0.01 s moved pinned node 0: positions[0] = [-0.001, 0.0] (was [0.0, 0.0])", true),
+        (Breach::NaN, "step() at t = 0.01 s returned velocities[1] = [NaN, ", false),
+    ] {
+        let seen: Arc<Mutex<Vec<String>>> = Arc::default();
+        let log = seen.clone();
+        let hook = Arc::new(move |m: &str| log.lock().unwrap().push(m.to_string()));
+        let set = MethodSet::registry().with(breaking(breach, hook)).unwrap();
+        let mut it = set.build("breaking", &scene, 0.01, &MethodOptions::new()).unwrap();
+        let mut next = state.clone();
+        match it.step(&state, &mut next) {
+            Err(Error::CustomMethod { method, message }) => {
+                assert_eq!(method, "breaking");
+                assert!(message.contains(needle), "{message}");
+            }
+            other => panic!("a broken contract must fail the step, got {other:?}"),
+        }
+        let seen = seen.lock().unwrap();
+        assert_eq!(seen.len(), usize::from(hooked), "the hook hears pin violations only: {seen:?}");
+    }
+    // The same method without a breach steps as the registry's does.
+    let set = MethodSet::registry().with(renamed("symplectic-euler", "fine", true)).unwrap();
+    let mut it = set.build("fine", &scene, 0.01, &MethodOptions::new()).unwrap();
+    let mut next = state.clone();
+    assert!(it.step(&state, &mut next).is_ok());
+}

@@ -5,6 +5,7 @@
 
 mod common;
 use common::*;
+use springbench::method::catalogue::accelerated_labels;
 use springbench::{Error, OptionValue, Rope, Scene, State, build_integrator, methods};
 
 fn rope2() -> Scene<2> {
@@ -101,13 +102,10 @@ fn symmetric_rope_stays_symmetric() {
 #[test]
 fn accelerated_variants_keep_the_contract() {
     let (s2, s3): (Scene<2>, Scene<3>) = (rope2(), Rope::default().build().unwrap());
-    for label in [
-        "fast-mass-spring+chebyshev",
-        "fast-mass-spring+anderson",
-        "admm-pd+chebyshev",
-        "admm-pd+anderson",
-        "vbd+chebyshev",
-    ] {
+    let labels: Vec<String> = accelerated_labels().map(|l| l.to_string()).collect();
+    assert!(labels.len() >= 5, "the catalogue lost accelerated variants: {labels:?}");
+    for label in &labels {
+        let label = label.as_str();
         let a = advance(integrator(label, &s2, 0.01, &options(&[])).as_mut(), &State::initial(&s2), 100);
         let b = advance(integrator(label, &s3, 0.01, &options(&[])).as_mut(), &State::initial(&s3), 100);
         for n in [0, 9] {

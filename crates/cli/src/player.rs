@@ -201,11 +201,8 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
     let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-6);
     let (lo, hi) = ([lo[0] - 0.05 * span, lo[1] - 0.05 * span], [hi[0] + 0.05 * span, hi[1] + 0.05 * span]);
     let springs: Vec<String> = scene.springs().iter().map(|s| format!("[{},{}]", s.i, s.j)).collect();
-    let colors: Vec<[u8; 3]> = tracks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| method_color(&t.method).unwrap_or(animation::EXTRA_COLORS[i % animation::EXTRA_COLORS.len()]))
-        .collect();
+    let methods: Vec<&str> = tracks.iter().map(|t| t.method.as_str()).collect();
+    let colors: Vec<[u8; 3]> = methods.iter().map(|m| method_color(m, &methods)).collect();
     let mut data = format!(
         "{{\"frames\":{frames},\"frame_dt\":{},\"nodes\":{},\"springs\":[{}],\"lo\":[{},{}],\"hi\":[{},{}],\"tracks\":[{}]",
         1.0 / fps,

@@ -21,23 +21,13 @@ use crate::scene::{Scene, Vector};
 /// The font of the frame text, the one the CLI's charts use (Bitstream Vera licence).
 static FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
-/// Okabe–Ito colours per method, the same as the CLI's charts (so a method looks the same
-/// in a chart and an animation); other methods take [`EXTRA_COLORS`] in order.
-pub fn method_color(method: &str) -> Option<[u8; 3]> {
-    Some(match method {
-        "backward-euler" => [0, 0, 0],
-        "pbd" => [230, 159, 0],
-        "xpbd" => [0, 114, 178],
-        "fast-mass-spring" => [0, 158, 115],
-        "admm-pd" => [213, 94, 0],
-        "symplectic-euler" => [204, 121, 167],
-        "reference" => [120, 120, 120],
-        _ => return None,
-    })
+/// The colour of `method` among the tracks' `methods`: the catalogue's
+/// ([`crate::method::catalogue::color`]), the same as the CLI's charts (so a method looks
+/// the same in a chart, an animation and the player).
+pub fn method_color<S: AsRef<str>>(method: &str, methods: &[S]) -> [u8; 3] {
+    crate::method::catalogue::color(method, methods)
 }
 
-/// Colours of methods that [`method_color`] does not know.
-pub const EXTRA_COLORS: [[u8; 3]; 4] = [[86, 180, 233], [117, 112, 179], [140, 86, 75], [160, 140, 0]];
 const RED: [u8; 3] = [200, 0, 0];
 const TEXT: [u8; 3] = [60, 60, 60];
 const WHITE: [u8; 3] = [255, 255, 255];
@@ -575,20 +565,21 @@ impl Canvas {
     }
 }
 
-/// The fixed palette: 16 shades from each colour to white (the drawing only mixes a colour
-/// with white, or two colours at an anti-aliased edge, which the nearest shade covers), and
-/// index 255 kept for "unchanged". Fixed, so the bytes do not depend on the content order.
-fn palette() -> Vec<[u8; 3]> {
-    let mut bases: Vec<[u8; 3]> = ["backward-euler", "pbd", "xpbd", "fast-mass-spring", "admm-pd", "symplectic-euler"]
-        .iter()
-        .filter_map(|m| method_color(m))
-        .collect();
-    bases.extend(EXTRA_COLORS);
+/// The palette: shades from each colour drawn (the tracks' colours, sorted, then the
+/// divergence red and the text grey) to white — 16 each, fewer when more than 15 colours
+/// share the 255 entries — since the drawing only mixes a colour with white, or two colours
+/// at an anti-aliased edge, which the nearest shade covers; index 255 is kept for
+/// "unchanged". Sorted, so the bytes do not depend on the tracks' order.
+fn palette(colors: &[[u8; 3]]) -> Vec<[u8; 3]> {
+    let mut bases: Vec<[u8; 3]> = colors.to_vec();
+    bases.sort_unstable();
+    bases.dedup();
     bases.extend([RED, TEXT]);
+    let levels = (254 / bases.len()).clamp(2, 16);
     let mut out = Vec::with_capacity(256);
     for base in bases {
-        for level in 0..16 {
-            let w = level as f32 / 15.0;
+        for level in 0..levels {
+            let w = level as f32 / (levels - 1) as f32;
             out.push(std::array::from_fn(|c| (base[c] as f32 * (1.0 - w) + 255.0 * w).round() as u8));
         }
     }
@@ -672,20 +663,9 @@ pub fn render<const D: usize>(
     let scale = (aw / (span[0] + 2.0 * margin)).min(ah / (span[1] + 2.0 * margin)).max(1e-9);
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
 
-    let colors: Vec<[u8; 3]> = {
-        let unknown: Vec<&str> =
-            tracks.iter().map(|t| t.method.as_str()).filter(|m| method_color(m).is_none()).collect();
-        tracks
-            .iter()
-            .map(|t| {
-                method_color(&t.method).unwrap_or_else(|| {
-                    let i = unknown.iter().position(|m| *m == t.method).unwrap_or(0);
-                    EXTRA_COLORS[i % EXTRA_COLORS.len()]
-                })
-            })
-            .collect()
-    };
-    let palette = palette();
+    let methods: Vec<&str> = tracks.iter().map(|t| t.method.as_str()).collect();
+    let colors: Vec<[u8; 3]> = methods.iter().map(|m| method_color(m, &methods)).collect();
+    let palette = palette(&colors);
     let table = lookup(&palette);
     let springs: Vec<(usize, usize)> = scene.springs().iter().map(|s| (s.i, s.j)).collect();
     let pinned: Vec<usize> = (0..scene.len()).filter(|&n| scene.is_pinned(n)).collect();

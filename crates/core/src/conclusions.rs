@@ -28,6 +28,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::analysis::AccuracyMeasure;
+use crate::method::Family;
 use crate::sweep::SweepRow;
 
 /// A larger error must be at least this many times the smaller to count as clearly larger.
@@ -46,12 +47,14 @@ pub const SUPPORT_FRACTION: f64 = 0.75;
 /// A check is not supported when at most this fraction of its comparisons agree.
 pub const REJECT_FRACTION: f64 = 0.25;
 
-/// The implicit methods of the study (backward Euler and the Projective Dynamics family).
-pub const IMPLICIT: [&str; 3] = ["backward-euler", "fast-mass-spring", "admm-pd"];
-/// The Projective Dynamics family.
-pub const PROJECTIVE: [&str; 2] = ["fast-mass-spring", "admm-pd"];
-/// The position-based family.
-pub const POSITION_BASED: [&str; 2] = ["xpbd", "pbd"];
+/// The implicit methods of the study (backward Euler and the Projective Dynamics family):
+/// the study's plain methods of the implicit and local/global families
+/// ([`crate::method::catalogue::study_family`]).
+pub const IMPLICIT: &[Family] = &[Family::Implicit, Family::LocalGlobal];
+/// The Projective Dynamics family: the study's local/global methods.
+pub const PROJECTIVE: &[Family] = &[Family::LocalGlobal];
+/// The position-based family: the study's position-based methods.
+pub const POSITION_BASED: &[Family] = &[Family::PositionBased];
 
 /// What the numbers say about one claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -398,8 +401,10 @@ impl<'a> Cell<'a> {
         v
     }
 
-    /// The rows of any of `methods`.
-    pub fn family(&self, methods: &[&str]) -> Vec<&'a SweepRow> {
+    /// The rows of the study's plain methods in any of `families` (accelerated labels and
+    /// methods outside the study are not in the study's families).
+    pub fn family(&self, families: &[Family]) -> Vec<&'a SweepRow> {
+        let methods = crate::method::catalogue::study_family(families);
         self.rows.iter().copied().filter(|r| methods.contains(&r.method.as_str())).collect()
     }
 }
@@ -601,7 +606,7 @@ pub fn xpbd_less_precise(rows: &[SweepRow], measure: StaticMeasure) -> Conclusio
         if x.len() < 2 {
             continue;
         }
-        let Some((i, ir)) = best(&cell.family(&IMPLICIT), |r| measure.value(r)) else { continue };
+        let Some((i, ir)) = best(&cell.family(IMPLICIT), |r| measure.value(r)) else { continue };
         let top = x[x.len() - 1];
         let Some(t) = measure.value(top) else { continue };
         let series: Vec<String> = x
@@ -655,7 +660,7 @@ fn xpbd_vs_implicit(rows: &[SweepRow], measure: StaticMeasure) -> Check {
     let mut ev = Vec::new();
     for cell in cells(rows) {
         let (Some((x, xr)), Some((i, ir))) =
-            (best(&cell.method("xpbd"), |r| measure.value(r)), best(&cell.family(&IMPLICIT), |r| measure.value(r)))
+            (best(&cell.method("xpbd"), |r| measure.value(r)), best(&cell.family(IMPLICIT), |r| measure.value(r)))
         else {
             continue;
         };
@@ -718,8 +723,8 @@ pub fn projective_more_precise(rows: &[SweepRow], measure: StaticMeasure) -> Con
     let mut ev_b = Vec::new();
     for cell in cells(rows) {
         if let (Some((p, pr)), Some((q, qr))) = (
-            best(&cell.family(&PROJECTIVE), |r| measure.value(r)),
-            best(&cell.family(&POSITION_BASED), |r| measure.value(r)),
+            best(&cell.family(PROJECTIVE), |r| measure.value(r)),
+            best(&cell.family(POSITION_BASED), |r| measure.value(r)),
         ) {
             let c = compare(p, q, RESOLUTION_M);
             ev_a.push(Evidence {
@@ -884,7 +889,7 @@ pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
     for cell in cells(rows) {
         let xpbd = cell.method("xpbd");
         let xd = best(&xpbd, dynamic_error);
-        if let (Some((x, xr)), Some((i, ir))) = (xd, best(&cell.family(&IMPLICIT), dynamic_error)) {
+        if let (Some((x, xr)), Some((i, ir))) = (xd, best(&cell.family(IMPLICIT), dynamic_error)) {
             let c = compare(x, i, DYNAMICS_MARGIN);
             ev_a.push(Evidence {
                 agrees: Some(c != Compare::Greater),

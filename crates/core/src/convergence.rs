@@ -27,22 +27,13 @@ use crate::error::Error;
 use crate::method::{MethodOptions, OptionValue, build_integrator, method_info, set_iterations};
 use crate::scene::{Scene, State, Vector};
 
-/// The method labels compared by default: every method whose iterations converge to the
-/// backward-Euler step, plain and accelerated (PBD, whose fixed point ignores k, and the
-/// one-shot methods have no such curve).
-pub const DEFAULT_LABELS: &[&str] = &[
-    "backward-euler",
-    "xpbd",
-    "fast-mass-spring",
-    "fast-mass-spring+chebyshev",
-    "fast-mass-spring+anderson",
-    "admm-pd",
-    "admm-pd+chebyshev",
-    "admm-pd+anderson",
-    "vbd",
-    "vbd+chebyshev",
-    "quasi-newton",
-];
+/// The method labels compared by default: every label whose iterations converge to the
+/// backward-Euler step, plain and accelerated, in registry order
+/// ([`crate::method::catalogue::implicit_converging_labels`]; PBD, whose fixed point
+/// ignores k, and the one-shot methods have no such curve).
+pub fn default_labels() -> Vec<String> {
+    crate::method::catalogue::implicit_converging_labels().map(|l| l.to_string()).collect()
+}
 
 /// Newton iterations of the converged backward-Euler step the others are measured against.
 const EXACT_ITERATIONS: usize = 100;

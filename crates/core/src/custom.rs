@@ -11,16 +11,24 @@
 //!
 //! A custom method has no options and no iteration count; it is judged by the same
 //! checked step ([`crate::StepCheck`]) and the same metrics as every built-in method.
+//! Every integrator a [`CustomMethod`] builds is wrapped in the step contract check
+//! ([`check_step`]): a step that returns a non-finite number, or moves a pinned node or
+//! gives it a velocity, fails with [`Error::CustomMethod`] naming the node and the values
+//! (the run ends as diverged with that reason); pins are checked, not enforced.
 
 use std::any::Any;
 use std::sync::Arc;
 
 use crate::error::{Error, positive};
-use crate::method::{Integrator, MethodOptions, build_integrator, method_info};
-use crate::scene::Scene;
+use crate::method::{Integrator, MethodOptions, StepReport, build_integrator, method_info};
+use crate::scene::{Scene, State, Vector};
 
 /// Builds an integrator of dimension `D` for a scene and a time step (s).
 pub type Factory<const D: usize> = dyn Fn(&Scene<D>, f64) -> Result<Box<dyn Integrator<D>>, Error> + Send + Sync;
+
+/// Called with the message of a contract violation ([`Violation::Pinned`]) before the
+/// step fails, e.g. to raise it in the caller's language once the run returns.
+pub type ViolationHook = dyn Fn(&str) + Send + Sync;
 
 /// A method supplied at run time: a name and a factory per dimension.
 #[derive(Clone)]
@@ -32,6 +40,7 @@ pub struct CustomMethod {
     pub uses_stiffness: bool,
     planar: Arc<Factory<2>>,
     spatial: Arc<Factory<3>>,
+    on_violation: Option<Arc<ViolationHook>>,
 }
 
 impl std::fmt::Debug for CustomMethod {
@@ -51,11 +60,29 @@ impl CustomMethod {
         planar: Arc<Factory<2>>,
         spatial: Arc<Factory<3>>,
     ) -> Self {
-        Self { name: name.into(), uses_stiffness, planar, spatial }
+        Self { name: name.into(), uses_stiffness, planar, spatial, on_violation: None }
     }
 
-    /// Builds it for `scene` with time step `time_step` (s).
+    /// The same method, calling `hook` with the message of every pin violation of its
+    /// steps (a non-finite state is a divergence, not a violation).
+    pub fn on_violation(mut self, hook: Arc<ViolationHook>) -> Self {
+        self.on_violation = Some(hook);
+        self
+    }
+
+    /// Builds it for `scene` with time step `time_step` (s), wrapped in the step
+    /// contract check ([`check_step`]).
     pub fn build<const D: usize>(&self, scene: &Scene<D>, time_step: f64) -> Result<Box<dyn Integrator<D>>, Error> {
+        let inner = self.build_unchecked(scene, time_step)?;
+        let pinned = (0..scene.len()).filter(|&n| scene.is_pinned(n)).collect();
+        Ok(Box::new(Checked { inner, pinned, dt: time_step, steps: 0, on_violation: self.on_violation.clone() }))
+    }
+
+    fn build_unchecked<const D: usize>(
+        &self,
+        scene: &Scene<D>,
+        time_step: f64,
+    ) -> Result<Box<dyn Integrator<D>>, Error> {
         positive("time_step", time_step)?;
         // The factory of dimension D: scenes exist in 2 and 3 dimensions only, and the
         // downcasts pick the matching one without unsafe code.
@@ -79,6 +106,87 @@ impl CustomMethod {
 
     fn failure(&self, message: impl Into<String>) -> Error {
         Error::CustomMethod { method: self.name.clone(), message: message.into() }
+    }
+}
+
+/// How a custom step broke its contract ([`check_step`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Violation {
+    /// A position or velocity is not finite: the run diverged, as a built-in method's would.
+    NonFinite(String),
+    /// A pinned node moved or has a velocity: the method is wrong, not the run.
+    Pinned(String),
+}
+
+/// Checks a custom method's step from `current` into `next` at time `t` (s): every
+/// coordinate finite, and every node of `pinned` at its position in `current` with zero
+/// velocity. The message names the array, the node and the values.
+pub fn check_step<const D: usize>(
+    pinned: &[usize],
+    current: &State<D>,
+    next: &State<D>,
+    t: f64,
+) -> Result<(), Violation> {
+    for (name, points) in [("positions", &next.positions), ("velocities", &next.velocities)] {
+        if let Some(i) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(Violation::NonFinite(format!(
+                "step() at t = {t} s returned {name}[{i}] = {:?}: not finite",
+                points[i].as_slice()
+            )));
+        }
+    }
+    for &i in pinned {
+        if next.positions[i] != current.positions[i] || next.velocities[i] != Vector::<D>::zeros() {
+            return Err(Violation::Pinned(format!(
+                "step() at t = {t} s moved pinned node {i}: positions[{i}] = {:?} (was {:?}), velocities[{i}] = \
+                 {:?}; a pinned node must keep its position with zero velocity (springbench checks pins, it does \
+                 not enforce them)",
+                next.positions[i].as_slice(),
+                current.positions[i].as_slice(),
+                next.velocities[i].as_slice()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// A custom integrator behind the step contract check.
+struct Checked<const D: usize> {
+    inner: Box<dyn Integrator<D>>,
+    /// The scene's pinned nodes.
+    pinned: Vec<usize>,
+    dt: f64,
+    steps: usize,
+    on_violation: Option<Arc<ViolationHook>>,
+}
+
+impl<const D: usize> Integrator<D> for Checked<D> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn time_step(&self) -> f64 {
+        self.inner.time_step()
+    }
+
+    fn uses_stiffness(&self) -> bool {
+        self.inner.uses_stiffness()
+    }
+
+    fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
+        let report = self.inner.step(current, next)?;
+        self.steps += 1;
+        let failure = |message: String| Error::CustomMethod { method: self.inner.name().to_string(), message };
+        match check_step(&self.pinned, current, next, self.steps as f64 * self.dt) {
+            Ok(()) => Ok(report),
+            Err(Violation::NonFinite(message)) => Err(failure(message)),
+            Err(Violation::Pinned(message)) => {
+                if let Some(hook) = &self.on_violation {
+                    hook(&message);
+                }
+                Err(failure(message))
+            }
+        }
     }
 }
 

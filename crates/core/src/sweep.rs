@@ -95,20 +95,6 @@ impl Default for SweepGrid {
     }
 }
 
-/// The methods the extended preset adds to the study's, with their iteration counts: the
-/// accelerated local/global methods at their plain versions' study counts, VBD at the
-/// counts of the study's other iterative solvers (1, 20, 50) and quasi-Newton around its
-/// default of 10.
-const EXTENDED: &[(&str, &[usize])] = &[
-    ("fast-mass-spring+chebyshev", &[1, 30, 70]),
-    ("fast-mass-spring+anderson", &[1, 30, 70]),
-    ("admm-pd+chebyshev", &[1, 20, 50]),
-    ("admm-pd+anderson", &[1, 20, 50]),
-    ("vbd", &[1, 20, 50]),
-    ("vbd+chebyshev", &[1, 20, 50]),
-    ("quasi-newton", &[1, 10, 30]),
-];
-
 /// The names of the presets [`SweepGrid::preset`] knows.
 pub const PRESETS: &[&str] = &["study", "extended", "damping"];
 
@@ -123,10 +109,13 @@ pub const DAMPING_REFERENCE_WINDOW: f64 = 30.0;
 
 impl SweepGrid {
     /// The extended preset: the study's grid (its rows unchanged, in the same order) followed
-    /// by the newer methods and accelerations of `EXTENDED`.
+    /// by the catalogue's additions ([`crate::method::catalogue::extended_additions`]): the
+    /// accelerated local/global methods at their plain versions' study counts, VBD
+    /// (+Chebyshev) at the counts of the study's other iterative solvers (1, 20, 50) and
+    /// quasi-Newton around its default of 10.
     pub fn extended() -> Self {
         let mut grid = Self::default();
-        for (label, counts) in EXTENDED {
+        for (label, counts) in crate::method::catalogue::extended_additions() {
             grid.methods.push(label.to_string());
             grid.iterations.insert(label.to_string(), counts.to_vec());
         }

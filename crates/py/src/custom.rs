@@ -6,9 +6,11 @@
 //! The adapter takes the GIL for each step (the run loop itself runs without it), copies
 //! the state into two numpy arrays it reuses from step to step, calls `step`, and reads
 //! the returned arrays back. It checks what comes back, naming the method and the array:
-//! a shape other than (nodes, dim), or a dtype other than float64, is a contract violation;
-//! so is a pinned node that moved or has a velocity (pins are checked, not enforced: the
-//! adapter does not repair a method that moves them); a NaN or infinity is a divergence,
+//! a shape other than (nodes, dim), or a dtype other than float64, is a contract violation.
+//! Core's step contract check ([`springbench_core::custom::check_step`]), which wraps every
+//! custom method, does the rest: a pinned node that moved or has a velocity is a contract
+//! violation (pins are checked, not enforced: nothing repairs a method that moves them),
+//! reported here through the method's violation hook; a NaN or infinity is a divergence,
 //! as for a built-in method. A contract violation or an exception raised by the Python
 //! code is fatal: it is kept (the first one) and raised as `MethodError` once the run or
 //! sweep returns, the original exception as its `__cause__`; a sweep starts no further
@@ -20,7 +22,7 @@ use std::sync::{Arc, Mutex};
 use numpy::{PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
-use springbench_core::custom::Factory;
+use springbench_core::custom::{Factory, ViolationHook};
 use springbench_core::energy::max_stretch;
 use springbench_core::{AnyScene, CustomMethod, Error, Integrator, MethodSet, Scene, State, StepReport, Vector};
 
@@ -135,10 +137,19 @@ pub(crate) fn method_set(python: &[PythonMethod], fatal: &Arc<Fatal>) -> PyResul
             m.uses_stiffness,
             factory::<2>(m, fatal, AnyScene::Planar),
             factory::<3>(m, fatal, AnyScene::Spatial),
-        );
+        )
+        .on_violation(violation_hook(m, fatal));
         set = crate::errors::check(set.with(custom))?;
     }
     Ok(set)
+}
+
+/// Core's contract check found a moved pin: fatal, raised as MethodError after the call.
+fn violation_hook(m: &PythonMethod, fatal: &Arc<Fatal>) -> Arc<ViolationHook> {
+    let (m, fatal) = (m.clone(), fatal.clone());
+    Arc::new(move |message: &str| {
+        StepFailure::Fatal(message.to_string(), None).report(&m, &fatal);
+    })
 }
 
 fn factory<const D: usize>(m: &PythonMethod, fatal: &Arc<Fatal>, wrap: fn(Scene<D>) -> AnyScene) -> Arc<Factory<D>> {
@@ -163,8 +174,6 @@ impl PythonMethod {
 
 /// Why a Python call did not give a state.
 enum StepFailure {
-    /// A non-finite number: the run diverges, as a built-in method's would.
-    Diverged(String),
     /// A contract violation or an exception (its cause, if any): raised after the call.
     Fatal(String, Option<PyErr>),
 }
@@ -173,7 +182,6 @@ impl StepFailure {
     /// The core error for the run loop; a fatal failure is also kept for raising.
     fn report(self, m: &PythonMethod, fatal: &Fatal) -> Error {
         match self {
-            StepFailure::Diverged(message) => m.error(message),
             // Ctrl-C (or a KeyboardInterrupt the method raised) stays what it is: the
             // user asked to stop, the method did not fail.
             StepFailure::Fatal(message, Some(cause)) if is_interrupt(&cause) => {
@@ -286,31 +294,7 @@ impl<const D: usize> PythonIntegrator<D> {
             n,
             &mut next.velocities,
         )?;
-        for (name, points) in [("positions", &next.positions), ("velocities", &next.velocities)] {
-            if let Some(i) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-                return Err(StepFailure::Diverged(format!(
-                    "step() at t = {t} s returned {name}[{i}] = {:?}: not finite",
-                    points[i].as_slice()
-                )));
-            }
-        }
-        for i in 0..n {
-            if self.scene.is_pinned(i)
-                && (next.positions[i] != current.positions[i] || next.velocities[i] != Vector::<D>::zeros())
-            {
-                return Err(StepFailure::Fatal(
-                    format!(
-                        "step() at t = {t} s moved pinned node {i}: positions[{i}] = {:?} (was {:?}), \
-                         velocities[{i}] = {:?}; a pinned node must keep its position with zero velocity \
-                         (springbench checks pins, it does not enforce them)",
-                        next.positions[i].as_slice(),
-                        current.positions[i].as_slice(),
-                        next.velocities[i].as_slice()
-                    ),
-                    None,
-                ));
-            }
-        }
+        // Finite numbers and unmoved pins: core's contract check, which wraps this adapter.
         Ok(())
     }
 }

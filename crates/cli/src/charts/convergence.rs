@@ -5,6 +5,7 @@
 
 use plotters::style::RGBColor;
 use springbench_core::convergence::{ConvergenceStudy, Within, within};
+use springbench_core::method::{Line, MethodLabel, catalogue};
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::{Built, short};
@@ -17,27 +18,15 @@ const GAP_FLOOR: f64 = 1e-16;
 /// The accuracy the summary asks for (m).
 pub const TARGET_M: f64 = 1e-6;
 
-fn base_color(base: &str) -> RGBColor {
-    match base {
-        "backward-euler" => RGBColor(0, 0, 0),
-        "xpbd" => RGBColor(0, 114, 178),
-        "fast-mass-spring" => RGBColor(0, 158, 115),
-        "admm-pd" => RGBColor(213, 94, 0),
-        "vbd" => RGBColor(204, 121, 167),
-        "quasi-newton" => RGBColor(117, 112, 179),
-        _ => RGBColor(140, 86, 75),
-    }
-}
-
-/// Colour and dash of a label: solid plain, dashed Chebyshev, dotted Anderson.
-fn line_style(label: &str) -> (RGBColor, Option<(f64, f64)>) {
-    let (base, acceleration) = label.split_once('+').unwrap_or((label, ""));
-    let dash = match acceleration {
-        "chebyshev" => Some((8.0, 4.0)),
-        "anderson" => Some((2.0, 3.0)),
-        _ => None,
+/// Colour and dash of a label: the catalogue's colour (a variant shades its base method's)
+/// and line family (solid plain, dashed Chebyshev, dotted Anderson).
+fn line_style(label: &str, labels: &[String]) -> (RGBColor, Option<(f64, f64)>) {
+    let dash = match MethodLabel::parse(label).map(|l| l.line()) {
+        Ok(Line::Dashed) => Some((8.0, 4.0)),
+        Ok(Line::Dotted) => Some((2.0, 3.0)),
+        Ok(Line::Solid) | Err(_) => None,
     };
-    (base_color(base), dash)
+    (super::rgb(catalogue::color(label, labels)), dash)
 }
 
 fn labels(study: &ConvergenceStudy) -> Vec<String> {
@@ -70,7 +59,7 @@ pub(crate) fn chart(study: &ConvergenceStudy, scene: &str, k: f64) -> Built {
                   y: &dyn Fn(&springbench_core::convergence::ConvergencePoint) -> f64| {
         let mut items = Vec::new();
         for name in &names {
-            let (color, dash) = line_style(name);
+            let (color, dash) = line_style(name, &names);
             let points: Vec<(f64, f64)> =
                 study.points.iter().filter(|p| &p.method == name).map(|p| (x(p), y(p))).collect();
             items.push(Item::Line { points: points.clone(), color, width: 2, dash });
@@ -118,7 +107,7 @@ pub(crate) fn chart(study: &ConvergenceStudy, scene: &str, k: f64) -> Built {
     ];
     let mut legend = vec![LegendEntry::heading("Method (colour, line)", RGBColor(30, 30, 30))];
     for name in &names {
-        let (color, dash) = line_style(name);
+        let (color, dash) = line_style(name, &names);
         legend.push(LegendEntry::sample(name.clone(), color, Some((2, dash)), None));
     }
     legend.push(LegendEntry::sample(

@@ -167,23 +167,6 @@ pub struct Style {
     counts: Vec<usize>,
 }
 
-/// Okabe–Ito colours, distinguishable with the common colour-vision deficiencies.
-fn known_color(method: &str) -> Option<RGBColor> {
-    Some(match method {
-        "backward-euler" => RGBColor(0, 0, 0),
-        "pbd" => RGBColor(230, 159, 0),
-        "xpbd" => RGBColor(0, 114, 178),
-        "fast-mass-spring" => RGBColor(0, 158, 115),
-        "admm-pd" => RGBColor(213, 94, 0),
-        "symplectic-euler" => RGBColor(204, 121, 167),
-        "reference" => RGBColor(120, 120, 120),
-        _ => return None,
-    })
-}
-
-const EXTRA_COLORS: [RGBColor; 4] =
-    [RGBColor(86, 180, 233), RGBColor(117, 112, 179), RGBColor(140, 86, 75), RGBColor(160, 140, 0)];
-
 const COUNT_SHAPES: [Shape; 6] =
     [Shape::Square, Shape::TriangleUp, Shape::Diamond, Shape::TriangleDown, Shape::Star, Shape::TriangleRight];
 
@@ -216,13 +199,10 @@ impl Style {
         &self.methods
     }
 
-    /// The colour of a method.
+    /// The colour of a method label: the catalogue's
+    /// ([`springbench_core::method::catalogue::color`]), the same in every chart and animation.
     pub fn color(&self, method: &str) -> RGBColor {
-        known_color(method).unwrap_or_else(|| {
-            let unknown: Vec<&String> = self.methods.iter().filter(|m| known_color(m).is_none()).collect();
-            let i = unknown.iter().position(|m| *m == method).unwrap_or(0);
-            EXTRA_COLORS[i % EXTRA_COLORS.len()]
-        })
+        rgb(springbench_core::method::catalogue::color(method, &self.methods))
     }
 
     /// The marker shape of an iteration count (a circle for methods without).
@@ -246,6 +226,11 @@ impl Style {
             OutcomeKind::Rest => Marker { shape: self.shape(iterations), color, filled: true, size },
         }
     }
+}
+
+/// A catalogue colour as plotters' colour.
+pub(crate) fn rgb([r, g, b]: [u8; 3]) -> RGBColor {
+    RGBColor(r, g, b)
 }
 
 /// "xpbd 20 it" / "symplectic-euler".
@@ -360,15 +345,15 @@ pub(crate) fn mark_floor(
 const SWEEP_CONVERGENCE_ITERATIONS: usize = 300;
 
 /// Convergence within one step from the mid-fall state at every (k, dt) of one scene's
-/// rows, for every method label of [`springbench_core::convergence::DEFAULT_LABELS`],
+/// rows, for every method label of [`springbench_core::convergence::default_labels`],
 /// tagged with the scene's name and k.
 fn convergence_studies(
     rows: &[SweepRow],
     options: &ChartOptions,
     scene_name: &str,
 ) -> Result<Vec<(String, f64, springbench_core::convergence::ConvergenceStudy)>, Failure> {
-    use springbench_core::convergence::{DEFAULT_LABELS, StartState, convergence_study_within};
-    let labels: Vec<String> = DEFAULT_LABELS.iter().map(|s| s.to_string()).collect();
+    use springbench_core::convergence::{StartState, convergence_study_within, default_labels};
+    let labels = default_labels();
     let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();
     dts.sort_by(|a, b| b.total_cmp(a));
     dts.dedup();

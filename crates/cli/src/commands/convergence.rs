@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 use springbench_core::convergence::{
-    ConvergenceStudy, DEFAULT_LABELS, StartState, Within, convergence_study_within, within,
+    ConvergenceStudy, StartState, Within, convergence_study_within, default_labels, within,
 };
 use springbench_core::{AnyScene, Scene};
 
@@ -101,8 +101,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     if !(args.target.is_finite() && args.target > 0.0) {
         return Err(Failure::input(format!("--target {}: must be a positive length (m)", args.target)));
     }
-    let labels: Vec<String> =
-        args.methods.clone().unwrap_or_else(|| DEFAULT_LABELS.iter().map(|s| s.to_string()).collect());
+    let labels: Vec<String> = args.methods.clone().unwrap_or_else(default_labels);
     let scene = args.scene.load()?;
     // Opened (and locked) before the studies run: a bad output path fails at once.
     let out = crate::output::OutputDir::open(&args.out, "convergence")?;

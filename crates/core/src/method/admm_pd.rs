@@ -95,6 +95,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::LocalGlobal,
+    color: [213, 94, 0],
+    accelerations: &[super::acceleration::Acceleration::Chebyshev, super::acceleration::Acceleration::Anderson],
+    converges_to_implicit: true,
+    extended: None,
 };
 
 /// Configuration of [`AdmmPd`].

@@ -28,6 +28,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Implicit,
+    color: [0, 0, 0],
+    accelerations: &[],
+    converges_to_implicit: true,
+    extended: None,
 };
 
 /// Configuration of [`BackwardEuler`]: Newton's iterations, tolerance and line search.

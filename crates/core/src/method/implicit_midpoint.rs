@@ -41,6 +41,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Implicit,
+    color: [140, 86, 75],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
 };
 
 /// What a run needs (see [`super::Resources`]): Newton's sparse matrix and its factor with

@@ -13,10 +13,12 @@ use crate::error::{Error, positive};
 use crate::scene::{Scene, State};
 
 pub mod acceleration;
+pub mod catalogue;
 mod constraint;
 mod dop853;
 pub mod global_step;
 
+pub use catalogue::{Family, Line, MethodLabel};
 pub use constraint::Order;
 
 /// What one step did.
@@ -185,6 +187,22 @@ pub struct MethodInfo {
     /// The kinds of scene damping it models (docs/damping.md); [`build_integrator`]
     /// refuses a damped scene whose damping the method does not model.
     pub damping: DampingSupport,
+    /// How it computes a step; the conclusions compare the study's methods by family.
+    pub family: Family,
+    /// Its colour (sRGB) in every chart, animation and player; accelerated labels derive
+    /// theirs from it ([`MethodLabel::color`]). Distinct from every other label's (a test
+    /// checks the colour distances).
+    pub color: [u8; 3],
+    /// The accelerations its `acceleration` option takes besides `none`, each a label
+    /// `NAME+ACCELERATION` (empty for methods without the option).
+    pub accelerations: &'static [acceleration::Acceleration],
+    /// Whether its iterations converge to the backward-Euler step as they grow (the
+    /// convergence study's default labels are these methods).
+    pub converges_to_implicit: bool,
+    /// The iteration counts the extended preset runs it at, for a method outside the
+    /// study (`study` is `None`); `None` leaves it out of the preset. The study's methods
+    /// run their accelerated variants at their study counts.
+    pub extended: Option<&'static [usize]>,
 }
 
 /// Which kinds of a scene's physical damping (docs/damping.md) a method models. A method
@@ -370,24 +388,9 @@ pub fn methods() -> &'static [MethodInfo] {
 }
 
 /// The registered method called `name`, or the base method of a label
-/// `NAME+ACCELERATION` (see [`resolve_label`]).
+/// `NAME+ACCELERATION` (see [`MethodLabel::parse`]).
 pub fn method_info(name: &str) -> Result<&'static MethodInfo, Error> {
-    let (base, acceleration) = split_label(name);
-    let info = METHODS.iter().find(|m| m.name == base).ok_or_else(|| unknown_method(base))?;
-    if acceleration.is_some() && !info.has_option("acceleration") {
-        return Err(Error::MethodOption {
-            method: base.to_string(),
-            message: format!("`{name}`: the method has no acceleration option"),
-        });
-    }
-    Ok(info)
-}
-
-fn split_label(label: &str) -> (&str, Option<&str>) {
-    match label.split_once('+') {
-        Some((base, acceleration)) => (base, Some(acceleration)),
-        None => (label, None),
-    }
+    Ok(MethodLabel::parse(name)?.base)
 }
 
 /// A method label is a registry name, or `NAME+ACCELERATION` for a method with an
@@ -396,16 +399,15 @@ fn split_label(label: &str) -> (&str, Option<&str>) {
 /// stability maps can list accelerated variants next to the plain ones. Returns the base
 /// name and the options with the acceleration added; an acceleration given both ways
 /// must agree.
-pub fn resolve_label<'a>(label: &'a str, options: &MethodOptions) -> Result<(&'a str, MethodOptions), Error> {
-    let (base, acceleration) = split_label(label);
+pub fn resolve_label(label: &str, options: &MethodOptions) -> Result<(&'static str, MethodOptions), Error> {
+    let parsed = MethodLabel::parse(label)?;
     let mut options = options.clone();
-    if let Some(acceleration) = acceleration {
-        method_info(label)?;
-        let value = OptionValue::Text(acceleration.to_string());
+    if let Some(acceleration) = parsed.acceleration {
+        let value = OptionValue::Text(acceleration.name().to_string());
         match options.get("acceleration") {
             Some(given) if *given != value => {
                 return Err(Error::MethodOption {
-                    method: base.to_string(),
+                    method: parsed.base.name.to_string(),
                     message: format!("`{label}` with acceleration = {given}: give the acceleration once"),
                 });
             }
@@ -414,10 +416,10 @@ pub fn resolve_label<'a>(label: &'a str, options: &MethodOptions) -> Result<(&'a
             }
         }
     }
-    Ok((base, options))
+    Ok((parsed.base.name, options))
 }
 
-fn unknown_method(name: &str) -> Error {
+pub(crate) fn unknown_method(name: &str) -> Error {
     Error::UnknownMethod {
         name: name.to_string(),
         known: METHODS.iter().map(|m| m.name).collect::<Vec<_>>().join(", "),

@@ -63,6 +63,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Implicit,
+    color: [136, 34, 85],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
 };
 
 /// Configuration of [`Newmark`].

@@ -68,6 +68,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: false,
     damping: super::DampingSupport { dashpots: false, rayleigh_mass: true, rayleigh_stiffness: false },
+    family: super::Family::PositionBased,
+    color: [230, 159, 0],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
 };
 
 /// Configuration of [`Pbd`].

@@ -59,6 +59,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Implicit,
+    color: [117, 112, 179],
+    accelerations: &[],
+    converges_to_implicit: true,
+    extended: Some(&[1, 10, 30]),
 };
 
 /// Configuration of [`QuasiNewton`].

@@ -116,6 +116,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Reference,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Explicit,
+    color: [120, 120, 120],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
 };
 
 /// The reference's scheme (module docs).

@@ -23,6 +23,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Explicit,
+    color: [204, 121, 167],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
 };
 
 #[derive(serde::Deserialize)]

@@ -105,6 +105,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport::ALL,
+    family: super::Family::Implicit,
+    color: [86, 180, 233],
+    accelerations: &[super::acceleration::Acceleration::Chebyshev],
+    converges_to_implicit: true,
+    extended: Some(&[1, 20, 50]),
 };
 
 /// How the iterations of a step are started.

@@ -70,6 +70,11 @@ pub const INFO: MethodInfo = MethodInfo {
     role: super::Role::Integrator,
     uses_stiffness: true,
     damping: super::DampingSupport { dashpots: true, rayleigh_mass: true, rayleigh_stiffness: false },
+    family: super::Family::PositionBased,
+    color: [0, 114, 178],
+    accelerations: &[],
+    converges_to_implicit: true,
+    extended: None,
 };
 
 /// Configuration of [`Xpbd`].

@@ -322,6 +322,7 @@ pub mod newton;
 pub mod pbd;
 pub mod quasi_newton;
 pub mod reference;
+pub mod substep_euler;
 pub mod symplectic_euler;
 pub mod vbd;
 pub mod xpbd;
@@ -380,6 +381,7 @@ registry!(
     implicit_midpoint,
     bdf2,
     newmark,
+    substep_euler,
 );
 
 /// Every registered method, in presentation order.

@@ -251,3 +251,33 @@ def test_pypbd_is_our_method_in_coloured_order(ours, theirs, k):
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
     serial = sb.run(rope, ours, 0.01, 20, order="serial", **kw).positions
     assert np.abs(serial - b).max() > 1e-9  # 3e-8 m at k = 1e3 (xpbd), 0.2 mm at 1e6
+
+
+# ---- the study's grid ------------------------------------------------------------------
+
+
+@needs_pypbd
+def test_pypbd_on_the_studys_grid():
+    """The study's grid (the 10-node rope, dt 0.1, 0.01, 0.001 s x k 1e3, 1e6 N/m, its
+    horizon and reference window) with pyPBD's two methods at the study's middle count,
+    20 iterations. What pyPBD's code says, checked on every cell: its PBD
+    (PositionBasedDynamics.cpp:29, dx = s n (d - l0)/(w1 + w2), s = 1) never reads k, so
+    its runs at k = 1e3 and 1e6 are the same (the same steps, kinetic energy, time to
+    rest; the errors differ, each against its k's equilibrium); its XPBD at 20 iterations, dt 0.001,
+    k 1e3 is within 0.1 mm of the exact equilibrium at rest (alpha = 1/(k h^2) small
+    against the masses: nearly converged), and at k = 1e6, dt 0.01 it diverges (red-black
+    Gauss-Seidel on the chain, docs/peers.md) where our serial xpbd comes to rest."""
+    rows = sb.sweep(methods=["xpbd", "pypbd-xpbd", "pypbd-pbd"],
+                    iterations={"xpbd": [20], "pypbd-xpbd": [20], "pypbd-pbd": [20]})
+    assert len(rows) == 3 * 3 * 2
+    cell = {(r["method"], r["time_step_s"], r["stiffness_n_per_m"]): r for r in rows}
+    assert {r["peer"] for r in rows} == {"", "pyPBD 2.2.2"}
+    for dt in (0.1, 0.01, 0.001):
+        soft, stiff = cell[("pypbd-pbd", dt, 1e3)], cell[("pypbd-pbd", dt, 1e6)]
+        # Kinetic energy and timing (k-free); the errors are against each k's own equilibrium.
+        for column in ("outcome", "steps", "time_to_rest_s", "ek_first_peak_j", "ek_peak_count"):
+            assert soft[column] == stiff[column], (dt, column, soft[column], stiff[column])
+    best = cell[("pypbd-xpbd", 0.001, 1e3)]
+    assert best["outcome"] == "rest" and best["static_bias_max_m"] < 1e-4
+    assert cell[("pypbd-xpbd", 0.01, 1e6)]["outcome"] == "diverged"
+    assert cell[("xpbd", 0.01, 1e6)]["outcome"] == "rest"

@@ -22,14 +22,17 @@ use crate::html::{base64, esc};
 /// conclusions (docs/STUDY.md §6) each marked supported / not supported / mixed with the
 /// numbers that decide it, and the table. With several scenes (the `scene` column), the
 /// conclusions, the fastest-to-accuracy table, the diverged runs and the table come per
-/// scene, each computed from that scene's rows only.
+/// scene, each computed from that scene's rows only. Peer rows (other projects' solvers
+/// swept by the Python package, [`Peers`]) are marked "(peer)", their versions in the header.
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
     springbench report out/sweep.csv --out out\n  \
     springbench report out/sweep.csv --out report --no-charts\n  \
     springbench report out/sweep.csv --stability out/stability/stability.csv --out out")]
 pub struct Args {
-    /// The sweep table (`sweep.csv` written by `springbench sweep`).
+    /// The sweep table (`sweep.csv` written by `springbench sweep`, or by `python -m
+    /// springbench sweep`, whose peer rows, e.g. pypbd-xpbd, are marked "(peer)" with their
+    /// package versions in the header: its `peer` and `precision` columns).
     #[arg(value_name = "SWEEP.csv")]
     pub csv: PathBuf,
     /// Output folder for the report and its charts.
@@ -49,6 +52,7 @@ pub struct Args {
 pub fn main(args: Args) -> Result<(), Failure> {
     let options = args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
+    let peers = Peers::read(&args.csv, &rows)?;
     let out = crate::output::OutputDir::open(&args.out, "report")?;
     let charts = if args.no_charts { None } else { Some(render_all(&rows, &out, &options)?) };
     let stability = match &args.stability {
@@ -60,7 +64,8 @@ pub fn main(args: Args) -> Result<(), Failure> {
         None => None,
     };
     let dynamics = (!args.no_charts).then_some(&options);
-    write_report(&rows, charts.as_deref(), &out, &args.csv.display().to_string(), stability.as_ref(), dynamics)?;
+    let source = args.csv.display().to_string();
+    write_report_with(&rows, &peers, charts.as_deref(), &out, &source, stability.as_ref(), dynamics)?;
     eprintln!(
         "springbench: wrote {} and {}{}",
         args.out.join("report.html").display(),
@@ -81,8 +86,22 @@ pub fn write_report(
     stability: Option<&super::stability_report::Section>,
     dynamics: Option<&crate::charts::ChartOptions>,
 ) -> Result<(), Failure> {
-    let fastest = fastest_section(rows, dynamics);
-    let mut md = markdown(rows, charts, source);
+    write_report_with(rows, &Peers::default(), charts, out, source, stability, dynamics)
+}
+
+/// [`write_report`] for a table with peer rows: they are marked "(peer)" wherever a
+/// method is named, and the peers' package versions go in the header.
+pub fn write_report_with(
+    rows: &[SweepRow],
+    peers: &Peers,
+    charts: Option<&[Chart]>,
+    out: &crate::output::OutputDir,
+    source: &str,
+    stability: Option<&super::stability_report::Section>,
+    dynamics: Option<&crate::charts::ChartOptions>,
+) -> Result<(), Failure> {
+    let fastest = fastest_section(rows, dynamics, peers);
+    let mut md = markdown(rows, charts, source, peers);
     // The fastest-to-accuracy answer goes before the charts (after the conclusions).
     let at = md.find("## Charts").or_else(|| md.find("## Diverged runs")).unwrap_or(md.len());
     md.insert_str(at, &fastest.0);
@@ -90,7 +109,7 @@ pub fn write_report(
     let title_end = md.find('\n').map_or(md.len(), |i| i + 1);
     md.insert_str(title_end, &format!("\n{}\n", crate::player::header_line()));
     let player = dynamics.map(|d| crate::player::player(rows, d)).transpose()?;
-    let mut html = html(rows, charts, out.dir(), source, player.as_deref(), stability.is_some())?;
+    let mut html = html(rows, charts, out.dir(), source, player.as_deref(), stability.is_some(), peers)?;
     let at = html.find("<h2 id=\"charts\">").or_else(|| html.find("<h2 id=\"diverged\">")).unwrap_or(html.len());
     html.insert_str(at, &fastest.1);
     if let Some(section) = stability {
@@ -117,7 +136,7 @@ const TARGET_SAG_FRACTION: f64 = 0.01;
 /// cheapest whose error under the measure is within 1 mm, and within 1 % of the sag (the
 /// exact equilibrium's largest vertical displacement from the initial shape). Markdown
 /// and HTML.
-fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>) -> (String, String) {
+fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>, peers: &Peers) -> (String, String) {
     let mut md = String::from(
         "## Fastest to a given accuracy\n\nOne table per accuracy measure, each reading that measure only. Per \
          stiffness and time step: of the runs the measure ranks, the cheapest whose error under that measure is within \
@@ -130,12 +149,12 @@ fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptio
     );
     let scenes = by_scene(rows);
     if scenes.len() == 1 {
-        let (m, h) = fastest_table(rows, options);
+        let (m, h) = fastest_table(rows, options, peers);
         md += &m;
         html += &h;
     } else {
         for (scene, of_scene) in &scenes {
-            let (m, h) = fastest_table(of_scene, options);
+            let (m, h) = fastest_table(of_scene, options, peers);
             let _ = write!(md, "### Scene `{scene}`\n\n{m}");
             let _ =
                 write!(html, "<h3 id=\"fastest-{}\">Scene <code>{}</code></h3>\n{h}", esc(&slug(scene)), esc(scene));
@@ -171,7 +190,7 @@ fn fastest_rule(measure: AccuracyMeasure) -> (&'static str, &'static str, fn(&Sw
 
 /// The tables of [`fastest_section`] for the rows of one scene (its sag is that scene's),
 /// one per accuracy measure.
-fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>) -> (String, String) {
+fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>, peers: &Peers) -> (String, String) {
     let (mut md, mut html) = (String::new(), String::new());
     for measure in AccuracyMeasure::ALL {
         let (rule, _, _) = fastest_rule(measure);
@@ -185,7 +204,7 @@ fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions
             esc(measure.explain()),
             esc(rule)
         );
-        let (m, h) = fastest_measure_table(rows, options, measure);
+        let (m, h) = fastest_measure_table(rows, options, measure, peers);
         md += &m;
         html += &h;
     }
@@ -197,6 +216,7 @@ fn fastest_measure_table(
     rows: &[SweepRow],
     options: Option<&crate::charts::ChartOptions>,
     measure: AccuracyMeasure,
+    peers: &Peers,
 ) -> (String, String) {
     use springbench_core::analysis::fastest_within;
     let (_, cost_header, cost) = fastest_rule(measure);
@@ -233,7 +253,7 @@ fn fastest_measure_table(
                     Some(i) => {
                         let r = candidates[i];
                         [
-                            crate::charts::series_label(&r.method, r.iterations),
+                            peers.mark(&r.method, crate::charts::series_label(&r.method, r.iterations)),
                             format!("{:.2e}", measure.value(r).unwrap_or(f64::NAN)),
                             format!("{:.2e}", cost(r)),
                         ]
@@ -389,9 +409,9 @@ const TABLE_HEADER: [&str; 13] = [
     "wall_per_simulated_s",
 ];
 
-fn table_row(r: &SweepRow) -> [String; 13] {
+fn table_row(r: &SweepRow, peers: &Peers) -> [String; 13] {
     [
-        r.method.clone(),
+        peers.mark(&r.method, r.method.clone()),
         r.iterations.map_or(String::new(), |n| n.to_string()),
         crate::charts::short(r.time_step_s),
         crate::charts::short(r.stiffness_n_per_m),
@@ -503,10 +523,13 @@ fn conclusions_markdown_of(rows: &[SweepRow], heading: &str) -> String {
     s
 }
 
-fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String {
+fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str, peers: &Peers) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# springbench report\n");
     let _ = writeln!(s, "From `{source}`. {}\n", summary(rows).join("; "));
+    if let Some(line) = peers.header() {
+        let _ = writeln!(s, "{line}\n");
+    }
     s += &conclusions_markdown(rows);
     let _ = writeln!(s);
     s += &damping_markdown(rows);
@@ -521,24 +544,24 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str) -> String
     let scenes = by_scene(rows);
     let _ = writeln!(s, "## Diverged runs\n");
     if scenes.len() == 1 {
-        s += &diverged_markdown(rows);
+        s += &diverged_markdown(rows, peers);
     } else {
         for (scene, of_scene) in &scenes {
             let _ = writeln!(s, "### Scene `{scene}`\n");
-            s += &diverged_markdown(of_scene);
+            s += &diverged_markdown(of_scene, peers);
         }
     }
     let _ = writeln!(s, "## Table\n");
     let _ = writeln!(s, "Selected columns; every column is in `sweep.csv`.\n");
     if scenes.len() == 1 {
-        s += &table_markdown(rows);
+        s += &table_markdown(rows, peers);
     } else {
         for (i, (scene, of_scene)) in scenes.iter().enumerate() {
             if i > 0 {
                 s.push('\n');
             }
             let _ = writeln!(s, "### Scene `{scene}`\n");
-            s += &table_markdown(of_scene);
+            s += &table_markdown(of_scene, peers);
         }
     }
     s
@@ -589,7 +612,7 @@ fn damping_markdown(rows: &[SweepRow]) -> String {
 }
 
 /// The diverged runs of `rows` (one scene), a Markdown list.
-fn diverged_markdown(rows: &[SweepRow]) -> String {
+fn diverged_markdown(rows: &[SweepRow], peers: &Peers) -> String {
     let mut s = String::new();
     let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == OutcomeKind::Diverged).collect();
     if diverged.is_empty() {
@@ -599,7 +622,7 @@ fn diverged_markdown(rows: &[SweepRow]) -> String {
             let _ = writeln!(
                 s,
                 "- {}: {}",
-                crate::charts::diverged_label(r),
+                peers.mark(&r.method, crate::charts::diverged_label(r)),
                 r.divergence.as_ref().map_or("diverged".to_string(), |d| d.to_string())
             );
         }
@@ -609,12 +632,12 @@ fn diverged_markdown(rows: &[SweepRow]) -> String {
 }
 
 /// The table of `rows` (one scene), Markdown.
-fn table_markdown(rows: &[SweepRow]) -> String {
+fn table_markdown(rows: &[SweepRow], peers: &Peers) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "| {} |", TABLE_HEADER.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(TABLE_HEADER.len()));
     for r in rows {
-        let _ = writeln!(s, "| {} |", table_row(r).join(" | "));
+        let _ = writeln!(s, "| {} |", table_row(r, peers).join(" | "));
     }
     s
 }
@@ -654,6 +677,7 @@ fn html(
     source: &str,
     player: Option<&str>,
     stability: bool,
+    peers: &Peers,
 ) -> Result<String, Failure> {
     let scenes = by_scene(rows);
     let mut s = String::new();
@@ -667,6 +691,9 @@ fn html(
         esc(source),
         esc(&summary(rows).join("; "))
     );
+    if let Some(line) = peers.header() {
+        let _ = writeln!(s, "<p class=\"small\" id=\"peers\">{}</p>", esc(&line));
+    }
     // The table of contents: every section has an anchor.
     let mut toc = vec![("conclusions", "The study's conclusions, checked")];
     if player.is_some() {
@@ -724,11 +751,11 @@ fn html(
     }
     let _ = writeln!(s, "<h2 id=\"diverged\">Diverged runs</h2>");
     if scenes.len() == 1 {
-        s += &diverged_html(rows);
+        s += &diverged_html(rows, peers);
     } else {
         for (scene, of_scene) in &scenes {
             let _ = writeln!(s, "<h3 id=\"diverged-{}\">Scene <code>{}</code></h3>", esc(&slug(scene)), esc(scene));
-            s += &diverged_html(of_scene);
+            s += &diverged_html(of_scene, peers);
         }
     }
     let _ = write!(
@@ -737,12 +764,12 @@ fn html(
          Click a column's header to sort by it (again to reverse); type to keep the rows that contain every word.</p>\n"
     );
     if scenes.len() == 1 {
-        s += &table_html(rows, "");
+        s += &table_html(rows, "", peers);
     } else {
         for (scene, of_scene) in &scenes {
             let id = slug(scene);
             let _ = writeln!(s, "<h3 id=\"table-{}\">Scene <code>{}</code></h3>", esc(&id), esc(scene));
-            s += &table_html(of_scene, &format!("-{id}"));
+            s += &table_html(of_scene, &format!("-{id}"), peers);
         }
     }
     let _ = writeln!(s, "</body></html>");
@@ -809,7 +836,7 @@ fn conclusions_html(rows: &[SweepRow], heading: &str) -> String {
 }
 
 /// The diverged runs of `rows` (one scene) as HTML.
-fn diverged_html(rows: &[SweepRow]) -> String {
+fn diverged_html(rows: &[SweepRow], peers: &Peers) -> String {
     let mut s = String::new();
     let diverged: Vec<&SweepRow> = rows.iter().filter(|r| r.outcome == OutcomeKind::Diverged).collect();
     if diverged.is_empty() {
@@ -820,7 +847,7 @@ fn diverged_html(rows: &[SweepRow]) -> String {
             let _ = writeln!(
                 s,
                 "<li>{}: {}</li>",
-                esc(&crate::charts::diverged_label(r)),
+                esc(&peers.mark(&r.method, crate::charts::diverged_label(r))),
                 esc(&r.divergence.as_ref().map_or("diverged".to_string(), |d| d.to_string()))
             );
         }
@@ -831,7 +858,7 @@ fn diverged_html(rows: &[SweepRow]) -> String {
 
 /// The sortable, filterable table of `rows` (one scene) with its filter box and script;
 /// `suffix` keeps the element ids of several tables apart (empty for one).
-fn table_html(rows: &[SweepRow], suffix: &str) -> String {
+fn table_html(rows: &[SweepRow], suffix: &str, peers: &Peers) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
@@ -843,11 +870,16 @@ fn table_html(rows: &[SweepRow], suffix: &str) -> String {
     }
     let _ = writeln!(s, "</tr></thead><tbody>");
     for r in rows {
-        let class = if r.outcome == OutcomeKind::Diverged { " class=\"diverged\"" } else { "" };
+        let class = match (r.outcome == OutcomeKind::Diverged, peers.is_peer(&r.method)) {
+            (true, true) => " class=\"diverged peer\"",
+            (true, false) => " class=\"diverged\"",
+            (false, true) => " class=\"peer\"",
+            (false, false) => "",
+        };
         let _ = writeln!(
             s,
             "<tr{class}>{}</tr>",
-            table_row(r).iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>()
+            table_row(r, peers).iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>()
         );
     }
     // The script finds its table and filter box by id: each table gets its own copy.
@@ -856,4 +888,108 @@ fn table_html(rows: &[SweepRow], suffix: &str) -> String {
         .replace("'table-filter'", &format!("'table-filter{suffix}'"));
     let _ = writeln!(s, "</tbody></table></div>\n<script>{script}</script>");
     s
+}
+
+// ---------------------------------------------------------------------------------------
+// Peers
+
+/// One peer method of a sweep table: another project's solver run by the Python
+/// package's `springbench.peers` (e.g. `pypbd-xpbd`, `newton-vbd`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Peer {
+    /// The method name its rows carry.
+    pub method: String,
+    /// Its package versions, as the `peer` column has them (`pyPBD 2.2.2`).
+    pub versions: String,
+    /// The precision it runs in (`precision` column: `float64`, `float32`), empty if absent.
+    pub precision: String,
+}
+
+/// The peer methods of a sweep table, in first-appearance order. A table written by
+/// `python -m springbench sweep` (or `springbench.sweep`) with peers has a `peer` column
+/// (the peer's package versions, empty on our rows) and a `precision` column, which
+/// [`SweepRow`] does not hold (the CLI's own sweep.csv has neither): the report reads them
+/// here, marks each peer's rows "(peer)" and names the versions in its header.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Peers(pub Vec<Peer>);
+
+impl Peers {
+    /// The peers of the table at `path` (already read into `rows`, row for row).
+    pub fn read(path: &Path, rows: &[SweepRow]) -> Result<Self, Failure> {
+        let text = springbench_core::input::read_text(path, "sweep table")?;
+        Self::from_csv(&text, rows).map_err(|e| Failure::input(format!("sweep table {}: {e}", path.display())))
+    }
+
+    /// The peers of a sweep table's CSV text, whose rows are `rows`. A table without a
+    /// `peer` column has none. A method must be a peer on all its rows (with one version
+    /// string) or on none: the error names the row, the method and both values.
+    pub fn from_csv(text: &str, rows: &[SweepRow]) -> Result<Self, String> {
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let header = reader.headers().map_err(|e| e.to_string())?.clone();
+        let column = |name: &str| header.iter().position(|h| h == name);
+        let Some(peer_column) = column("peer") else {
+            return Ok(Self::default());
+        };
+        let precision_column = column("precision");
+        // Every method's value, by the first row that named it: (method, versions, precision, row).
+        let mut seen: Vec<(String, String, String, usize)> = Vec::new();
+        for (i, record) in reader.records().enumerate() {
+            let record = record.map_err(|e| e.to_string())?;
+            let Some(row) = rows.get(i) else {
+                return Err(format!("row {} has no sweep row (the table changed while read)", i + 1));
+            };
+            let versions = record.get(peer_column).unwrap_or_default().trim().to_string();
+            let precision = precision_column.and_then(|c| record.get(c)).unwrap_or_default().trim().to_string();
+            match seen.iter().find(|(m, ..)| *m == row.method) {
+                Some((m, v, _, first)) if *v != versions => {
+                    return Err(format!(
+                        "row {}: method `{m}` has peer = {versions:?}, but row {} has peer = {v:?} (one method, one \
+                         peer version)",
+                        i + 1,
+                        first + 1
+                    ));
+                }
+                Some(_) => {}
+                None => seen.push((row.method.clone(), versions, precision, i)),
+            }
+        }
+        Ok(Self(
+            seen.into_iter()
+                .filter(|(_, v, ..)| !v.is_empty())
+                .map(|(method, versions, precision, _)| Peer { method, versions, precision })
+                .collect(),
+        ))
+    }
+
+    /// Whether `method` is one of the peers.
+    pub fn is_peer(&self, method: &str) -> bool {
+        self.0.iter().any(|p| p.method == method)
+    }
+
+    /// `label` (naming `method`'s run) with " (peer)" appended when `method` is a peer.
+    fn mark(&self, method: &str, label: String) -> String {
+        if self.is_peer(method) { format!("{label} (peer)") } else { label }
+    }
+
+    /// The header line naming each peer's versions and precision; `None` without peers.
+    fn header(&self) -> Option<String> {
+        if self.0.is_empty() {
+            return None;
+        }
+        let list: Vec<String> = self
+            .0
+            .iter()
+            .map(|p| {
+                if p.precision.is_empty() {
+                    format!("{}: {}", p.method, p.versions)
+                } else {
+                    format!("{}: {}, {}", p.method, p.versions, p.precision)
+                }
+            })
+            .collect();
+        Some(format!(
+            "Peers (other projects' solvers run by springbench.peers in our run loop, marked \"(peer)\"): {}.",
+            list.join("; ")
+        ))
+    }
 }

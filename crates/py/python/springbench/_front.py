@@ -9,6 +9,10 @@ value}}; ``run``'s keyword options). Rows of peers carry ``method`` = the peer's
 ``iterations`` = the count, ``custom`` = True, ``peer`` = its package versions and
 ``precision``; rows of ours ``peer`` = "" and ``precision`` = "float64" (whenever a peer is
 in the call; a call without peers returns the core's rows unchanged).
+``sweep(..., client=client)`` with peers runs on Dask too (:func:`_sweep_on_dask`): our
+cells as the core sends them, each peer's cells as tasks that rebuild the peer's class on
+the worker from its name and options (a class cannot be pickled; pyPBD's worker process
+per instance is started on the Dask worker), and the rows come back in the local order.
 ``convergence`` is new: one step's distance to the converged backward-Euler step
 against the iteration count, for ours and the peers alike.
 """
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import uuid
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -38,6 +43,8 @@ def _peer_class(name: str, n: Optional[int], options: Mapping[str, Any], label: 
     cls = peers.method(name, **opts)
     if label is not None:
         cls.name = label
+    # How a Dask worker rebuilds this class (the class itself does not pickle).
+    cls.recipe = (name, n, dict(options), label)
     return cls
 
 
@@ -136,7 +143,86 @@ def sweep(*args: Any, peer_options: Optional[Mapping[str, Mapping[str, Any]]] = 
     m, it, labels = _expand(a.get("methods"), a.get("iterations"), peer_options)
     if labels:
         a["methods"], a["iterations"] = m, it
+        if a.get("client") is not None:
+            return _mark(_sweep_on_dask(dict(a)), labels)
     return _mark(_core.sweep(*bound.args, **bound.kwargs), labels)
+
+
+def _peer_cells(recipe: Tuple[str, Optional[int], Dict[str, Any], Optional[str]], grid: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """Dask task: the rows of one peer class (rebuilt from ``recipe``) on ``grid`` (the
+    sweep's keyword arguments, a scene as its TOML), run on this worker, one cell at a time."""
+    grid = dict(grid)
+    toml = grid.pop("scene_toml", None)
+    if toml is not None:
+        grid["scene"] = _core.Scene.from_toml(toml)
+    cls = _peer_class(*recipe)
+    return list(_core.sweep(methods=[cls], jobs=1, **grid))
+
+
+def _sweep_on_dask(a: Dict[str, Any]) -> List[Dict[str, Any]]:
+    """A sweep with peers on Dask. ``a`` is the core sweep's arguments with the peers
+    expanded (their classes in ``methods``, ``iterations`` ours only). Our methods go to
+    the core's Dask sweep (contexts once, cells as tasks); each peer class gets one task
+    per stiffness when the axis is given (else one per class), submitted first so both
+    run at once. Each peer task recomputes its context (the exact equilibrium, the study
+    base, the reference at every time step), which a local sweep shares: the same
+    numbers, computed again. Rows come back in the local sweep's order:
+    (stiffness, scene) groups, each the methods in the order given, each method's rows
+    in its own order (iterations, then time step). Raises what a task raised."""
+    from . import _dask
+
+    client = a.pop("client")
+    a.pop("jobs", None)
+    methods = a.pop("methods")
+    ours_iterations = a.pop("iterations", None)
+    ours = [m for m in methods if isinstance(m, str)]
+    peer_classes = [m for m in methods if not isinstance(m, str)]
+    grid = {k: v for k, v in a.items() if v is not None}
+    scene = grid.pop("scene", None)
+    if scene is not None:
+        grid["scene_toml"] = scene.to_toml()
+    # Split by stiffness only: a context's reference is sampled at all the grid's time
+    # steps, and a reference computed for fewer of them differs at round-off (measured).
+    ks: List[Optional[float]] = list(grid.get("stiffnesses") or [None])
+    tasks = []  # (class name, future), class-major then stiffness
+    run = uuid.uuid4().hex[:12]
+    try:
+        for ci, cls in enumerate(peer_classes):
+            for ki, k in enumerate(ks):
+                g = dict(grid)
+                if k is not None:
+                    g["stiffnesses"] = [k]
+                key = f"springbench-peer-{run}-{ci}-{ki}"
+                fut = client.submit(_peer_cells, cls.recipe, g, key=key, retries=_dask.RETRIES, pure=False)
+                tasks.append((cls.name, fut))
+        ours_rows: List[Dict[str, Any]] = []
+        if ours:
+            ours_args = dict(a, methods=ours, iterations=ours_iterations, client=client)
+            for row in _core.sweep(**ours_args):
+                row["custom"] = False  # as a local sweep with Python methods marks ours
+                ours_rows.append(row)
+        peer_rows: Dict[str, List[Dict[str, Any]]] = {cls.name: [] for cls in peer_classes}
+        for name, fut in tasks:
+            peer_rows[name].extend(fut.result())
+    finally:
+        for _, fut in tasks:
+            fut.release()
+
+    def group(row: Dict[str, Any]) -> Tuple[float, str]:
+        return (row["stiffness_n_per_m"], str(row.get("scene")))
+
+    # (stiffness, scene) in grid order: ours cover every group, else the first peer does.
+    groups: List[Tuple[float, str]] = []
+    for row in ours_rows or (peer_rows[peer_classes[0].name] if peer_classes else []):
+        if group(row) not in groups:
+            groups.append(group(row))
+    out = []
+    for g in groups:
+        for m in methods:
+            name = m if isinstance(m, str) else m.name
+            source = ours_rows if isinstance(m, str) else peer_rows[name]
+            out.extend(r for r in source if r["method"] == name and group(r) == g)
+    return out
 
 
 #: The stability map's default iteration counts (core's default, for the peers too).

@@ -45,8 +45,20 @@ fn peer_rows_are_marked_and_their_versions_are_in_the_header() {
     let dir = temp("marked");
     let d = dir.to_str().unwrap();
     let sweep = springbench(&[
-        "sweep", "--methods", "xpbd,pbd", "--iterations", "xpbd=1,20", "--dt", "0.01,0.001", "--stiffness", "1e3",
-        "--horizon", "2", "--no-charts", "--out", d,
+        "sweep",
+        "--methods",
+        "xpbd,pbd",
+        "--iterations",
+        "xpbd=1,20",
+        "--dt",
+        "0.01,0.001",
+        "--stiffness",
+        "1e3",
+        "--horizon",
+        "2",
+        "--no-charts",
+        "--out",
+        d,
     ]);
     assert!(sweep.status.success(), "{}", String::from_utf8_lossy(&sweep.stderr));
     let (table, peers) = with_peer_rows(&std::fs::read_to_string(dir.join("sweep.csv")).unwrap(), false);
@@ -65,7 +77,8 @@ fn peer_rows_are_marked_and_their_versions_are_in_the_header() {
     assert_eq!(md.matches("\n| xpbd | ").count(), peers, "ours stay unmarked: {md}");
     assert!(!md.contains("| xpbd (peer)") && !md.contains("| pbd (peer)"), "{md}");
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
-    let line = html.lines().find(|l| l.starts_with("<p class=\"small\" id=\"peers\">")).expect("the peers' header line");
+    let line =
+        html.lines().find(|l| l.starts_with("<p class=\"small\" id=\"peers\">")).expect("the peers' header line");
     assert!(line.contains("pypbd-xpbd: pyPBD 2.2.2, float64."), "{line}");
     let marked = html.matches("<tr class=\"peer\">").count() + html.matches("<tr class=\"diverged peer\">").count();
     assert_eq!(marked, peers, "peer rows of the HTML table");

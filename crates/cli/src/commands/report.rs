@@ -136,7 +136,11 @@ const TARGET_SAG_FRACTION: f64 = 0.01;
 /// cheapest whose error under the measure is within 1 mm, and within 1 % of the sag (the
 /// exact equilibrium's largest vertical displacement from the initial shape). Markdown
 /// and HTML.
-fn fastest_section(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>, peers: &Peers) -> (String, String) {
+fn fastest_section(
+    rows: &[SweepRow],
+    options: Option<&crate::charts::ChartOptions>,
+    peers: &Peers,
+) -> (String, String) {
     let mut md = String::from(
         "## Fastest to a given accuracy\n\nOne table per accuracy measure, each reading that measure only. Per \
          stiffness and time step: of the runs the measure ranks, the cheapest whose error under that measure is within \

@@ -189,11 +189,11 @@ def _sweep_on_dask(a: Dict[str, Any]) -> List[Dict[str, Any]]:
     try:
         for ci, cls in enumerate(peer_classes):
             for ki, k in enumerate(ks):
-                g = dict(grid)
+                part = dict(grid)
                 if k is not None:
-                    g["stiffnesses"] = [k]
+                    part["stiffnesses"] = [k]
                 key = f"springbench-peer-{run}-{ci}-{ki}"
-                fut = client.submit(_peer_cells, cls.recipe, g, key=key, retries=_dask.RETRIES, pure=False)
+                fut = client.submit(_peer_cells, cls.recipe, part, key=key, retries=_dask.RETRIES, pure=False)
                 tasks.append((cls.name, fut))
         ours_rows: List[Dict[str, Any]] = []
         if ours:
@@ -216,12 +216,12 @@ def _sweep_on_dask(a: Dict[str, Any]) -> List[Dict[str, Any]]:
     for row in ours_rows or (peer_rows[peer_classes[0].name] if peer_classes else []):
         if group(row) not in groups:
             groups.append(group(row))
-    out = []
-    for g in groups:
+    out: List[Dict[str, Any]] = []
+    for where in groups:
         for m in methods:
             name = m if isinstance(m, str) else m.name
             source = ours_rows if isinstance(m, str) else peer_rows[name]
-            out.extend(r for r in source if r["method"] == name and group(r) == g)
+            out.extend(r for r in source if r["method"] == name and group(r) == where)
     return out
 
 

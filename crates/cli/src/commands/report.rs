@@ -54,7 +54,9 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let rows = read_sweep(&args.csv)?;
     let peers = Peers::read(&args.csv, &rows)?;
     let out = crate::output::OutputDir::open(&args.out, "report")?;
-    let charts = if args.no_charts { None } else { Some(render_all(&rows, &out, &options)?) };
+    // The charts re-run methods by name, which the CLI cannot do for a peer: they draw ours.
+    let ours = peers.ours(&rows);
+    let charts = if args.no_charts { None } else { Some(render_all(&ours, &out, &options)?) };
     let stability = match &args.stability {
         Some(path) => {
             let rows = super::stability_report::read(path)?;
@@ -108,7 +110,7 @@ pub fn write_report_with(
     // The header line goes under the title.
     let title_end = md.find('\n').map_or(md.len(), |i| i + 1);
     md.insert_str(title_end, &format!("\n{}\n", crate::player::header_line()));
-    let player = dynamics.map(|d| crate::player::player(rows, d)).transpose()?;
+    let player = dynamics.map(|d| crate::player::player(&peers.ours(rows), d)).transpose()?;
     let mut html = html(rows, charts, out.dir(), source, player.as_deref(), stability.is_some(), peers)?;
     let at = html.find("<h2 id=\"charts\">").or_else(|| html.find("<h2 id=\"diverged\">")).unwrap_or(html.len());
     html.insert_str(at, &fastest.1);
@@ -963,6 +965,11 @@ impl Peers {
                 .map(|(method, versions, precision, _)| Peer { method, versions, precision })
                 .collect(),
         ))
+    }
+
+    /// The rows of `rows` that are not a peer's (what the charts and the player re-run).
+    pub fn ours(&self, rows: &[SweepRow]) -> Vec<SweepRow> {
+        rows.iter().filter(|r| !self.is_peer(&r.method)).cloned().collect()
     }
 
     /// Whether `method` is one of the peers.

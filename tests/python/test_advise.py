@@ -1,6 +1,7 @@
-"""springbench.advise: the question's sweep (every method at the ladder of iterations)
-and its ranked answer; every answer is a row of the same sweep run by springbench.sweep
-that reaches the target, every failing method has no such row."""
+"""springbench.advise: the question's sweep (every method climbing the ladder of
+iterations as far as its answer needs) and its ranked answer; every answer is a row of
+the same sweep run by springbench.sweep that reaches the target, every failing method
+has no such row."""
 
 import math
 
@@ -14,10 +15,15 @@ def test_advise_ranks_rows_of_its_own_sweep():
     assert doc["question"] == {"scene": "rope", "dt": 0.01, "stiffness": 1e3, "accuracy": 1e-3}
     grid = doc["grid"]
     assert grid["time_steps"] == [0.01] and grid["stiffnesses"] == [1e3] and grid["scenes"] == ["rope"]
-    assert all(counts == [1, 2, 5, 10, 20, 50, 100] for counts in grid["iterations"].values())
+    # The rungs each method climbed: the ladder's first ones, as many as it needed.
+    ladder = [1, 2, 5, 10, 20, 50, 100]
+    assert all(counts and counts == ladder[: len(counts)] for counts in grid["iterations"].values())
+    assert {c["method"]: c["counts"] for c in doc["ladder"] if c["counts"]} == grid["iterations"]
+    # The trajectory error only where the reference agrees with its twin to the target.
+    assert grid["reference_agreement"] == 1e-3
     rows = sb.sweep(
         methods=grid["methods"], iterations=grid["iterations"], time_steps=[0.01], stiffnesses=[1e3],
-        scenes=["rope"], reference_window=1.0, jobs=2,
+        scenes=["rope"], reference_window=1.0, reference_agreement=grid["reference_agreement"], jobs=2,
     )
     columns = [a["column"] for a in doc["advice"]["answers"]]
     assert columns == ["static_bias_max_m", "error_max_m", "trajectory_error_max_m"]

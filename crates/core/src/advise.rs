@@ -5,11 +5,17 @@
 //! The ranking reads rows only, so the same rows (from the printed `sweep` command, a
 //! resumed sweep, Dask workers) give the same answer.
 
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, OnceLock};
+
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::AccuracyMeasure;
-use crate::run::OutcomeKind;
-use crate::sweep::{SweepGrid, SweepRow};
+use crate::custom::MethodSet;
+use crate::error::Error;
+use crate::run::{Limits, OutcomeKind};
+use crate::sweep::{PreparedContext, SweepGrid, SweepPlan, SweepRow, compute_context};
 
 /// The iteration budgets every iterative method is run at.
 pub const LADDER: &[usize] = &[1, 2, 5, 10, 20, 50, 100];
@@ -26,6 +32,18 @@ pub const MEASURES: &[AccuracyMeasure] = &AccuracyMeasure::ALL;
 fn needs_rest(measure: AccuracyMeasure) -> bool {
     measure == AccuracyMeasure::Final
 }
+
+/// The settling margin of the adaptive ladder ([`climbs_on`]): a measure not reached whose
+/// last rung changed it by at most this fraction of its remaining gap to the target,
+/// |v_k − v_{k−1}| ≤ SETTLED · (v_k − target), has settled.
+pub const SETTLED: f64 = 0.1;
+
+/// The agreement with its looser twin that ends the reference window of the question's
+/// trajectory error, as a fraction of the target: the window ends where the reference and
+/// its twin differ by more than the target itself, so that over the window the
+/// reference's own error is ≈ target/99 (DOP853) — a trajectory error above the target is
+/// the method's, not the reference's (docs/accuracy.md).
+pub const AGREEMENT_OF_TARGET: f64 = 1.0;
 
 /// The question: a scene, its time step and stiffness, and the accuracy wanted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,10 +73,13 @@ pub fn methods() -> Vec<(String, Option<Vec<usize>>)> {
         .collect()
 }
 
-/// The sweep grid of the question (what `springbench advise` runs, as the `sweep`
-/// arguments it prints): [`methods`] on the question's scene (a builder spec) at its time
-/// step and stiffness, the sweep's other defaults, no study base (no measure uses it), and
-/// `reference_window` if given.
+/// The sweep grid of the question, every rung of [`LADDER`] (what `springbench advise`
+/// may run; the rungs it does run are [`Climbed::counts`]): [`methods`] on the question's
+/// scene (a builder spec) at its time step and stiffness, the sweep's other defaults, no
+/// study base (no measure uses it), `reference_window` if given, and the reference window
+/// ended where the reference stops being trustworthy to the target
+/// ([`SweepGrid::reference_agreement`] = [`AGREEMENT_OF_TARGET`] × accuracy) unless the
+/// window is 0.
 pub fn grid(q: &Question, reference_window: Option<f64>) -> SweepGrid {
     let list = methods();
     let mut g = SweepGrid {
@@ -74,7 +95,231 @@ pub fn grid(q: &Question, reference_window: Option<f64>) -> SweepGrid {
     if let Some(w) = reference_window {
         g.reference_window = w;
     }
+    if g.reference_window > 0.0 {
+        g.reference_agreement = Some(AGREEMENT_OF_TARGET * q.accuracy);
+    }
     g
+}
+
+/// Why a method stopped climbing [`LADDER`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stop {
+    /// Every measure reached the target at this rung or below: a higher rung can be no
+    /// method's answer ([`rank`] takes each method's fewest iterations that reach), so the
+    /// ranking is the full ladder's exactly.
+    Reached,
+    /// Every measure not reached has settled ([`SETTLED`]): a heuristic (docs/advise.md).
+    Settled,
+    /// The top of the ladder (or a method without iterations: one row).
+    Top,
+}
+
+/// Whether the measure `measure` has settled on `rows` (one method's rungs so far, in
+/// climbing order) for `accuracy`: reached at some rung, or ranked at the last two rungs
+/// with |v_k − v_{k−1}| ≤ [`SETTLED`] · (v_k − accuracy). A measure unranked at either
+/// of the last two rungs (diverged, not at rest, no fixed point) has not settled: a
+/// higher count may stabilise the method or bring it to rest.
+fn settled(measure: AccuracyMeasure, rows: &[&SweepRow], accuracy: f64) -> bool {
+    let value = |r: &SweepRow| measure.ranks(r).then(|| measure.value(r)).flatten();
+    if rows.iter().any(|r| value(r).is_some_and(|v| v <= accuracy)) {
+        return true;
+    }
+    match rows {
+        [.., a, b] => match (value(a), value(b)) {
+            (Some(a), Some(b)) => (b - a).abs() <= SETTLED * (b - accuracy),
+            _ => false,
+        },
+        _ => false,
+    }
+}
+
+/// The adaptive ladder's rule: after a method's `rows` (its rungs so far, in climbing
+/// order), `None` to run its next rung, or why it stops — [`Stop::Reached`] when every
+/// measure of [`MEASURES`] reached `accuracy` at some rung (exact), [`Stop::Settled`]
+/// when every measure not reached has [`settled`] (heuristic), [`Stop::Top`] after the
+/// last rung (`last`).
+pub fn climbs_on(rows: &[&SweepRow], accuracy: f64, last: bool) -> Option<Stop> {
+    let reached = |m: AccuracyMeasure| rows.iter().any(|r| m.ranks(r) && m.value(r).is_some_and(|v| v <= accuracy));
+    if MEASURES.iter().all(|&m| reached(m)) {
+        Some(Stop::Reached)
+    } else if MEASURES.iter().all(|&m| settled(m, rows, accuracy)) {
+        Some(Stop::Settled)
+    } else if last {
+        Some(Stop::Top)
+    } else {
+        None
+    }
+}
+
+/// One method's climb: the iteration counts it ran and why it stopped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodClimb {
+    /// Method name.
+    pub method: String,
+    /// The rungs run, in order (empty for a method without iterations).
+    pub counts: Vec<usize>,
+    /// Why it stopped there.
+    pub stop: Stop,
+}
+
+/// The rows of an adaptive climb ([`climb`]) and each method's rungs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Climbed {
+    /// The rows run, in the plan's grid order.
+    pub rows: Vec<SweepRow>,
+    /// One per (context, method, time step) chain, in the plan's method order.
+    pub climbs: Vec<MethodClimb>,
+}
+
+impl Climbed {
+    /// The iteration counts run per method (what the reproducing `sweep` lists).
+    pub fn counts(&self) -> BTreeMap<String, Vec<usize>> {
+        let mut out: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        for c in self.climbs.iter().filter(|c| !c.counts.is_empty()) {
+            let v = out.entry(c.method.clone()).or_default();
+            for &n in &c.counts {
+                if !v.contains(&n) {
+                    v.push(n);
+                }
+            }
+            v.sort_unstable();
+        }
+        out
+    }
+}
+
+/// Runs `plan` (a grid whose iterative methods list [`LADDER`]'s rungs, e.g. [`grid`])
+/// adaptively: its contexts once, then each (context, method, time step) chain rung by
+/// rung from the fewest iterations, stopping where [`climbs_on`] says, with `accuracy`
+/// (m) the target. Chains run in parallel on `jobs` threads (all cores if `None`),
+/// costliest first; short rows are timed again at the end, as [`crate::sweep::run_plan`]
+/// does. Every row is the one the plan's cell gives in a full sweep (the rows depend on
+/// their cell only), so the sweep of the counts run ([`Climbed::counts`]) reproduces
+/// them. `on_row` is called as each row finishes; `cancel` stops new runs.
+pub fn climb(
+    plan: &SweepPlan,
+    accuracy: f64,
+    jobs: Option<usize>,
+    cancel: &crate::Cancel,
+    on_row: &(dyn Fn(&SweepRow) + Sync),
+) -> Result<Climbed, Error> {
+    if !(accuracy.is_finite() && accuracy > 0.0) {
+        return Err(Error::parameter("accuracy", accuracy, "must be finite and > 0 (m)"));
+    }
+    Limits::check_jobs(jobs)?;
+    let methods = MethodSet::registry();
+    // Chains: the cells of one (context, method, time step), fewest iterations first.
+    let mut chains: Vec<Vec<usize>> = Vec::new();
+    for (c, cell) in plan.cells.iter().enumerate() {
+        let same = |d: &usize| {
+            let o = &plan.cells[*d];
+            o.context == cell.context && o.method == cell.method && o.time_step == cell.time_step
+        };
+        match chains.iter_mut().find(|ch| ch.first().is_some_and(same)) {
+            Some(ch) => ch.push(c),
+            None => chains.push(vec![c]),
+        }
+    }
+    for ch in &mut chains {
+        ch.sort_by_key(|&c| plan.cells[c].iterations);
+    }
+    // Costliest first: by the plan's estimate of each chain's first cell.
+    let rank_of: Vec<usize> = {
+        let mut r = vec![0; plan.cells.len()];
+        for (i, c) in plan.cost_order().into_iter().enumerate() {
+            r[c] = i;
+        }
+        r
+    };
+    let mut order: Vec<usize> = (0..chains.len()).collect();
+    order.sort_by_key(|&i| rank_of[chains[i][0]]);
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = jobs {
+        builder = builder.num_threads(j);
+    }
+    let pool = builder.build().map_err(|e| Error::parameter("jobs", jobs.unwrap_or(0), e.to_string()))?;
+    let failed = AtomicBool::new(false);
+    let stopped = || failed.load(Ordering::SeqCst) || cancel.is_cancelled();
+    pool.install(|| {
+        let contexts: Vec<OnceLock<PreparedContext>> = plan.contexts.iter().map(|_| OnceLock::new()).collect();
+        let errors: Mutex<Vec<(usize, Error)>> = Mutex::new(Vec::new());
+        let results: Mutex<Vec<(usize, Vec<(usize, SweepRow)>, Stop)>> = Mutex::new(Vec::new());
+        rayon::scope_fifo(|s| {
+            for i in 0..plan.contexts.len() {
+                let (contexts, errors, chains, order, results) = (&contexts, &errors, &chains, &order, &results);
+                let (stopped, failed, methods) = (&stopped, &failed, &methods);
+                s.spawn_fifo(move |s| {
+                    let mut spec = plan.contexts[i].clone();
+                    spec.settings.cancel = cancel.clone();
+                    match compute_context(&spec).and_then(|c| c.prepare()) {
+                        Ok(c) => {
+                            let _ = contexts[i].set(c);
+                        }
+                        Err(e) => {
+                            failed.store(true, Ordering::SeqCst);
+                            errors.lock().expect("no panics while held").push((0, e));
+                            return;
+                        }
+                    }
+                    for &ch in order.iter().filter(|&&ch| plan.cells[chains[ch][0]].context == i) {
+                        s.spawn_fifo(move |_| {
+                            let ctx = contexts[i].get().expect("set before its chains are spawned");
+                            let mut done: Vec<(usize, SweepRow)> = Vec::new();
+                            let mut stop = Stop::Top;
+                            for (rung, &c) in chains[ch].iter().enumerate() {
+                                if stopped() {
+                                    return;
+                                }
+                                match crate::sweep::run_cell_timed(ctx, &plan.cells[c], methods, false) {
+                                    Ok(row) => {
+                                        on_row(&row);
+                                        done.push((c, row));
+                                    }
+                                    Err(e) => {
+                                        failed.store(true, Ordering::SeqCst);
+                                        errors.lock().expect("no panics while held").push((c + 1, e));
+                                        return;
+                                    }
+                                }
+                                let rows: Vec<&SweepRow> = done.iter().map(|(_, r)| r).collect();
+                                let last = rung + 1 == chains[ch].len();
+                                if let Some(why) = climbs_on(&rows, accuracy, last) {
+                                    stop = why;
+                                    break;
+                                }
+                            }
+                            results.lock().expect("no panics while held").push((ch, done, stop));
+                        });
+                    }
+                });
+            }
+        });
+        let mut errors = errors.into_inner().expect("no panics while held");
+        errors.sort_by_key(|(c, _)| *c);
+        if let Some((_, e)) = errors.into_iter().next() {
+            return Err(e);
+        }
+        cancel.check("advise")?;
+        let mut results = results.into_inner().expect("no panics while held");
+        results.sort_by_key(|(ch, _, _)| *ch);
+        let mut out: Vec<Option<SweepRow>> = vec![None; plan.cells.len()];
+        let mut climbs = Vec::new();
+        for (ch, done, stop) in results {
+            let first = &plan.cells[chains[ch][0]];
+            climbs.push(MethodClimb {
+                method: first.method.clone(),
+                counts: done.iter().filter_map(|(_, r)| r.iterations).collect(),
+                stop,
+            });
+            for (c, row) in done {
+                out[c] = Some(row);
+            }
+        }
+        let contexts: Vec<Option<PreparedContext>> = contexts.into_iter().map(OnceLock::into_inner).collect();
+        crate::sweep::retime_short_rows(plan, &contexts, &mut out, &methods, &stopped)?;
+        Ok(Climbed { rows: out.into_iter().flatten().collect(), climbs })
+    })
 }
 
 /// One method at one iteration count, with what the answer reports of it.

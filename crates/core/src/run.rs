@@ -897,11 +897,36 @@ pub fn run_probed<const D: usize>(
     options: &RunOptions,
     probe: &mut dyn FnMut(&[Vector<D>]),
 ) -> Result<RunResult<D>, Error> {
+    run_inner(
+        scene,
+        integrator,
+        initial,
+        options,
+        &mut |_, _| {},
+        Some(&mut |x: &[Vector<D>]| {
+            probe(x);
+            true
+        }),
+    )
+}
+
+/// [`run_probed`] whose probe may end the run: when `probe(positions)` returns false after
+/// a step, the run stops there as if that sample were its horizon ([`Outcome::Horizon`],
+/// or [`Outcome::Rest`] if the rest rule holds by then). What the reference uses to stop
+/// where it stops being trustworthy (`crate::sweep`, `reference_agreement`). The probe's
+/// answer at the initial sample is ignored.
+pub fn run_probed_until<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    initial: Option<&State<D>>,
+    options: &RunOptions,
+    probe: &mut dyn FnMut(&[Vector<D>]) -> bool,
+) -> Result<RunResult<D>, Error> {
     run_inner(scene, integrator, initial, options, &mut |_, _| {}, Some(probe))
 }
 
-/// A per-sample callback of [`run_probed`].
-type Probe<'a, const D: usize> = &'a mut dyn FnMut(&[Vector<D>]);
+/// A per-sample callback of [`run_probed_until`]: false ends the run after this sample.
+type Probe<'a, const D: usize> = &'a mut dyn FnMut(&[Vector<D>]) -> bool;
 
 fn run_inner<const D: usize>(
     scene: &Scene<D>,
@@ -984,9 +1009,10 @@ fn run_inner<const D: usize>(
             result.max_residual = Some(result.max_residual.map_or(report.residual, |m| m.max(report.residual)));
         }
         result.max_violation_m = result.max_violation_m.max(report.max_violation_m);
+        let mut go_on = true;
         if let Some(p) = probe.as_mut() {
             let probe_start = Instant::now();
-            p(&current.positions);
+            go_on = p(&current.positions);
             probe_s += probe_start.elapsed().as_secs_f64();
         }
         if options.record_frames && step % record_every == 0 {
@@ -1000,6 +1026,9 @@ fn run_inner<const D: usize>(
         result.time_to_rest = rest.sample(t, energies.kinetic, dt);
         if result.time_to_rest.is_some() && options.stop_at_rest {
             result.outcome = Outcome::Rest;
+            break;
+        }
+        if !go_on {
             break;
         }
     }

@@ -118,6 +118,7 @@ impl StabilityGrid {
             rest_threshold: self.rest_threshold,
             settle: self.settle,
             reference_window: 0.0,
+            reference_agreement: None,
             // The classes read the method's own rest shape.
             static_bias: true,
             blow_up_factor: self.blow_up_factor,

@@ -25,7 +25,9 @@ use crate::metrics::{
     shape_error,
 };
 use crate::modal::{Mode, Solver, modal_analysis};
-use crate::run::{Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed};
+use crate::run::{
+    Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
+};
 use crate::scene::{AnyScene, Rope, Scene, State, Vector};
 
 /// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
@@ -58,6 +60,14 @@ pub struct SweepGrid {
     /// Length of the reference trajectory the dynamic metrics compare with (s); 0
     /// skips the reference (its columns are then empty).
     pub reference_window: f64,
+    /// Ends the reference window where the reference stops being trustworthy (m): at the
+    /// last sample before the reference and a looser twin of it (DOP853: rtol and atol ×
+    /// 100; RK4: its accuracy × 2) differ at some node by more than this. The reference's
+    /// own error is then ≈ 1/99 (DOP853) or 1/15 (RK4) of it over the window
+    /// (docs/accuracy.md, "Where the reference is trustworthy"). `None` (the default):
+    /// the whole `reference_window`, no twin run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_agreement: Option<f64>,
     /// Compute each row's static bias (its quasi-static fixed point).
     pub static_bias: bool,
     /// Divergence bound F of [`crate::StepCheck`] (see [`RunOptions::blow_up_factor`]).
@@ -87,6 +97,7 @@ impl Default for SweepGrid {
             rest_threshold: None,
             settle: 1.0,
             reference_window: 10.0,
+            reference_agreement: None,
             static_bias: true,
             blow_up_factor: RunOptions::default().blow_up_factor,
             study_base: true,
@@ -191,6 +202,8 @@ pub struct GridOverrides {
     pub settle: Option<f64>,
     /// Reference window (s).
     pub reference_window: Option<f64>,
+    /// Agreement of the reference with its looser twin (m) that ends the window.
+    pub reference_agreement: Option<f64>,
     /// Compute the static bias.
     pub static_bias: Option<bool>,
     /// Divergence bound F of [`crate::StepCheck`] (default 10).
@@ -236,6 +249,7 @@ impl GridOverrides {
             rest_threshold,
             settle,
             reference_window,
+            reference_agreement,
             static_bias,
             blow_up_factor,
             study_base
@@ -260,6 +274,9 @@ impl GridOverrides {
         }
         if self.rest_threshold.is_some() {
             base.rest_threshold = self.rest_threshold;
+        }
+        if self.reference_agreement.is_some() {
+            base.reference_agreement = self.reference_agreement;
         }
         set!(
             time_steps,
@@ -318,6 +335,9 @@ pub struct CellSettings {
     pub blow_up_factor: f64,
     /// Reference window (s); 0: no reference.
     pub reference_window: f64,
+    /// [`SweepGrid::reference_agreement`] (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_agreement: Option<f64>,
     /// Compute the static bias.
     pub static_bias: bool,
     /// Compute the study's base solution.
@@ -457,6 +477,18 @@ impl SweepGrid {
         if !(self.reference_window.is_finite() && self.reference_window >= 0.0) {
             return Err(Error::parameter("reference_window", self.reference_window, "must be finite and >= 0"));
         }
+        if let Some(m) = self.reference_agreement {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(Error::parameter("reference_agreement", m, "must be finite and > 0 (m)"));
+            }
+            if self.reference_window == 0.0 {
+                return Err(Error::parameter(
+                    "reference_agreement",
+                    m,
+                    "ends the reference window early, but reference_window is 0 (no reference): leave it out",
+                ));
+            }
+        }
         // Window 0 means no reference work at all: the `reference` rows are that trajectory,
         // so a grid listing them is refused rather than run to the horizon in their place.
         if self.reference_window == 0.0 && self.methods.iter().any(|m| m == REFERENCE) {
@@ -496,6 +528,7 @@ impl SweepGrid {
             settle: self.settle,
             blow_up_factor: self.blow_up_factor,
             reference_window: self.reference_window,
+            reference_agreement: self.reference_agreement,
             static_bias: self.static_bias,
             study_base: self.study_base,
             time_steps: self.time_steps.clone(),
@@ -1091,8 +1124,31 @@ fn reference_runs<const D: usize>(
     let run_at = |dt: f64| -> Result<ReferenceRun<D>, Error> {
         let mut it = build_integrator(REFERENCE, scene, dt, &MethodOptions::new())?;
         let mut positions = Vec::new();
-        let (r, q) = run_recording(scene, it.as_mut(), &opts, modal, &mut |_, x| {
-            positions.extend(x.iter().flat_map(|p| p.iter().copied()))
+        // With `reference_agreement`, a looser twin steps beside the reference and the
+        // run ends at the first sample where the two differ by more than it.
+        let mut twin = match settings.reference_agreement {
+            Some(m) => {
+                let (options, _) = crate::method::reference::looser_twin(scene, dt, &MethodOptions::new())?;
+                let initial = State::initial(scene);
+                Some((m, build_integrator(REFERENCE, scene, dt, &options)?, initial.clone(), initial))
+            }
+            None => None,
+        };
+        let (r, q) = run_recording(scene, it.as_mut(), &opts, modal, &mut |k, x| {
+            positions.extend(x.iter().flat_map(|p| p.iter().copied()));
+            match &mut twin {
+                Some((limit, twin, now, next)) if k > 0 => {
+                    // A twin that fails (its step control gives up) no longer vouches for
+                    // the reference: the window ends.
+                    if twin.step(now, next).is_err() {
+                        return false;
+                    }
+                    std::mem::swap(now, next);
+                    let d = x.iter().zip(&now.positions).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+                    d <= *limit
+                }
+                _ => true,
+            }
         })?;
         Ok((r, q, positions))
     };
@@ -1134,22 +1190,24 @@ type ReferenceRun<const D: usize> = (RunResult<D>, Vec<f64>, Vec<f64>);
 
 /// A run of `integrator` from the scene's initial state, with the modal coordinate
 /// q(t) = φᵀM(x(t) − x_eq) of `modal`'s mode about its equilibrium at every sample
-/// (empty without a mode), and `probe(k, x)` called with every sample k's positions.
+/// (empty without a mode), and `probe(k, x)` called with every sample k's positions;
+/// the run ends after a sample whose probe returns false.
 fn run_recording<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn crate::Integrator<D>,
     options: &RunOptions,
     modal: Option<(&Mode<D>, &[Vector<D>])>,
-    probe: &mut dyn FnMut(usize, &[Vector<D>]),
+    probe: &mut dyn FnMut(usize, &[Vector<D>]) -> bool,
 ) -> Result<(RunResult<D>, Vec<f64>), Error> {
     let mut q = Vec::new();
     let mut k = 0;
-    let r = run_probed(scene, integrator, None, options, &mut |x| {
+    let r = run_probed_until(scene, integrator, None, options, &mut |x| {
         if let Some((mode, x_eq)) = modal {
             q.push(mode.coordinate(scene, x, x_eq));
         }
-        probe(k, x);
+        let go_on = probe(k, x);
         k += 1;
+        go_on
     })?;
     Ok((r, q))
 }
@@ -1308,7 +1366,7 @@ pub fn run_cell_with(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) ->
 
 /// [`run_cell_with`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
 /// (a local plan times its short rows afterwards instead, in [`retime_short_rows`]).
-fn run_cell_timed(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet, repeat: bool) -> Result<SweepRow, Error> {
+pub(crate) fn run_cell_timed(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet, repeat: bool) -> Result<SweepRow, Error> {
     match &ctx.0 {
         Prepared::Planar(c) => row(c, cell, methods, repeat),
         Prepared::Spatial(c) => row(c, cell, methods, repeat),
@@ -1358,7 +1416,10 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
     let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
     let (r, q) =
-        run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| compare.sample(k, x))?;
+        run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| {
+            compare.sample(k, x);
+            true
+        })?;
     // A run at rest before the end of the reference window keeps stepping, for the
     // trajectory error only: holding its last state would compare a frozen shape with a
     // reference that may still move, and its own leftover motion is part of its error.
@@ -1512,7 +1573,7 @@ pub const TIMING_ROUNDS: usize = 8;
 /// [`TIMING_MAX_RUNS`]) — so a slow spell of the machine falls on every row alike rather
 /// than on whichever row was being timed; each row keeps its minimum (interference only
 /// ever adds time). Returns the indices of the rows whose time changed.
-fn retime_short_rows(
+pub(crate) fn retime_short_rows(
     plan: &SweepPlan,
     contexts: &[Option<PreparedContext>],
     rows: &mut [Option<SweepRow>],

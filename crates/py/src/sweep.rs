@@ -232,7 +232,7 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
     rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, max_steps=None,
-    max_memory=None, client=None, scenes=None, max_work=None))]
+    max_memory=None, client=None, scenes=None, max_work=None, reference_agreement=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<'py>(
     py: Python<'py>,
@@ -253,6 +253,7 @@ pub(crate) fn sweep<'py>(
     client: Option<&Bound<'py, PyAny>>,
     scenes: Option<Vec<String>>,
     max_work: Option<f64>,
+    reference_agreement: Option<f64>,
 ) -> PyResult<Bound<'py, PyList>> {
     if scene.is_some() && scenes.is_some() {
         return Err(option_error("give either scene (one Scene) or scenes (a list of specs), not both"));
@@ -297,6 +298,7 @@ pub(crate) fn sweep<'py>(
         rest_threshold,
         settle,
         reference_window,
+        reference_agreement,
         static_bias,
         ..GridOverrides::default()
     }
@@ -465,10 +467,11 @@ pub(crate) fn _sweep_cell(py: Python<'_>, context: &str, cell: &str) -> PyResult
     Ok(serde_json::to_string(&row).expect("JSON of plain data"))
 }
 
-/// `springbench.advise`: runs the sweep of the question ([`springbench_core::advise::grid`],
-/// what `springbench advise` runs) on this machine (GIL released, Ctrl-C raises) and
-/// returns the question, the grid and the ranked answer as JSON (docs/advise.md);
-/// `springbench.advise` parses it.
+/// `springbench.advise`: climbs the ladder of the question ([`springbench_core::advise::grid`]
+/// and [`springbench_core::advise::climb`], what `springbench advise` runs) on this machine
+/// (GIL released, Ctrl-C raises) and returns the question, the grid of the rungs run (the
+/// sweep that reproduces the rows), each method's climb and the ranked answer as JSON
+/// (docs/advise.md); `springbench.advise` parses it.
 #[pyfunction]
 #[pyo3(signature = (scene, dt, stiffness, accuracy=None, reference_window=None, jobs=None))]
 pub(crate) fn _advise(
@@ -480,7 +483,7 @@ pub(crate) fn _advise(
     reference_window: Option<f64>,
     jobs: Option<Int>,
 ) -> PyResult<String> {
-    use springbench_core::advise::{DEFAULT_ACCURACY, Question, grid, rank};
+    use springbench_core::advise::{DEFAULT_ACCURACY, Question, climb, grid, rank};
     let accuracy = accuracy.unwrap_or(DEFAULT_ACCURACY);
     if !(accuracy.is_finite() && accuracy > 0.0) {
         return Err(option_error(format!("accuracy = {accuracy}: must be finite and > 0 (m)")));
@@ -490,24 +493,13 @@ pub(crate) fn _advise(
         None => None,
     };
     let q = Question { scene, dt, stiffness, accuracy };
-    let grid = grid(&q, reference_window);
+    let mut grid = grid(&q, reference_window);
     let plan = guard(|| Ok(SweepPlan::new(&grid, None)?))?;
     guard(|| Ok(springbench_core::Limits::check_jobs(jobs)?))?;
-    let rows = interruptible(py, |abort| {
-        guard(|| {
-            let local = LocalRun {
-                jobs,
-                done: &[],
-                cancel: None,
-                abort: abort.clone(),
-                on_row: &|_, _| {},
-                progress: &|_, _| {},
-            };
-            Ok(springbench_core::sweep::run_plan(&plan, &local)?)
-        })
-    })??;
-    let rows: Vec<SweepRow> = rows.into_iter().flatten().collect();
-    let advice = rank(&rows, accuracy);
-    let doc = serde_json::json!({ "question": q, "grid": grid, "advice": advice });
+    let climbed = interruptible(py, |abort| guard(|| Ok(climb(&plan, accuracy, jobs, abort, &|_| {})?)))??;
+    // The grid of the rungs run: the sweep that gives these rows.
+    grid.iterations = climbed.counts();
+    let advice = rank(&climbed.rows, accuracy);
+    let doc = serde_json::json!({ "question": q, "grid": grid, "ladder": climbed.climbs, "advice": advice });
     Ok(serde_json::to_string(&doc).expect("JSON of plain data"))
 }

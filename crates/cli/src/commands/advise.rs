@@ -2,24 +2,33 @@
 //! method at a ladder of iteration budgets, the reference, the fixed points), run through
 //! `sweep` itself, and its ranked answer ([`springbench_core::advise`], docs/advise.md).
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use clap::{Args as ClapArgs, Parser};
 use serde::Serialize;
-use springbench_core::advise::{Advice, Failure as Fails, LADDER, Question, methods, rank};
+use springbench_core::advise::{
+    AGREEMENT_OF_TARGET, Advice, Failure as Fails, LADDER, MethodClimb, Question, Stop, climb, methods, rank,
+};
+use springbench_core::sweep::SweepRow;
 
 use crate::Failure;
 
 /// Answer "which method for this scene, time step and stiffness, for the best accuracy per
-/// millisecond?": runs every method (the extended preset's: the study's, the accelerated
-/// local/global variants, VBD, quasi-Newton) at the iteration budgets 1, 2, 5, 10, 20, 50,
-/// 100, with the reference and the static fixed points, through the same code as `sweep`
-/// (its estimate first, `--budget` applied), and prints for each accuracy measure
-/// (static_bias_max_m, error_max_m) the cheapest method and iteration count that reaches
-/// the target, its cost per step and per simulated second, its numerical damping, and the
-/// methods that fail. The evidence (sweep.csv, charts, report) goes to --out; the equivalent
-/// `springbench sweep` command is printed.
+/// millisecond?": climbs every method (the extended preset's: the study's, the accelerated
+/// local/global variants, VBD, quasi-Newton) up the iteration budgets 1, 2, 5, 10, 20, 50,
+/// 100 until more iterations cannot change its answer (every measure reached the target,
+/// or every measure not reached stopped changing), with the reference and the static fixed
+/// points, through the same code as `sweep` (the estimate of the whole ladder first,
+/// `--budget` applied), and prints for each accuracy measure (static_bias_max_m,
+/// error_max_m, trajectory_error_max_m) the cheapest method and iteration count that
+/// reaches the target, its cost per step and per simulated second, its numerical damping,
+/// and the methods that fail. The trajectory error is compared only while the reference is
+/// trustworthy to the target (--reference-agreement of sweep, set to the target). The
+/// evidence (sweep.csv, charts, report) goes to --out; the equivalent `springbench sweep`
+/// command (the iteration counts actually run) is printed.
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
     springbench advise --scene cloth:nx=15,ny=15 --dt 1/60 --stiffness 1e4\n  \
@@ -59,8 +68,15 @@ pub struct Args {
     json: bool,
 }
 
-/// The `springbench sweep` arguments that run the question (without the program name).
-fn sweep_arguments(args: &Args, q: &Question, out: &std::path::Path) -> Vec<String> {
+/// The `springbench sweep` arguments that run the question (without the program name),
+/// each iterative method at `counts` (its rungs run) or, if not listed, every rung of
+/// the ladder.
+fn sweep_arguments(
+    args: &Args,
+    q: &Question,
+    out: &std::path::Path,
+    counts: Option<&BTreeMap<String, Vec<usize>>>,
+) -> Vec<String> {
     let list = methods();
     let mut v: Vec<String> = vec![
         "sweep".into(),
@@ -73,17 +89,22 @@ fn sweep_arguments(args: &Args, q: &Question, out: &std::path::Path) -> Vec<Stri
         "--methods".into(),
         list.iter().map(|(m, _)| m.as_str()).collect::<Vec<_>>().join(","),
     ];
-    let ladder = LADDER.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(",");
-    for (m, counts) in &list {
-        if counts.is_some() {
+    let join = |c: &[usize]| c.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(",");
+    for (m, ladder) in &list {
+        if ladder.is_some() {
+            let run = counts.and_then(|c| c.get(m)).map_or(LADDER, |c| c.as_slice());
             v.push("--iterations".into());
-            v.push(format!("{m}={ladder}"));
+            v.push(format!("{m}={}", join(run)));
         }
     }
     // The study's base solution answers none of the measures: not computed.
     v.push("--no-study-base".into());
     if let Some(w) = args.reference_window {
         v.extend(["--reference-window".into(), format!("{w}")]);
+    }
+    // The trajectory error only where the reference is trustworthy to the target.
+    if args.reference_window != Some(0.0) {
+        v.extend(["--reference-agreement".into(), format!("{:e}", AGREEMENT_OF_TARGET * q.accuracy)]);
     }
     if args.no_charts {
         v.push("--no-charts".into());
@@ -127,6 +148,8 @@ struct AdviseJson<'a> {
     out: String,
     /// Wall time of the whole advise (s).
     wall_s: f64,
+    /// Each method's climb of the ladder: the counts run and why it stopped.
+    ladder: &'a [MethodClimb],
     advice: &'a Advice,
 }
 
@@ -209,14 +232,39 @@ pub fn main(args: Args) -> Result<(), Failure> {
         return Err(Failure::input(format!("--accuracy {}: must be finite and > 0 (m)", q.accuracy)));
     }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/advise"));
-    let argv = sweep_arguments(&args, &q, &out);
+    // The whole ladder: its estimate (an upper bound: the climb stops early) and --budget.
+    let mut ladder = parse_sweep(&sweep_arguments(&args, &q, &out, None))?;
+    ladder.budget = args.budget;
+    eprintln!("springbench: advise: estimate of the whole ladder (each method stops climbing where more iterations cannot change its answer):");
+    let job = super::sweep::prepare(&ladder, "advise", true)?;
+    let climbing = Instant::now();
+    let done = AtomicUsize::new(0);
+    let bar = crate::output::progress_bar(&format!(
+        "{{spinner}} advise: climbing the ladder ({} runs at most) {{msg}}, {{elapsed}} elapsed",
+        job.plan.cells.len()
+    ));
+    if let Some(bar) = &bar {
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    }
+    let on_row = |_: &SweepRow| {
+        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Some(bar) = &bar {
+            bar.set_message(format!("{n} runs done"));
+        }
+    };
+    let climbed = climb(&job.plan, q.accuracy, args.jobs, &springbench_core::Cancel::never(), &on_row);
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let climbed = climbed?;
+    let counts = climbed.counts();
+    // The sweep of the rungs run: its rows are the climb's, written as it writes them.
+    let argv = sweep_arguments(&args, &q, &out, Some(&counts));
     let line = format!("springbench {}", argv.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "));
-    let parsed = SweepCommand::try_parse_from(std::iter::once("springbench".to_string()).chain(argv.iter().cloned()))
-        .map_err(|e| Failure::input(format!("advise: {e}")))?;
-    let SweepOnly::Sweep(mut sweep) = parsed.command;
-    sweep.budget = args.budget;
-    eprintln!("springbench: advise runs: {line}");
-    let rows = super::sweep::execute(&sweep, "advise")?;
+    let sweep = parse_sweep(&argv)?;
+    let reduced = super::sweep::prepare(&sweep, "advise", false)?;
+    let rows = in_plan_order(&reduced.plan, climbed.rows)?;
+    super::sweep::keep_rows(&sweep, &reduced, &rows, climbing.elapsed().as_secs_f64())?;
     let advice = rank(&rows, q.accuracy);
     let wall_s = start.elapsed().as_secs_f64();
     if args.json {
@@ -226,6 +274,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
             sweep_command: &line,
             out: out.display().to_string(),
             wall_s,
+            ladder: &climbed.climbs,
             advice: &advice,
         };
         outln!("{}", serde_json::to_string_pretty(&doc).expect("JSON of plain data"));
@@ -233,9 +282,64 @@ pub fn main(args: Args) -> Result<(), Failure> {
         for l in answer_lines(&q, &advice) {
             outln!("{l}");
         }
+        outln!("{}", ladder_line(&climbed.climbs, rows.len()));
         outln!("evidence: {} (sweep.csv, charts, report.html)", out.display());
         outln!("the same answer from: {line}");
         outln!("advise took {:.1} s", wall_s);
     }
     Ok(())
+}
+
+/// The `sweep` arguments parsed as `springbench sweep` parses them.
+fn parse_sweep(argv: &[String]) -> Result<super::sweep::Args, Failure> {
+    let parsed = SweepCommand::try_parse_from(std::iter::once("springbench".to_string()).chain(argv.iter().cloned()))
+        .map_err(|e| Failure::input(format!("advise: {e}")))?;
+    let SweepOnly::Sweep(sweep) = parsed.command;
+    Ok(sweep)
+}
+
+/// The climb's rows in the order of `plan` (the sweep of the rungs run), matched by
+/// (method, iterations, time step, stiffness, scene).
+fn in_plan_order(plan: &springbench_core::sweep::SweepPlan, rows: Vec<SweepRow>) -> Result<Vec<SweepRow>, Failure> {
+    let mut rows: Vec<Option<SweepRow>> = rows.into_iter().map(Some).collect();
+    plan.cells
+        .iter()
+        .map(|c| {
+            rows.iter_mut()
+                .find(|r| {
+                    r.as_ref().is_some_and(|r| {
+                        r.method == c.method
+                            && r.iterations == c.iterations
+                            && r.time_step_s == c.time_step
+                            && r.stiffness_n_per_m == c.stiffness
+                            && r.scene == c.scene
+                    })
+                })
+                .and_then(Option::take)
+                .ok_or_else(|| {
+                    Failure::input(format!(
+                        "internal: no climbed row for {} at {:?} iterations (the printed sweep would not reproduce it)",
+                        c.method, c.iterations
+                    ))
+                })
+        })
+        .collect()
+}
+
+/// One line on how far each method climbed.
+fn ladder_line(climbs: &[MethodClimb], rows: usize) -> String {
+    let top = LADDER.last().copied().unwrap_or(0);
+    let parts: Vec<String> = climbs
+        .iter()
+        .filter_map(|c| {
+            let last = *c.counts.last()?;
+            let why = match c.stop {
+                Stop::Reached => "every measure reached",
+                Stop::Settled => "the rest settled",
+                Stop::Top => "top",
+            };
+            Some(format!("{} to {last}{}", c.method, if last == top { String::new() } else { format!(" ({why})") }))
+        })
+        .collect();
+    format!("ladder: {rows} runs; {}", parts.join(", "))
 }

@@ -95,6 +95,15 @@ pub struct Args {
     /// Length of the reference trajectory (s); 0 skips it [default: 10].
     #[arg(long, allow_negative_numbers = true)]
     reference_window: Option<f64>,
+    /// End the reference window where the reference stops being trustworthy: at the first
+    /// sample where it and a looser twin (DOP853 rtol and atol × 100, or RK4 at twice its
+    /// internal step) differ by more than M metres, so that the trajectory error is
+    /// compared only where the reference's own error is ≈ M/99 (DOP853) or M/15 (RK4)
+    /// or less — an undamped scene is chaotic, and a reference is predictable only for a
+    /// while (docs/accuracy.md). The trajectory_error_window_s column says how long
+    /// [default: none, the whole window].
+    #[arg(long, value_name = "M")]
+    pub reference_agreement: Option<f64>,
     /// Skip the static-bias column (saves time on large grids).
     #[arg(long)]
     no_static_bias: bool,
@@ -204,6 +213,7 @@ impl Args {
             rest_threshold: self.rest_threshold,
             settle: self.settle,
             reference_window: self.reference_window,
+            reference_agreement: self.reference_agreement,
             static_bias: self.no_static_bias.then_some(false),
             study_base: self.no_study_base.then_some(false),
             ..GridOverrides::default()
@@ -337,9 +347,22 @@ fn estimate(
     Ok(e)
 }
 
-/// The sweep of `args` with its charts and report (what `sweep` does but print JSON),
-/// its estimate printed and `--budget` applied first; `command` names it in messages.
-pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
+/// A sweep ready to run: its grid, plan, output folder and chart options, and its
+/// estimate if one was made ([`prepare`]).
+pub(crate) struct Job {
+    /// The grid.
+    pub grid: SweepGrid,
+    /// Its plan.
+    pub plan: SweepPlan,
+    dir: PathBuf,
+    options: crate::charts::ChartOptions,
+    estimate: Option<springbench_core::estimate::Estimate>,
+}
+
+/// Everything before the rows: the grid, its plan and folder checked; with `estimated`,
+/// the estimate printed and `--budget` applied (a job whose rows come from elsewhere, e.g.
+/// advise's climb, skips the probe).
+pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job, Failure> {
     let grid = args.grid()?;
     // Checked before the sweep runs, with the flag's name.
     for (name, v) in [
@@ -381,12 +404,26 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
         reference: grid.reference_window > 0.0,
     };
     // Before any work: the estimate, and --budget.
-    let estimate = estimate(args, &plan, (!args.no_charts).then_some(&options))?;
-    crate::estimate::print(command, &estimate);
-    crate::estimate::check_budget(command, &estimate, args.budget)?;
+    let estimate = if estimated {
+        let estimate = estimate(args, &plan, (!args.no_charts).then_some(&options))?;
+        crate::estimate::print(command, &estimate);
+        crate::estimate::check_budget(command, &estimate, args.budget)?;
+        Some(estimate)
+    } else {
+        None
+    };
+    Ok(Job { grid, plan, dir, options, estimate })
+}
+
+/// The sweep of `args` with its charts and report (what `sweep` does but print JSON),
+/// its estimate printed and `--budget` applied first; `command` names it in messages.
+pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
+    let job = prepare(args, command, true)?;
+    let (plan, dir) = (&job.plan, &job.dir);
+    let estimate = job.estimate.clone().expect("estimated above");
+    let out = OutputDir::open(dir, "sweep")?;
     let mut sweep_part = estimate.clone();
     sweep_part.stages.retain(|s| s.kind != StageKind::Charts);
-    let out = OutputDir::open(&dir, "sweep")?;
     // Redrawn every 200 ms: a context (its reference, its study base) takes long and ticks
     // once at its end, so a bar drawn only on ticks sat at "1/38" for the whole of it.
     let contexts = plan.contexts.len();
@@ -407,41 +444,72 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
             bar.set_position(done as u64);
         }
     };
-    let rows = run_streamed(args, &plan, &out, &progress);
+    let rows = run_streamed(args, plan, &out, &progress);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
     let rows = rows?;
+    write_evidence(args, &job, &out, &rows, start.elapsed().as_secs_f64())?;
+    Ok(rows)
+}
+
+/// Keeps rows that were computed elsewhere (advise's climb, in `job`'s grid order) as a
+/// sweep of `job` would: the side file (so that `--resume` with the same flags finds
+/// every cell done), then [`write_evidence`].
+pub(crate) fn keep_rows(args: &Args, job: &Job, rows: &[SweepRow], seconds: f64) -> Result<(), Failure> {
+    if rows.len() != job.plan.cells.len() {
+        return Err(Failure::input(format!(
+            "{} rows for a plan of {} cells (internal: advise's rows must be its sweep's)",
+            rows.len(),
+            job.plan.cells.len()
+        )));
+    }
+    let out = OutputDir::open(&job.dir, "sweep")?;
+    out.start_new_grid()?;
+    let log = CellLog::create(&out, &job.plan)?;
+    for (cell, row) in job.plan.cells.iter().zip(rows) {
+        log.append(cell.index, row)?;
+    }
+    write_evidence(args, job, &out, rows, seconds)
+}
+
+/// The files of a sweep's rows (in grid order): sweep.csv, sweep.json, the charts and
+/// the report; stale files of an earlier grid removed. `seconds`: how long the rows took.
+fn write_evidence(args: &Args, job: &Job, out: &OutputDir, rows: &[SweepRow], seconds: f64) -> Result<(), Failure> {
+    let (grid, options) = (&job.grid, &job.options);
+    let rows = rows.to_vec();
     out.write("sweep.csv", &csv_bytes(&rows)?)?;
     let json = SweepJson { grid: &grid, scene_file: args.scene.as_ref().map(|p| p.display().to_string()), rows: &rows };
     out.write("sweep.json", &json_bytes(&json))?;
     eprintln!(
-        "springbench: {} runs in {:.1} s; wrote {} and {}",
+        "springbench: {} runs in {seconds:.1} s; wrote {} and {}",
         rows.len(),
-        start.elapsed().as_secs_f64(),
         out.path("sweep.csv").display(),
         out.path("sweep.json").display()
     );
     let charts = if args.no_charts {
         None
     } else {
-        let spin = crate::estimate::spinner("charts", estimate.stage(StageKind::Charts).map(|s| s.seconds));
-        let charts = crate::charts::render_all(&rows, &out, &options);
+        let spin = crate::estimate::spinner(
+            "charts",
+            job.estimate.as_ref().and_then(|e| e.stage(StageKind::Charts)).map(|s| s.seconds),
+        );
+        let charts = crate::charts::render_all(&rows, out, options);
         if let Some(s) = &spin {
             s.finish_and_clear();
         }
         Some(charts?)
     };
     let source = out.path("sweep.csv").display().to_string();
-    let dynamics = (!args.no_charts).then_some(&options);
-    super::report::write_report(&rows, charts.as_deref(), &out, &source, None, dynamics)?;
+    let dynamics = (!args.no_charts).then_some(options);
+    super::report::write_report(&rows, charts.as_deref(), out, &source, None, dynamics)?;
     eprintln!(
         "springbench: wrote {}report.html and report.md to {}",
         charts.as_ref().map_or(String::new(), |c| format!("{} charts (PNG and SVG), ", c.len())),
         out.dir().display()
     );
     out.remove_stale()?;
-    Ok(rows)
+    Ok(())
 }
 
 /// The output folder: --resume's, or --out's (default `out`); both naming one folder

@@ -544,3 +544,28 @@ pub fn error_estimate<const D: usize>(
     }
     Ok(ErrorEstimate { scheme, max_deviation_m: worst, window_s: samples as f64 * dt, tighter })
 }
+
+/// The options of a looser twin of the reference `options` give on `scene` at `dt`, and
+/// the factor by which its error is expected to exceed the reference's: DOP853 with rtol
+/// and atol × 100 (its error follows the tolerance: ≈ 100×), RK4 with its internal step
+/// doubled (`accuracy` × 2: a fourth-order error ≈ 16×). The scheme is pinned to the one
+/// in effect. Where the two differ by d, the reference's own error is ≈ d/(factor − 1):
+/// what `sweep`'s `reference_agreement` ends the trusted window with (docs/accuracy.md).
+pub fn looser_twin<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions) -> Result<(MethodOptions, f64), Error> {
+    let (config, scheme) = configure(scene, dt, options)?;
+    let mut twin = options.clone();
+    let factor = match scheme {
+        Scheme::Dop853 => {
+            twin.insert("rtol".into(), super::OptionValue::Float(config.rtol * 100.0));
+            twin.insert("atol".into(), super::OptionValue::Float(config.atol * 100.0));
+            100.0
+        }
+        _ => {
+            twin.insert("accuracy".into(), super::OptionValue::Float(config.accuracy * 2.0));
+            16.0
+        }
+    };
+    let name = if scheme == Scheme::Dop853 { "dop853" } else { "rk4" };
+    twin.insert("scheme".into(), super::OptionValue::Text(name.into()));
+    Ok((twin, factor))
+}

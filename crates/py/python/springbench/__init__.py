@@ -66,12 +66,14 @@ def advise(
     reference_window: Optional[float] = None,
     jobs: Optional[int] = None,
 ) -> Dict[str, Any]:
-    """Which method for this scene? Runs every method at the iteration budgets
-    1, 2, 5, 10, 20, 50, 100 (the sweep ``springbench advise`` runs) on ``scene`` (a
-    builder spec such as ``"cloth:nx=15,ny=15"``) at time step ``dt`` (s) and stiffness
-    ``stiffness`` (N/m), and returns ``{"question", "grid", "advice"}``: for each accuracy
-    measure, the methods that reach ``accuracy`` (m) cheapest per simulated second first,
-    and the methods that fail and why (schema: docs/advise.md)."""
+    """Which method for this scene? Climbs every method up the iteration budgets
+    1, 2, 5, 10, 20, 50, 100 (as ``springbench advise`` does: a method stops where more
+    iterations cannot change its answer) on ``scene`` (a builder spec such as
+    ``"cloth:nx=15,ny=15"``) at time step ``dt`` (s) and stiffness ``stiffness`` (N/m),
+    and returns ``{"question", "grid", "ladder", "advice"}``: the grid of the rungs run
+    (``springbench.sweep`` with its fields gives the same rows), each method's climb, and
+    for each accuracy measure the methods that reach ``accuracy`` (m) cheapest per
+    simulated second first, and the methods that fail and why (schema: docs/advise.md)."""
     import json
 
     return json.loads(_advise(scene, dt, stiffness, accuracy, reference_window, jobs))

@@ -513,6 +513,7 @@ def sweep(
     client: Optional[Any] = None,
     scenes: Optional[Sequence[str]] = None,
     max_work: Optional[float] = None,
+    reference_agreement: Optional[float] = None,
 ) -> List[Dict[str, Any]]:
     """Runs a sweep like `springbench sweep` (arguments left None take the study's
     values; GIL released) and returns one dict per row with sweep.csv's column names,
@@ -534,7 +535,10 @@ def sweep(
     then end with a `custom` key, True on theirs and False on the others (a sweep of
     registry methods only has exactly sweep.csv's columns). Their steps take the GIL, so
     they run one at a time while the registry's run in parallel; rows keep grid order.
-    Raises MethodError as `run` does; Python methods cannot go to a Dask `client`."""
+    Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
+    `reference_agreement` (m) ends the reference window where the reference and a looser
+    twin of it differ by more than that (where it stops being trustworthy; None: the
+    whole window), as `sweep --reference-agreement`."""
 
 def stability_map(
     methods: Optional[Sequence[_Method]] = None,

@@ -180,12 +180,10 @@ fn the_climb_gives_the_full_ladders_answer_on_the_rope() {
         // Each climbed row is the full sweep's row of that cell (wall times aside).
         for r in rows {
             let twin = full.iter().find(|f| f.method == r.method && f.iterations == r.iterations).unwrap();
-            assert_eq!((r.static_bias_max_m, r.error_max_m, r.trajectory_error_max_m, r.outcome), (
-                twin.static_bias_max_m,
-                twin.error_max_m,
-                twin.trajectory_error_max_m,
-                twin.outcome
-            ));
+            assert_eq!(
+                (r.static_bias_max_m, r.error_max_m, r.trajectory_error_max_m, r.outcome),
+                (twin.static_bias_max_m, twin.error_max_m, twin.trajectory_error_max_m, twin.outcome)
+            );
         }
     }
     assert!(climbed.climbs.iter().any(|c| c.stop != Stop::Top), "{:?}", climbed.climbs);

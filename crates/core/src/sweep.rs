@@ -1366,7 +1366,12 @@ pub fn run_cell_with(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) ->
 
 /// [`run_cell_with`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
 /// (a local plan times its short rows afterwards instead, in [`retime_short_rows`]).
-pub(crate) fn run_cell_timed(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet, repeat: bool) -> Result<SweepRow, Error> {
+pub(crate) fn run_cell_timed(
+    ctx: &PreparedContext,
+    cell: &Cell,
+    methods: &MethodSet,
+    repeat: bool,
+) -> Result<SweepRow, Error> {
     match &ctx.0 {
         Prepared::Planar(c) => row(c, cell, methods, repeat),
         Prepared::Spatial(c) => row(c, cell, methods, repeat),
@@ -1415,11 +1420,10 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let modal = ctx.mode1.as_ref().map(|(m, _)| (m, &ctx.exact[..]));
     let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
     let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
-    let (r, q) =
-        run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| {
-            compare.sample(k, x);
-            true
-        })?;
+    let (r, q) = run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| {
+        compare.sample(k, x);
+        true
+    })?;
     // A run at rest before the end of the reference window keeps stepping, for the
     // trajectory error only: holding its last state would compare a frozen shape with a
     // reference that may still move, and its own leftover motion is part of its error.

@@ -235,7 +235,9 @@ pub fn main(args: Args) -> Result<(), Failure> {
     // The whole ladder: its estimate (an upper bound: the climb stops early) and --budget.
     let mut ladder = parse_sweep(&sweep_arguments(&args, &q, &out, None))?;
     ladder.budget = args.budget;
-    eprintln!("springbench: advise: estimate of the whole ladder (each method stops climbing where more iterations cannot change its answer):");
+    eprintln!(
+        "springbench: advise: estimate of the whole ladder (each method stops climbing where more iterations cannot change its answer):"
+    );
     let job = super::sweep::prepare(&ladder, "advise", true)?;
     let climbing = Instant::now();
     let done = AtomicUsize::new(0);

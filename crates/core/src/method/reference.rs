@@ -551,7 +551,11 @@ pub fn error_estimate<const D: usize>(
 /// doubled (`accuracy` × 2: a fourth-order error ≈ 16×). The scheme is pinned to the one
 /// in effect. Where the two differ by d, the reference's own error is ≈ d/(factor − 1):
 /// what `sweep`'s `reference_agreement` ends the trusted window with (docs/accuracy.md).
-pub fn looser_twin<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions) -> Result<(MethodOptions, f64), Error> {
+pub fn looser_twin<const D: usize>(
+    scene: &Scene<D>,
+    dt: f64,
+    options: &MethodOptions,
+) -> Result<(MethodOptions, f64), Error> {
     let (config, scheme) = configure(scene, dt, options)?;
     let mut twin = options.clone();
     let factor = match scheme {

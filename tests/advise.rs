@@ -85,4 +85,3 @@ fn estimate_steps_follow_the_plan() {
     // The probe is cheap beside what it estimates.
     assert!(e.probe_s < 0.05 * e.cpu_s().max(1.0), "probe {} s for {} s", e.probe_s, e.cpu_s());
 }
-

@@ -2,15 +2,24 @@
 //! its preset's iteration counts, from the exact equilibrium, tolerance 1e-14 m, at most
 //! 100 000 applications), with [`springbench::fixed_point::solve`]:
 //!
-//!     cargo run --release --example fixed_points -- [SPEC] [K] [DT] [study|extended] [PLAIN_BUDGET] [METHOD...]
+//!     cargo run --release --example fixed_points -- [SPEC] [K] [DT] [study|extended|advise] [PLAIN_BUDGET] [METHOD...]
 //!
-//! defaults `cloth:nx=30,ny=30 1e4 0.016666666666666666 extended 5e7` (PLAIN_BUDGET `inf`
+//! defaults `cloth:nx=30,ny=30 1e4 0.016666666666666666 advise 5e7` (PLAIN_BUDGET `inf`
 //! keeps plain iteration throughout, `0` switches to Anderson as soon as the rate is measured).
 use std::time::Instant;
 
 use springbench::fixed_point::{FixedPointOptions, solve};
 use springbench::sweep::SweepGrid;
 use springbench::{AnyScene, Limits, MethodOptions, Scene, build_integrator, equilibrium, set_iterations};
+
+/// This thread's CPU time (s) from /proc/thread-self/schedstat (ns on the CPU), so the table
+/// is not inflated by other processes on a shared machine; NaN where it is unavailable.
+fn cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
 
 fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: f64, only: &[String]) {
     let t = Instant::now();
@@ -21,12 +30,15 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
         scene.springs().len(),
         t.elapsed().as_secs_f64()
     );
-    let options = FixedPointOptions { plain_budget: budget, ..Default::default() };
+    // FIXED_POINT_WINDOW overrides the Anderson window m (for measuring its effect).
+    let window =
+        std::env::var("FIXED_POINT_WINDOW").ok().map_or(FixedPointOptions::default().window, |w| w.parse().unwrap());
+    let options = FixedPointOptions { plain_budget: budget, window, ..Default::default() };
     let size = (scene.len() + scene.springs().len()) as f64;
-    let mut total = 0.0;
+    let (mut total, mut total_cpu) = (0.0, 0.0);
     println!(
-        "{:28} {:>8} {:>8} {:>7} {:>7} {:>9} {:>10} {:>14} {:>9} {:>22}",
-        "method", "wall_s", "status", "apps", "plain", "restarts", "rho", "cost", "residual", "bias_m"
+        "{:28} {:>8} {:>8} {:>8} {:>7} {:>7} {:>9} {:>10} {:>14} {:>9} {:>22}",
+        "method", "wall_s", "cpu_s", "status", "apps", "plain", "restarts", "rho", "cost", "residual", "bias_m"
     );
     for m in &grid.methods {
         if !only.is_empty() && !only.contains(m) {
@@ -41,14 +53,15 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
                 set_iterations(m, n, &mut o).unwrap();
             }
             let mut it = build_integrator(m, scene, dt, &o).unwrap();
-            let t = Instant::now();
+            let (t, c) = (Instant::now(), cpu_s());
             let r = solve(scene, it.as_mut(), &exact, &options).unwrap();
-            let s = t.elapsed().as_secs_f64();
+            let (s, cpu) = (t.elapsed().as_secs_f64(), cpu_s() - c);
             total += s;
+            total_cpu += cpu;
             let label = format!("{m} {}", n.map_or(String::new(), |n| n.to_string()));
             let bias = springbench::metrics::shape_error(&r.positions, &exact).0;
             println!(
-                "{label:28} {s:8.3} {:>8} {:7} {:7} {:9} {:>10} {:14.4e} {:9.2e} {:>22}",
+                "{label:28} {s:8.3} {cpu:8.3} {:>8} {:7} {:7} {:9} {:>10} {:14.4e} {:9.2e} {:>22}",
                 r.status.label(),
                 r.applications,
                 r.plain_applications,
@@ -60,7 +73,7 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
             );
         }
     }
-    println!("total {total:.3} s");
+    println!("total {total:.3} s wall, {total_cpu:.3} s CPU");
 }
 
 fn main() {
@@ -68,9 +81,19 @@ fn main() {
     let spec = args.first().map_or("cloth:nx=30,ny=30", String::as_str);
     let k: f64 = args.get(1).map_or(1e4, |a| a.parse().unwrap());
     let dt: f64 = args.get(2).map_or(1.0 / 60.0, |a| a.parse().unwrap());
-    let grid = match args.get(3).map_or("extended", String::as_str) {
+    let grid = match args.get(3).map_or("advise", String::as_str) {
         "study" => SweepGrid::default(),
-        _ => SweepGrid::extended(),
+        "extended" => SweepGrid::extended(),
+        // `springbench advise`'s methods, every iterative one at its ladder.
+        _ => {
+            let q = springbench::advise::Question {
+                scene: spec.to_string(),
+                dt,
+                stiffness: k,
+                accuracy: springbench::advise::DEFAULT_ACCURACY,
+            };
+            springbench::advise::grid(&q, None)
+        }
     };
     let budget: f64 = args.get(4).map_or(springbench::fixed_point::PLAIN_BUDGET, |a| a.parse().unwrap());
     let only: Vec<String> = args.iter().skip(5).cloned().collect();

@@ -6,10 +6,10 @@
 mod common;
 use common::*;
 use springbench::fixed_point::{FixedPointOptions, FixedPointStatus, solve};
-use springbench::{Rope, Scene, equilibrium};
+use springbench::{AnyScene, Limits, Rope, Scene, equilibrium};
 
 const PLAIN: FixedPointOptions =
-    FixedPointOptions { tolerance: 1e-14, max_applications: 200_000, window: 8, plain_budget: f64::INFINITY };
+    FixedPointOptions { tolerance: 1e-14, max_applications: 200_000, window: 32, plain_budget: f64::INFINITY };
 const ANDERSON: FixedPointOptions = FixedPointOptions { plain_budget: 0.0, ..PLAIN };
 
 fn rope(k: f64) -> Scene<2> {
@@ -130,5 +130,37 @@ fn bad_options_are_refused_naming_the_field() {
         let mut it = integrator("pbd", &scene, 0.01, &iterations(1, &[]));
         let e = solve(&scene, it.as_mut(), &exact, &o).unwrap_err();
         assert!(e.to_string().contains(field), "{e}");
+    }
+}
+
+#[test]
+fn anderson_matches_plain_iteration_on_a_small_cloth_in_fewer_applications() {
+    // A 3-D scene with shear and bend springs (the cloth of issue 19, small enough for plain
+    // iteration): the accelerated solve (window 32, updated QR) lands on the plain
+    // iteration's fixed point, within the plain stopping bound tol·ρ/(1 − ρ), and needs
+    // fewer applications. A broken least-squares update fails the distance or the count.
+    let AnyScene::Spatial(scene) =
+        springbench::spec::build_spec("cloth:nx=6,ny=6", Some(1e4), &Limits::default()).unwrap()
+    else {
+        panic!("the cloth is 3-D")
+    };
+    let exact = equilibrium(&scene).unwrap().positions;
+    for (method, n) in [("fast-mass-spring", 1), ("fast-mass-spring", 10), ("pbd", 5), ("admm-pd", 2)] {
+        let run = |o: &FixedPointOptions| {
+            let mut it = integrator(method, &scene, 1.0 / 60.0, &iterations(n, &[]));
+            solve(&scene, it.as_mut(), &exact, o).unwrap()
+        };
+        let (p, a) = (run(&PLAIN), run(&ANDERSON));
+        assert_eq!(p.status, FixedPointStatus::Plain, "{method} {n}: {p:?}");
+        assert_eq!(a.status, FixedPointStatus::Anderson, "{method} {n}: {a:?}");
+        let rho = p.contraction.unwrap_or(0.0);
+        let bound = 4.0 * 1e-14 / (1.0 - rho).max(1e-6) + 1e-13;
+        let d = max_distance(&p.positions, &a.positions);
+        eprintln!(
+            "cloth 6x6 {method} {n}: plain {} applications (ρ̂ {rho:.5}), anderson {} ({} restarts), {d:.1e} m apart (bound {bound:.1e})",
+            p.applications, a.applications, a.restarts
+        );
+        assert!(d <= bound, "{method} {n}: {d} m apart, bound {bound}");
+        assert!(a.applications < p.applications, "{method} {n}: {} vs {}", a.applications, p.applications);
     }
 }

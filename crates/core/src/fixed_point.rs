@@ -88,7 +88,7 @@ pub struct FixedPointOptions {
     pub tolerance: f64,
     /// Applications of the step at most, over all phases (default 100 000, the sweep's).
     pub max_applications: usize,
-    /// Anderson window m: differences kept (default 8).
+    /// Anderson window m: differences kept (default 32).
     pub window: usize,
     /// Predicted cost, in element visits (applications × the step's reported iterations ×
     /// (nodes + springs)), up to which plain iteration is kept (default [`PLAIN_BUDGET`]);
@@ -99,7 +99,7 @@ pub struct FixedPointOptions {
 
 impl Default for FixedPointOptions {
     fn default() -> Self {
-        Self { tolerance: 1e-14, max_applications: 100_000, window: 8, plain_budget: PLAIN_BUDGET }
+        Self { tolerance: 1e-14, max_applications: 100_000, window: 32, plain_budget: PLAIN_BUDGET }
     }
 }
 
@@ -417,23 +417,29 @@ fn unpack<const D: usize>(scene: &Scene<D>, q: &[f64], x: &mut [Vector<D>]) {
     }
 }
 
-/// The Anderson history and its least-squares problem, all allocated once: rings of the
-/// last m differences Δf, Δg, a thin QR (Q: m × n, R: m × m) rebuilt each iteration by
-/// modified Gram–Schmidt, newest column first, and γ.
+/// The Anderson history and its least-squares problem, all allocated once: the last m
+/// differences ΔF as a thin QR factorisation (Q: m orthonormal columns of length n, R: m × m
+/// upper triangular), oldest column first, **updated, not rebuilt** (Walker & Ni 2011 §4):
+/// a new column is orthogonalised against Q (classical Gram–Schmidt, applied twice so Q
+/// stays orthonormal to round-off), and the oldest is removed by Givens rotations that
+/// restore R's triangle, applied to Q's columns too — O(m·n) per iteration instead of a
+/// rebuild's O(m²·n), which makes a long window (m = 32) affordable on large scenes. ΔG is
+/// a ring of the same columns; γ solves R γ = Qᵀ f.
 struct LeastSquares {
     window: usize,
     len: usize,
-    df: Vec<f64>,
+    /// ΔG's columns, ring: logical column j at physical (start + j) % window.
     dg: Vec<f64>,
+    start: usize,
     f_last: Vec<f64>,
     g_last: Vec<f64>,
     has_last: bool,
     columns: usize,
-    newest: usize,
     q: Vec<f64>,
+    /// R, row-major: r[i * window + j] = Rᵢⱼ.
     r: Vec<f64>,
     c: Vec<f64>,
-    order: Vec<usize>,
+    v: Vec<f64>,
 }
 
 impl LeastSquares {
@@ -441,23 +447,57 @@ impl LeastSquares {
         Self {
             window,
             len,
-            df: vec![0.0; window * len],
             dg: vec![0.0; window * len],
+            start: 0,
             f_last: vec![0.0; len],
             g_last: vec![0.0; len],
             has_last: false,
             columns: 0,
-            newest: 0,
             q: vec![0.0; window * len],
             r: vec![0.0; window * window],
             c: vec![0.0; window],
-            order: vec![0; window],
+            v: vec![0.0; len],
         }
     }
 
     fn clear(&mut self) {
         self.has_last = false;
         self.columns = 0;
+        self.start = 0;
+    }
+
+    /// Removes the oldest column: R without its first column is upper Hessenberg; the
+    /// Givens rotation of rows (j, j+1) that zeroes its entry (j+1, j) is applied to R's
+    /// rows and to Q's columns j, j+1, so Q R is still ΔF (without that column).
+    fn drop_oldest(&mut self) {
+        let (m, len, c) = (self.window, self.len, self.columns);
+        for j in 1..c {
+            for i in 0..=j {
+                self.r[i * m + j - 1] = self.r[i * m + j];
+            }
+        }
+        for j in 0..c.saturating_sub(1) {
+            let (a, b) = (self.r[j * m + j], self.r[(j + 1) * m + j]);
+            let h = a.hypot(b);
+            if h == 0.0 {
+                continue;
+            }
+            let (cs, sn) = (a / h, b / h);
+            for k in j..c - 1 {
+                let (x, y) = (self.r[j * m + k], self.r[(j + 1) * m + k]);
+                self.r[j * m + k] = cs * x + sn * y;
+                self.r[(j + 1) * m + k] = cs * y - sn * x;
+            }
+            self.r[(j + 1) * m + j] = 0.0;
+            let (head, tail) = self.q.split_at_mut((j + 1) * len);
+            for (x, y) in head[j * len..].iter_mut().zip(&mut tail[..len]) {
+                let (a, b) = (*x, *y);
+                *x = cs * a + sn * b;
+                *y = cs * b - sn * a;
+            }
+        }
+        self.start = (self.start + 1) % m;
+        self.columns = c - 1;
     }
 
     /// Records (g, f) and writes xₖ₊₁ = g − ΔG γ into `x`; returns false (x = g) without
@@ -465,50 +505,59 @@ impl LeastSquares {
     fn candidate(&mut self, g: &[f64], f: &[f64], x: &mut [f64]) -> bool {
         let (len, m) = (self.len, self.window);
         if self.has_last {
-            self.newest = if self.columns == 0 { 0 } else { (self.newest + 1) % m };
-            let c = self.newest * len;
             for i in 0..len {
-                self.df[c + i] = f[i] - self.f_last[i];
-                self.dg[c + i] = g[i] - self.g_last[i];
+                self.v[i] = f[i] - self.f_last[i];
             }
-            self.columns = (self.columns + 1).min(m);
+            let norm0 = self.v.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm0.is_finite() && norm0 > 0.0 {
+                if self.columns == m {
+                    self.drop_oldest();
+                }
+                let j = self.columns;
+                let slot = (self.start + j) % m;
+                for (d, (a, b)) in self.dg[slot * len..(slot + 1) * len].iter_mut().zip(g.iter().zip(&self.g_last)) {
+                    *d = a - b;
+                }
+                for i in 0..j {
+                    self.r[i * m + j] = 0.0;
+                }
+                // Classical Gram–Schmidt, twice ("twice is enough", Giraud et al. 2005).
+                for _ in 0..2 {
+                    for i in 0..j {
+                        let qi = &self.q[i * len..(i + 1) * len];
+                        let h: f64 = qi.iter().zip(&self.v).map(|(a, b)| a * b).sum();
+                        self.r[i * m + j] += h;
+                        for (b, a) in self.v.iter_mut().zip(qi) {
+                            *b -= h * a;
+                        }
+                    }
+                }
+                let rjj = self.v.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if rjj.is_finite() && rjj > 0.0 {
+                    self.r[j * m + j] = rjj;
+                    for (qv, v) in self.q[j * len..(j + 1) * len].iter_mut().zip(&self.v) {
+                        *qv = v / rjj;
+                    }
+                    self.columns = j + 1;
+                    // Condition control: while the newest column is nearly dependent on the
+                    // older ones, drop the oldest (its diagonal only grows as they go).
+                    while self.columns > 1
+                        && self.r[(self.columns - 1) * m + self.columns - 1] <= DROP_TOLERANCE * norm0
+                    {
+                        self.drop_oldest();
+                    }
+                } else {
+                    // Exactly dependent (or broken): the history restarts with this pair.
+                    self.columns = 0;
+                    self.start = 0;
+                }
+            }
         }
         self.f_last.copy_from_slice(f);
         self.g_last.copy_from_slice(g);
         self.has_last = true;
         x.copy_from_slice(g);
-        // Thin QR of ΔF, newest column first; stop at the first nearly dependent column.
-        let mut used = 0;
-        for j in 0..self.columns {
-            let col = (self.newest + m - j) % m;
-            self.order[j] = col;
-            let qj = &mut self.q[j * len..(j + 1) * len];
-            qj.copy_from_slice(&self.df[col * len..(col + 1) * len]);
-            let norm0 = qj.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if !(norm0.is_finite() && norm0 > 0.0) {
-                break;
-            }
-            for i in 0..j {
-                let qi = &self.q[i * len..(i + 1) * len];
-                let qj = &self.q[j * len..(j + 1) * len];
-                let rij: f64 = qi.iter().zip(qj).map(|(a, b)| a * b).sum();
-                self.r[i * m + j] = rij;
-                let (head, tail) = self.q.split_at_mut(j * len);
-                for (b, a) in tail[..len].iter_mut().zip(&head[i * len..(i + 1) * len]) {
-                    *b -= rij * a;
-                }
-            }
-            let qj = &mut self.q[j * len..(j + 1) * len];
-            let rjj = qj.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if rjj.is_nan() || rjj <= DROP_TOLERANCE * norm0 {
-                break;
-            }
-            self.r[j * m + j] = rjj;
-            for v in qj.iter_mut() {
-                *v /= rjj;
-            }
-            used = j + 1;
-        }
+        let used = self.columns;
         if used == 0 {
             return false;
         }
@@ -527,11 +576,90 @@ impl LeastSquares {
             return false;
         }
         for j in 0..used {
-            let (gamma, col) = (self.c[j], self.order[j]);
+            let (gamma, col) = (self.c[j], (self.start + j) % m);
             for (xi, d) in x.iter_mut().zip(&self.dg[col * len..(col + 1) * len]) {
                 *xi -= gamma * d;
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LeastSquares;
+
+    /// A deterministic pseudo-random number in [-1, 1) (no dependency for a unit test).
+    fn noise(state: &mut u64) -> f64 {
+        *state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    #[test]
+    fn the_updated_qr_is_the_factorisation_of_the_last_window_differences() {
+        // Feed more pairs than the window holds (so the oldest columns are dropped by the
+        // Givens update many times), then check against the differences computed here:
+        // Q orthonormal, Q R = ΔF column by column, ΔG the last differences of g, and the
+        // candidate the least-squares one (its residual f − ΔF γ orthogonal to ΔF).
+        let (m, n) = (5, 40);
+        let mut ls = LeastSquares::new(m, n);
+        let mut seed = 7u64;
+        let mut fs: Vec<Vec<f64>> = Vec::new();
+        let mut gs: Vec<Vec<f64>> = Vec::new();
+        let mut x = vec![0.0; n];
+        for _ in 0..17 {
+            let f: Vec<f64> = (0..n).map(|_| noise(&mut seed)).collect();
+            let g: Vec<f64> = (0..n).map(|_| noise(&mut seed)).collect();
+            ls.candidate(&g, &f, &mut x);
+            fs.push(f);
+            gs.push(g);
+        }
+        assert_eq!(ls.columns, m);
+        let k = fs.len();
+        let (f, g) = (&fs[k - 1], &gs[k - 1]);
+        for j in 0..m {
+            // Logical column j: the difference between pairs k − m − 1 + j and k − m + j.
+            let (a, b) = (k - m - 1 + j, k - m + j);
+            let qj = &ls.q[j * n..(j + 1) * n];
+            for i in 0..m {
+                let qi = &ls.q[i * n..(i + 1) * n];
+                let dot: f64 = qi.iter().zip(qj).map(|(u, v)| u * v).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((dot - want).abs() < 1e-12, "QᵀQ[{i}][{j}] = {dot}");
+            }
+            for t in 0..n {
+                let qr: f64 = (0..=j).map(|i| ls.q[i * n + t] * ls.r[i * m + j]).sum();
+                let df = fs[b][t] - fs[a][t];
+                assert!((qr - df).abs() < 1e-12, "(QR − ΔF)[{t}][{j}] = {}", qr - df);
+                let slot = (ls.start + j) % m;
+                assert_eq!(ls.dg[slot * n + t], gs[b][t] - gs[a][t]);
+            }
+        }
+        // x = g − ΔG γ: recover γ from ΔG's first coordinates would need a solve; instead
+        // check the least-squares optimality f − ΔF γ ⟂ ΔF, with γ from R γ = Qᵀ f.
+        let mut gamma = vec![0.0; m];
+        for j in (0..m).rev() {
+            let mut v: f64 = ls.q[j * n..(j + 1) * n].iter().zip(f).map(|(a, b)| a * b).sum();
+            for i in j + 1..m {
+                v -= ls.r[j * m + i] * gamma[i];
+            }
+            gamma[j] = v / ls.r[j * m + j];
+        }
+        let mut res = f.clone();
+        for j in 0..m {
+            let (a, b) = (k - m - 1 + j, k - m + j);
+            for t in 0..n {
+                res[t] -= gamma[j] * (fs[b][t] - fs[a][t]);
+            }
+        }
+        for j in 0..m {
+            let (a, b) = (k - m - 1 + j, k - m + j);
+            let dot: f64 = (0..n).map(|t| res[t] * (fs[b][t] - fs[a][t])).sum();
+            assert!(dot.abs() < 1e-10, "residual not orthogonal to column {j}: {dot}");
+        }
+        for t in 0..n {
+            let want = g[t] - (0..m).map(|j| gamma[j] * (gs[k - m + j][t] - gs[k - m - 1 + j][t])).sum::<f64>();
+            assert!((x[t] - want).abs() < 1e-10, "x[{t}] = {} want {want}", x[t]);
+        }
     }
 }

@@ -16,7 +16,8 @@
 //! "type-II" form of Fang & Saad): with fₖ = Φ(xₖ) − xₖ, gₖ = Φ(xₖ) and the last mₖ ≤ m
 //! differences ΔFₖ = [Δf_{k−mₖ} … Δf_{k−1}], ΔGₖ likewise,
 //!
-//!   γₖ = argmin_γ ‖fₖ − ΔFₖ γ‖₂ (solved by a QR factorisation of ΔFₖ, §4 of the paper),
+//!   γₖ = argmin_γ ‖fₖ − ΔFₖ γ‖₂ (solved by a QR factorisation of ΔFₖ, §4 of the paper,
+//!   updated each iteration rather than rebuilt, so a long window m = 32 costs O(m·n)),
 //!   xₖ₊₁ = gₖ − ΔGₖ γₖ.
 //!
 //! Why Anderson and not Newton–Krylov: Φ is a black box (any registered or custom method,
@@ -44,12 +45,12 @@
 //! dependent on the newer ones (the diagonal of R below [`DROP_TOLERANCE`] × the column's
 //! norm, Walker & Ni §4's condition control); the history restarts (cleared, next iterate
 //! the plain image of the best iterate so far) when ‖fₖ‖₂ grows beyond [`GROWTH`] × the
-//! best, when no new best has been seen for [`STAGNATION`] × m applications, or when an
+//! best, when no new best has been seen for [`STAGNATION`] × [`PATIENCE_UNIT`] applications, or when an
 //! extrapolated point fails the checked step; after [`MAX_RESTARTS`] restarts in a row
 //! without a new best the solver falls back to plain iteration from the best iterate,
 //! resumes Anderson once plain iteration has halved that residual (past a non-monotone
 //! stretch, e.g. the shape passing a fold), and stops, not converged, after
-//! [`FALLBACK_PATIENCE`] × m plain applications without a new best. A failed step at a plain image is
+//! [`FALLBACK_PATIENCE`] × [`PATIENCE_UNIT`] plain applications without a new best. A failed step at a plain image is
 //! a divergence. Everything is allocated once, before the first application.
 
 use serde::{Deserialize, Serialize};
@@ -64,12 +65,16 @@ use crate::scene::{Scene, State, Vector};
 pub const WARM_UP: usize = 16;
 /// A restart when ‖f‖₂ exceeds this many times the best so far.
 pub const GROWTH: f64 = 10.0;
-/// A restart after this many × m applications without a new best ‖f‖₂.
+/// The unit of the patience counts below (applications): the window they were tuned with.
+/// Not m itself: a longer window converges faster but must not make a stalled solve (a
+/// step whose round-off floor is above the tolerance) wait proportionally longer.
+pub const PATIENCE_UNIT: usize = 8;
+/// A restart after this many × [`PATIENCE_UNIT`] applications without a new best ‖f‖₂.
 pub const STAGNATION: usize = 4;
 /// Stagnation restarts in a row without a new best before the fallback to plain iteration.
 pub const MAX_RESTARTS: usize = 4;
-/// The plain fallback stops (not converged) after this many × m applications without a
-/// new best ‖f‖₂.
+/// The plain fallback stops (not converged) after this many × [`PATIENCE_UNIT`]
+/// applications without a new best ‖f‖₂.
 pub const FALLBACK_PATIENCE: usize = 100;
 /// A difference column whose orthogonal part is below this fraction of its norm is
 /// (with every older one) left out of the least-squares problem.
@@ -370,7 +375,7 @@ fn anderson<const D: usize>(
             since_best += 1;
         }
         if plain_fallback {
-            if since_best > FALLBACK_PATIENCE * m {
+            if since_best > FALLBACK_PATIENCE * PATIENCE_UNIT {
                 // The plain iteration no longer improves on the best iterate: it is not
                 // converging (it hovers or cycles near the fixed point).
                 break;
@@ -378,7 +383,7 @@ fn anderson<const D: usize>(
             x.copy_from_slice(&g);
             continue;
         }
-        if since_best > STAGNATION * m {
+        if since_best > STAGNATION * PATIENCE_UNIT {
             out.restarts += 1;
             restarts_since_best += 1;
             plain_fallback = restarts_since_best >= MAX_RESTARTS;

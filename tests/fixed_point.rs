@@ -38,8 +38,12 @@ fn implicit_methods_converge_to_the_exact_equilibrium_from_the_straight_start() 
                     fp.status.label(),
                     fp.applications
                 );
-                // The residual 1e-14 m of a contraction with rate ≤ ~0.99 leaves ≤ ~1e-12 m.
-                assert!(d <= 1e-11, "{method} k {k} dt {dt}: {d} m from the exact equilibrium");
+                // Newton stops at a force imbalance of 1e-9 N (its default tolerance), so every
+                // shape within 1e-9 N of balance is a fixed point of the step: a band of width
+                // ~1e-9 N / (m·ω₁²) ≈ 5e-11 m at k = 1e3 (ω₁ = 14.5 rad/s). Which point of it
+                // the solve lands on depends on its path (Anderson m = 32 reaches 3.7e-11 m at
+                // dt = 0.01; m = 8 happened to land closer), so the bound is the band's, 1e-10 m.
+                assert!(d <= 1e-10, "{method} k {k} dt {dt}: {d} m from the exact equilibrium");
             }
         }
     }

@@ -6,9 +6,17 @@ The cloth (springbench_core::builders::Cloth): nx x ny nodes, node (i, j) at
 (i/(nx-1), 0, j/(ny-1)) m, index j*nx + i, total mass 1 kg shared equally, structural
 springs between grid neighbours and shear springs on both diagonals of every cell, all
 of stiffness k and rest length their initial length, the four corners pinned, gravity
-9.81 m/s^2 along -y, starting at rest. CI runs an 8 x 8 cloth (the 30 x 30 numbers are in
-docs/reference.md, from scripts/reference_agreement.py).
+9.81 m/s^2 along -y, starting at rest. CI runs an 8 x 8 cloth over 1 s. The 30 x 30 cloth
+at k = 1e4 over the first second (issue 19, item 1) is opt-in, as it takes minutes of CPU:
+
+    SPRINGBENCH_REFERENCE_30=1 python -m pytest -s tests/python/test_reference_scaling.py -k thirty
+
+(SPRINGBENCH_REFERENCE_SECONDS=2 extends it past the first second, to see where the chaotic
+growth of differences takes over; its numbers are in docs/reference.md).
 """
+
+import os
+import time
 
 import numpy as np
 import pytest
@@ -50,11 +58,11 @@ def solve(nx, ny, k, times, rtol=1e-12, atol=1e-14):
     def rhs(_t, y):
         x, v = y[: 3 * n].reshape(n, 3), y[3 * n :].reshape(n, 3)
         d = x[i] - x[j]
-        length = np.linalg.norm(d, axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
         grad = d * (k * (length - rest) / length)[:, None]  # dE/dx_i of each spring
-        f = np.zeros((n, 3))
-        np.add.at(f, i, -grad)
-        np.add.at(f, j, grad)
+        # Each spring pushes its ends apart by -grad on i and +grad on j (bincount sums the
+        # contributions per node, as np.add.at would, in one pass per axis).
+        f = np.stack([np.bincount(j, grad[:, c], n) - np.bincount(i, grad[:, c], n) for c in range(3)], axis=1)
         a = f / m
         a[:, 1] -= G
         a[~free] = 0.0
@@ -106,3 +114,37 @@ def test_the_reference_error_falls_with_its_tolerance():
                    - expected).max()
     print(f"6x6 cloth over 0.5 s: error {loose:.2e} m at rtol 1e-6, {tight:.2e} m at rtol 1e-10")
     assert tight < loose / 100
+
+
+@pytest.mark.skipif(not os.environ.get("SPRINGBENCH_REFERENCE_30"), reason="opt-in (minutes of CPU): SPRINGBENCH_REFERENCE_30=1")
+def test_thirty_by_thirty_cloth_reference_matches_an_independent_dop853_over_the_first_second():
+    # Issue 19, item 1: the 30 x 30 cloth at k = 1e4, dt 1/60, the default reference
+    # (scheme=auto, which picks DOP853 here) against scipy at rtol = atol = 1e-12 — and
+    # scipy against itself at rtol = atol = 1e-11, which bounds the independent solution's
+    # own error far below the 1e-6 m asked for. (atol 1e-14, as on the 8 x 8, makes scipy
+    # take ~4000 steps per 1/60 s from rest, where the velocities are ~0: hours here.)
+    nx = ny = 30
+    k, dt = 1e4, 1.0 / 60.0
+    seconds = float(os.environ.get("SPRINGBENCH_REFERENCE_SECONDS", "1"))
+    steps = int(round(seconds / dt))
+    times = dt * np.arange(1, steps + 1)
+    t0 = time.process_time()
+    expected = solve(nx, ny, k, times, rtol=1e-12, atol=1e-12)
+    scipy_cpu = time.process_time() - t0
+    looser = solve(nx, ny, k, times, rtol=1e-11, atol=1e-11)
+    t0 = time.process_time()
+    ours = springbench_positions(nx, ny, k, dt, steps)
+    ours_cpu = time.process_time() - t0
+    gap = np.abs(ours - expected).max(axis=(1, 2))
+    own = np.abs(looser - expected).max(axis=(1, 2))
+    motion = np.abs(expected - expected[0]).max()
+    first = min(steps, 60)
+    marks = [s for s in (15, 30, 45, 60, 90, 120, 150, 180) if s <= steps]
+    print(f"30x30 cloth, k 1e4, dt 1/60: max |reference - scipy DOP853 (tol 1e-12)| over [0, {min(seconds, 1.0):g}] s "
+          f"= {gap[:first].max():.3e} m; scipy tol 1e-11 vs 1e-12 {own[:first].max():.1e} m; the cloth moves "
+          f"{motion:.3f} m; CPU: scipy (tol 1e-12) {scipy_cpu:.1f} s, springbench reference {ours_cpu:.1f} s")
+    print("  t (s) / gap (m) / scipy self-gap (m): "
+          + ", ".join(f"{times[s - 1]:.2f}: {gap[s - 1]:.1e} / {own[s - 1]:.1e}" for s in marks))
+    assert own[:first].max() <= 1e-7, "the independent solution must be far more accurate than the bound"
+    assert gap[:first].max() <= 1e-6
+    assert motion > 1e-2

@@ -45,10 +45,11 @@ pub const DEFAULT_LABELS: &[&str] = &[
 ];
 
 /// Newton iterations of the converged backward-Euler step the others are measured against.
-const EXACT_ITERATIONS: usize = 100;
+pub(crate) const EXACT_ITERATIONS: usize = 100;
 /// Each point's step is timed until this much time has passed (s) or [`MAX_REPEATS`] times.
-const TIMING_BUDGET_S: f64 = 1e-3;
-const MAX_REPEATS: usize = 50;
+pub(crate) const TIMING_BUDGET_S: f64 = 1e-3;
+/// See [`TIMING_BUDGET_S`].
+pub(crate) const MAX_REPEATS: usize = 50;
 
 /// Which state a study starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -123,7 +124,7 @@ pub fn ladder(max: usize) -> Vec<usize> {
     rungs
 }
 
-fn with_iterations(label: &str, n: usize) -> Result<MethodOptions, Error> {
+pub(crate) fn with_iterations(label: &str, n: usize) -> Result<MethodOptions, Error> {
     let mut options = MethodOptions::new();
     set_iterations(label, n, &mut options)?;
     if method_info(label)?.has_option("tolerance") {

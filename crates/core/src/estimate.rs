@@ -51,6 +51,15 @@ pub enum StageKind {
     Cells,
     /// The runs the charts make (dynamics traces, rest shapes).
     Charts,
+    /// Convergence studies: every label's ladder of iteration counts, one step per rung
+    /// timed repeatedly ([`probe_convergence`]).
+    Convergence,
+    /// Critical time steps by bisection (`stability --critical-dt`, [`critical_runs`]).
+    CriticalDt,
+    /// The runs an animation draws (its panels; the reference ghost is `Reference`).
+    Panels,
+    /// Rendering and encoding frames (animations).
+    Frames,
 }
 
 impl StageKind {
@@ -63,6 +72,10 @@ impl StageKind {
             StageKind::FixedPoints => "fixed points",
             StageKind::Cells => "cells",
             StageKind::Charts => "charts",
+            StageKind::Convergence => "convergence",
+            StageKind::CriticalDt => "critical dt",
+            StageKind::Panels => "panels",
+            StageKind::Frames => "frames",
         }
     }
 }
@@ -188,6 +201,19 @@ pub fn probe_method<const D: usize>(
     if let Some(n) = iterations {
         crate::method::set_iterations(method, n, &mut options)?;
     }
+    probe_method_with(scene, methods, method, &options, dt, exact)
+}
+
+/// [`probe_method`] with the method's full `options` (a `run`'s or an animation panel's).
+pub fn probe_method_with<const D: usize>(
+    scene: &Scene<D>,
+    methods: &MethodSet,
+    method: &str,
+    options: &MethodOptions,
+    dt: f64,
+    exact: Option<&[Vector<D>]>,
+) -> Result<StepProbe, Error> {
+    let options = options.clone();
     let t = Instant::now();
     let mut integrator = methods.build(method, scene, dt, &options)?;
     let build_s = t.elapsed().as_secs_f64();
@@ -389,6 +415,87 @@ pub fn probe_runs(
     Ok(())
 }
 
+/// The rung cost of a convergence study: a step of `n` iterations taking `step_s`, timed
+/// as [`crate::convergence`] times it — once for the point, then repeated until
+/// its timing budget is spent, at least 3 and at most its cap of repeats.
+pub fn convergence_rung_s(step_s: f64) -> f64 {
+    use crate::convergence::{MAX_REPEATS, TIMING_BUDGET_S};
+    let repeats = if step_s > 0.0 { (TIMING_BUDGET_S / step_s).ceil().clamp(3.0, MAX_REPEATS as f64) } else { 3.0 };
+    step_s * (1.0 + repeats)
+}
+
+/// Probes a convergence study ([`crate::convergence::convergence_study_within`]) of
+/// `labels` up to `max_iterations` at `dt` from `which` and adds it to `kind` as one job:
+/// the start state's converged backward-Euler steps (50 iterations each, 0.3 s of them
+/// for `mid-fall`) and the converged step (100 iterations), both from one timed step;
+/// each label's build and step timed at 1 and 10 iterations (tolerance 0, as the study
+/// runs them), a step of n iterations taken as the line through those two, and every
+/// rung of the ladder costed by [`convergence_rung_s`].
+pub fn probe_convergence<const D: usize>(
+    estimate: &mut Estimate,
+    kind: StageKind,
+    scene: &Scene<D>,
+    dt: f64,
+    which: crate::convergence::StartState,
+    labels: &[String],
+    max_iterations: usize,
+) -> Result<(), Error> {
+    use crate::convergence::{EXACT_ITERATIONS, StartState, ladder, with_iterations};
+    let start = Instant::now();
+    let timed = |label: &str, n: usize| -> Result<(f64, f64), Error> {
+        let t = Instant::now();
+        let mut integrator = crate::method::build_integrator(label, scene, dt, &with_iterations(label, n)?)?;
+        let build_s = t.elapsed().as_secs_f64();
+        let state = State::initial(scene);
+        let mut next = state.clone();
+        let mut times = Vec::with_capacity(PROBE_STEPS);
+        for _ in 0..PROBE_STEPS {
+            let t = Instant::now();
+            let ok = integrator.step(&state, &mut next).is_ok();
+            times.push(t.elapsed().as_secs_f64());
+            if !ok {
+                break;
+            }
+        }
+        Ok((build_s, typical(&times)))
+    };
+    let (mut seconds, mut steps) = (0.0, 0.0);
+    let (be_build, be_step) = timed("backward-euler", 10)?;
+    // Newton's step cost grows with its iterations: 10 timed, scaled to 50 and 100.
+    let per_newton = be_step / 10.0;
+    if which == StartState::MidFall {
+        let n = ((0.3 / dt).round()).max(1.0);
+        seconds += be_build + n * 50.0 * per_newton;
+        steps += n;
+    }
+    seconds += be_build + EXACT_ITERATIONS as f64 * per_newton;
+    steps += 1.0;
+    let rungs = ladder(max_iterations);
+    for label in labels {
+        let (build_1, one) = timed(label, 1)?;
+        let (_, ten) = timed(label, 10)?;
+        let per = ((ten - one) / 9.0).max(0.0);
+        for &n in &rungs {
+            let step_s = one + per * (n as f64 - 1.0);
+            seconds += build_1 + convergence_rung_s(step_s);
+            steps += 1.0;
+        }
+    }
+    estimate.add(kind, steps, seconds);
+    estimate.probe_s += start.elapsed().as_secs_f64();
+    Ok(())
+}
+
+/// The runs a bisection of the critical time step in [`lo`, `hi`] to relative precision
+/// `precision` makes at most: the two ends, then one per halving of ln(hi/lo) down to
+/// ln(1 + precision) ([`crate::stability::critical_time_step`]).
+pub fn critical_runs(lo: f64, hi: f64, precision: f64) -> f64 {
+    if !(lo > 0.0 && hi > lo && precision > 0.0) {
+        return 2.0;
+    }
+    2.0 + ((hi / lo).ln() / precision.ln_1p()).log2().ceil().max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -415,6 +522,49 @@ mod tests {
         assert_eq!(reference_runs(&[0.01], 10.0), vec![(0.01, 1000.0)]);
         assert_eq!(reference_runs(&[0.01, 0.005, 0.003], 3.0), vec![(0.01, 300.0), (0.005, 600.0), (0.003, 1000.0)]);
         assert!(reference_runs(&[0.01], 0.0).is_empty());
+    }
+
+    #[test]
+    fn a_counting_flag_counts_the_steps_of_the_runs_that_hold_it() {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicU64, Ordering};
+        let scene: Scene<2> = crate::Rope::default().build().unwrap();
+        let steps = Arc::new(AtomicU64::new(0));
+        let dt = 0.01;
+        let options = RunOptions {
+            horizon: 100.0 * dt,
+            stop_at_rest: false,
+            cancel: crate::Cancel::never().counting(steps.clone()),
+            ..RunOptions::default()
+        };
+        for _ in 0..2 {
+            let mut it = crate::build_integrator("symplectic-euler", &scene, dt, &MethodOptions::new()).unwrap();
+            let r = crate::run(&scene, it.as_mut(), None, &options).unwrap();
+            assert_eq!(r.steps, 100);
+        }
+        // Counted at each poll, every 16 steps: 6 polls (96 steps) per run of 100, summed.
+        assert_eq!(steps.load(Ordering::Relaxed), 2 * 96);
+        // Counting is not cancelling.
+        assert!(!options.cancel.is_cancelled());
+    }
+
+    #[test]
+    fn convergence_rungs_repeat_their_step_within_the_timing_budget() {
+        // 1 µs: 1e-3 / 1e-6 = 1000 repeats, capped at 50: 51 steps.
+        assert!((convergence_rung_s(1e-6) - 51e-6).abs() < 1e-15);
+        // 1 ms: the budget is one step, but at least 3 repeats: 4 steps.
+        assert!((convergence_rung_s(1e-3) - 4e-3).abs() < 1e-15);
+        // 0.3 ms: ⌈3.3⌉ = 4 repeats, 5 steps.
+        assert!((convergence_rung_s(3e-4) - 15e-4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_bisection_halves_the_log_range_to_its_precision() {
+        // [1e-3, 10]: ln(1e4) = 9.21; / ln(1.001) = 9215 → 14 halvings (2^14 = 16384), + 2 ends.
+        assert_eq!(critical_runs(1e-3, 10.0, 1e-3), 16.0);
+        // Already within the precision: the two ends only.
+        assert_eq!(critical_runs(1.0, 1.0005, 1e-3), 2.0);
+        assert_eq!(critical_runs(1.0, 0.5, 1e-3), 2.0);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! Integrators only step; metrics read the recorded [`RunResult`].
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -63,18 +63,37 @@ pub const CANCEL_POLL_STEPS: usize = 16;
 /// solver) and set from another thread to stop it with [`Error::Cancelled`]. Python's
 /// bindings set it on Ctrl-C; the core knows nothing about signals. Two flags always
 /// compare equal: whether a call may be cancelled is not part of what it computes.
+///
+/// It may also carry a step counter ([`Cancel::counting`]): every run holding it adds its
+/// steps as it polls, so a caller (the CLI's progress line) can show that a long call — a
+/// sweep context's reference trajectory — is moving. Core only counts; it never prints.
 #[derive(Clone, Default)]
-pub struct Cancel(Option<Arc<AtomicBool>>);
+pub struct Cancel(Option<Arc<AtomicBool>>, Option<Arc<AtomicU64>>);
 
 impl Cancel {
     /// A flag that may be set ([`Cancel::cancel`]).
     pub fn new() -> Self {
-        Self(Some(Arc::new(AtomicBool::new(false))))
+        Self(Some(Arc::new(AtomicBool::new(false))), None)
     }
 
     /// A flag that is never set (the default).
     pub fn never() -> Self {
-        Self(None)
+        Self(None, None)
+    }
+
+    /// This flag, also counting into `steps` the steps of the runs that hold it (added
+    /// every [`CANCEL_POLL_STEPS`] steps, when the run polls; read it with
+    /// `steps.load(Relaxed)`).
+    pub fn counting(self, steps: Arc<AtomicU64>) -> Self {
+        Self(self.0, Some(steps))
+    }
+
+    /// Adds `steps` run steps to the counter, if any (one relaxed add).
+    #[inline]
+    pub fn advance(&self, steps: usize) {
+        if let Some(c) = &self.1 {
+            c.fetch_add(steps as u64, Ordering::Relaxed);
+        }
     }
 
     /// Asks every call holding a clone of this flag to stop.
@@ -953,6 +972,7 @@ fn run_inner<const D: usize>(
     for step in 1..=max_steps {
         if step % CANCEL_POLL_STEPS == 0 {
             options.cancel.check("run")?;
+            options.cancel.advance(CANCEL_POLL_STEPS);
         }
         let t = step as f64 * dt;
         let (report, energies) = match check.step(scene, integrator, &current, &mut next) {

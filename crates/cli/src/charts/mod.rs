@@ -485,6 +485,83 @@ pub fn render_all(
         .collect()
 }
 
+/// Adds to `e` what [`render_all`] will run for `rows`, probed on this machine
+/// ([`springbench_core::estimate`]): per scene, the dynamics traces (the reference, unless
+/// `options.reference` is off, and every re-run method at the dynamics step and stiffness
+/// for the dynamics seconds) and the rest shapes (the same methods' static fixed points at
+/// every stiffness of the rows) as `charts`; the convergence studies (mid-fall, every
+/// default label up to 300 iterations, per stiffness and time step) as `convergence`.
+pub fn estimate(
+    rows: &[SweepRow],
+    options: &ChartOptions,
+    e: &mut springbench_core::estimate::Estimate,
+) -> Result<(), Failure> {
+    use springbench_core::convergence::{DEFAULT_LABELS, StartState};
+    use springbench_core::estimate::{PlannedRun, StageKind, probe_convergence, probe_runs};
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let style = Style::new(rows);
+    let registry = springbench_core::MethodSet::registry();
+    let mut scenes: Vec<String> = Vec::new();
+    for r in rows {
+        let s = scene_label(r);
+        if !scenes.contains(&s) {
+            scenes.push(s);
+        }
+    }
+    let labels: Vec<String> = DEFAULT_LABELS.iter().map(|s| s.to_string()).collect();
+    for scene in &scenes {
+        let of_scene: Vec<SweepRow> = rows.iter().filter(|r| &scene_label(r) == scene).cloned().collect();
+        let methods = dynamics::rerun_methods(&of_scene, &style);
+        let dt = options.dynamics_dt;
+        let steps = (options.dynamics_seconds / dt).floor().max(1.0);
+        let mut traces = Vec::new();
+        if options.reference {
+            traces.push(PlannedRun { method: "reference".into(), iterations: None, dt, steps: Some(steps) });
+        }
+        for (m, it) in &methods {
+            traces.push(PlannedRun { method: m.clone(), iterations: *it, dt, steps: Some(steps) });
+        }
+        let at = dynamics::scene_at(&of_scene, options, options.dynamics_stiffness)?;
+        probe_runs(e, StageKind::Charts, &at, &traces, &registry)?;
+        let mut dts: Vec<f64> = of_scene.iter().map(|r| r.time_step_s).collect();
+        dts.sort_by(|a, b| b.total_cmp(a));
+        dts.dedup();
+        let shapes: Vec<PlannedRun> = methods
+            .iter()
+            .map(|(m, it)| PlannedRun { method: m.clone(), iterations: *it, dt, steps: None })
+            .collect();
+        for k in stiffnesses(&of_scene) {
+            let at = dynamics::scene_at(&of_scene, options, k)?;
+            probe_runs(e, StageKind::Charts, &at, &shapes, &registry)?;
+            for &dt in &dts {
+                match &at {
+                    AnyScene::Planar(s) => probe_convergence(
+                        e,
+                        StageKind::Convergence,
+                        s,
+                        dt,
+                        StartState::MidFall,
+                        &accepted_labels(&labels, s, dt),
+                        SWEEP_CONVERGENCE_ITERATIONS,
+                    )?,
+                    AnyScene::Spatial(s) => probe_convergence(
+                        e,
+                        StageKind::Convergence,
+                        s,
+                        dt,
+                        StartState::MidFall,
+                        &accepted_labels(&labels, s, dt),
+                        SWEEP_CONVERGENCE_ITERATIONS,
+                    )?,
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::{chart_kind, log_range};

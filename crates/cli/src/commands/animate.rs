@@ -3,10 +3,13 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use springbench_core::animation::{self, AnimationOptions, Format, PanelSpec};
+use springbench_core::estimate::StageKind;
 use springbench_core::{AnyScene, Scene};
 
 use crate::Failure;
@@ -63,6 +66,62 @@ pub struct Args {
     /// Output file (.gif or .png), or a folder to write dynamics.gif (or .png) into.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Refuse to start (exit code 2) when the estimate printed before the work (a short
+    /// probe: a few steps of every panel's method and of the reference ghost, two frames
+    /// rendered and encoded) exceeds this wall time (s); the message names the stages and
+    /// the flags that shorten them. See docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    budget: Option<f64>,
+}
+
+/// The animation's estimate: each panel's run and the reference ghost (a few steps
+/// probed, times the steps of duration × speed), and its frames (two frames of a tiny
+/// animation of the same panels rendered and encoded in each format, per frame, times the
+/// frame count). Panels run in parallel; frames are drawn on the threads too.
+fn estimate<const D: usize>(
+    scene: &Scene<D>,
+    panels: &[PanelSpec],
+    options: &AnimationOptions,
+    targets: &[(PathBuf, Format)],
+) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{Estimate, StageKind, probe_method_with};
+    let start = Instant::now();
+    let mut e = Estimate::new(rayon::current_num_threads());
+    let methods = springbench_core::MethodSet::registry();
+    let seconds = options.simulated_seconds();
+    for p in panels {
+        let probe = probe_method_with(scene, &methods, &p.method, &p.options, p.time_step, None)?;
+        let steps = (seconds / p.time_step).floor().max(1.0);
+        e.add(StageKind::Panels, steps, probe.build_s + steps * probe.step_s);
+    }
+    if options.ghost {
+        // The ghost's time step, as animation::tracks picks it.
+        let dt = panels.iter().map(|p| p.time_step).fold(f64::INFINITY, f64::min).min(0.01);
+        let none = springbench_core::MethodOptions::new();
+        let probe = probe_method_with(scene, &methods, "reference", &none, dt, None)?;
+        let steps = (seconds / dt).floor().max(1.0);
+        e.add(StageKind::Reference, steps, probe.build_s + steps * probe.step_s);
+    }
+    let frames = options.frame_count() as f64;
+    let two = AnimationOptions { duration: 2.0 / options.fps, ..options.clone() };
+    let (tracks, reference) = animation::tracks(scene, panels, &two)?;
+    for (_, format) in targets {
+        let t = Instant::now();
+        let o = AnimationOptions { format: *format, ..two.clone() };
+        animation::render(scene, &tracks, reference.as_ref(), &o, &|_, _| {})?;
+        let per = t.elapsed().as_secs_f64() / two.frame_count() as f64;
+        e.add(StageKind::Frames, 0.0, per * frames);
+    }
+    e.probe_s = start.elapsed().as_secs_f64();
+    Ok(e)
+}
+
+fn remedy(kind: springbench_core::estimate::StageKind) -> String {
+    use springbench_core::estimate::StageKind;
+    match kind {
+        StageKind::Reference => "leave out the reference ghost (--no-ghost)".into(),
+        other => crate::estimate::default_remedy(other),
+    }
 }
 
 /// `WIDTHxHEIGHT`.
@@ -162,8 +221,8 @@ pub fn main(args: Args) -> Result<(), Failure> {
     }
     let start = Instant::now();
     let encoded = match &scene {
-        AnyScene::Planar(s) => render_all(s, &panels, &options, &targets),
-        AnyScene::Spatial(s) => render_all(s, &panels, &options, &targets),
+        AnyScene::Planar(s) => render_all(s, &panels, &options, &targets, args.budget),
+        AnyScene::Spatial(s) => render_all(s, &panels, &options, &targets, args.budget),
     }?;
     for ((path, format), bytes) in targets.iter().zip(&encoded) {
         match &folder {
@@ -202,6 +261,7 @@ fn render_all<const D: usize>(
     panels: &[PanelSpec],
     options: &AnimationOptions,
     targets: &[(PathBuf, Format)],
+    budget: Option<f64>,
 ) -> Result<Vec<Vec<u8>>, Failure> {
     let seconds = options.simulated_seconds();
     // Every panel checked before any runs (steps named by --duration x --speed, memory
@@ -224,12 +284,29 @@ fn render_all<const D: usize>(
             panels.len()
         )));
     }
-    let (tracks, reference) = animation::tracks(scene, panels, options)?;
+    // Before any run: the estimate, and --budget.
+    let e = estimate(scene, panels, options, targets)?;
+    crate::estimate::preflight("animate", &e, budget, &remedy)?;
+    let mut runs = e.clone();
+    runs.stages.retain(|s| s.kind != StageKind::Frames);
+    let steps = Arc::new(AtomicU64::new(0));
+    let expected = crate::estimate::stage_steps(&e, StageKind::Panels) + crate::estimate::stage_steps(&e, StageKind::Reference);
+    let line = crate::estimate::StageLine::start(
+        "animate",
+        &format!("{} panel runs{}", panels.len(), if options.ghost { " and the reference ghost" } else { "" }),
+        Some(runs.wall_s()),
+        Some((steps.clone(), expected)),
+    );
+    let counting = AnimationOptions { cancel: options.cancel.clone().counting(steps), ..options.clone() };
+    let tracks = animation::tracks(scene, panels, &counting);
+    drop(line);
+    let (tracks, reference) = tracks?;
     let mut out = Vec::new();
     for (_, format) in targets {
         let bar = crate::output::progress_bar(&format!(
-            "animate {} {{bar:40}} {{pos}}/{{len}} frames, {{elapsed}} elapsed, ~{{eta}} left",
-            format.extension()
+            "animate {} {{bar:40}} {{pos}}/{{len}} frames (est. {}), {{elapsed}} elapsed, ~{{eta}} left",
+            format.extension(),
+            crate::estimate::seconds(crate::estimate::stage_s(&e, StageKind::Frames).unwrap_or(0.0) / targets.len() as f64)
         ));
         let progress = |done: usize, total: usize| {
             if let Some(bar) = &bar {

@@ -7,6 +7,7 @@ use clap::Args as ClapArgs;
 use crate::Failure;
 use crate::charts::{ChartOptions, read_sweep, render_all};
 
+
 /// What the dynamics and rest-shape charts re-run (they need trajectories, which the
 /// table does not hold).
 #[derive(ClapArgs, Debug, Clone)]
@@ -42,6 +43,51 @@ pub struct DynamicsArgs {
     /// the player no reference ghost (what a sweep with --reference-window 0 does).
     #[arg(long)]
     pub no_reference: bool,
+    /// Refuse to start (exit code 2) when the estimate printed before the charts (a short
+    /// probe of the runs they re-make: dynamics traces, rest shapes' fixed points,
+    /// convergence studies) exceeds this wall time (s); the message names the stages and
+    /// the flags that shorten them. See docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub budget: Option<f64>,
+}
+
+/// The estimate of the charts of `rows` ([`crate::charts::estimate`]), printed, and
+/// `--budget` applied; `command` names it, `no_charts` is the flag that drops them all
+/// (report's), if any.
+pub fn preflight(
+    command: &str,
+    rows: &[springbench_core::sweep::SweepRow],
+    options: &ChartOptions,
+    budget: Option<f64>,
+    no_charts: Option<&str>,
+) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{Estimate, StageKind};
+    let mut e = Estimate::new(1);
+    crate::charts::estimate(rows, options, &mut e)?;
+    let drop_all = no_charts.map_or(String::new(), |flag| format!(", or no charts at all ({flag})"));
+    let remedy = |kind: StageKind| match kind {
+        StageKind::Charts => format!(
+            "skip the reference (--no-reference), a shorter --dynamics-seconds or a larger --dynamics-dt{drop_all}"
+        ),
+        StageKind::Convergence => {
+            format!("one study per stiffness and time step of the table: a table with fewer of them{drop_all}")
+        }
+        other => crate::estimate::default_remedy(other),
+    };
+    crate::estimate::preflight(command, &e, budget, &remedy)?;
+    Ok(e)
+}
+
+/// [`render_all`] with a live line on a terminal (its estimate, the elapsed time).
+pub fn render_with_progress(
+    command: &str,
+    rows: &[springbench_core::sweep::SweepRow],
+    out: &crate::output::OutputDir,
+    options: &ChartOptions,
+    e: &springbench_core::estimate::Estimate,
+) -> Result<Vec<crate::charts::Chart>, Failure> {
+    let _line = crate::estimate::StageLine::start(command, "charts (dynamics, rest shapes, convergence)", Some(e.wall_s()), None);
+    render_all(rows, out, options)
 }
 
 impl DynamicsArgs {
@@ -101,8 +147,10 @@ pub struct Args {
 pub fn main(args: Args) -> Result<(), Failure> {
     let options = args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
+    // Before any work: the estimate, and --budget.
+    let e = preflight("chart", &rows, &options, args.dynamics.budget, None)?;
     let out = crate::output::OutputDir::open(&args.out, "chart")?;
-    let charts = render_all(&rows, &out, &options)?;
+    let charts = render_with_progress("chart", &rows, &out, &options, &e)?;
     let mut diverged: Vec<String> = charts.iter().flat_map(|c| c.diverged.iter().cloned()).collect();
     diverged.sort();
     diverged.dedup();

@@ -52,6 +52,29 @@ pub struct Args {
     /// `leaves_at`, `diverges`, and the wall time and error at `stays_within_from`.
     #[arg(long)]
     json: bool,
+    /// Refuse to start (exit code 2) when the estimate printed before the studies (a short
+    /// probe: each method's step timed at 1 and 10 iterations, every rung of the ladder
+    /// and its timing repeats costed from them) exceeds this wall time (s); the message
+    /// names the flags that shorten it. See docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    budget: Option<f64>,
+}
+
+/// The estimate of the studies: one job per (dt, state), probed by
+/// [`springbench_core::estimate::probe_convergence`].
+fn estimate<const D: usize>(
+    scene: &Scene<D>,
+    args: &Args,
+    labels: &[String],
+) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{Estimate, StageKind, probe_convergence};
+    let mut e = Estimate::new(1);
+    for &dt in &args.dt {
+        for &state in &args.state {
+            probe_convergence(&mut e, StageKind::Convergence, scene, dt, state, labels, args.max_iterations)?;
+        }
+    }
+    Ok(e)
 }
 
 /// One method's line of the summary, as JSON.
@@ -88,12 +111,23 @@ fn parse_state(text: &str) -> Result<StartState, String> {
 fn studies<const D: usize>(scene: &Scene<D>, args: &Args, labels: &[String]) -> Result<Vec<ConvergenceStudy>, Failure> {
     let mut out = Vec::new();
     let limits = args.scene.limits()?;
+    // Before any work: the estimate, and --budget.
+    let e = estimate(scene, args, labels)?;
+    crate::estimate::preflight("convergence", &e, args.budget, &crate::estimate::default_remedy)?;
+    let total = args.dt.len() * args.state.len();
     for &dt in &args.dt {
         for &state in &args.state {
+            let stage = format!("study {} of {total} (dt {} s, {})", out.len() + 1, short(dt), state.name());
+            let per_study = e.cpu_s() / total as f64;
+            let _line = crate::estimate::StageLine::start("convergence", &stage, Some(per_study), None);
             out.push(convergence_study_within(scene, dt, state, labels, args.max_iterations, &limits)?);
         }
     }
     Ok(out)
+}
+
+fn short(v: f64) -> String {
+    springbench_core::units::fmt_short(v)
 }
 
 /// Runs the subcommand.

@@ -14,7 +14,7 @@ use springbench_core::{AccuracyMeasure, OutcomeKind};
 
 use super::chart::DynamicsArgs;
 use crate::Failure;
-use crate::charts::{Chart, read_sweep, render_all};
+use crate::charts::{Chart, read_sweep};
 use crate::html::{base64, esc};
 
 /// Write `report.html` (self-contained: charts embedded as base64 PNG) and `report.md`
@@ -49,8 +49,21 @@ pub struct Args {
 pub fn main(args: Args) -> Result<(), Failure> {
     let options = args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
+    // Before any work: the estimate (of the charts: the rest is reading and writing), and
+    // --budget.
+    let e = if args.no_charts {
+        let e = springbench_core::estimate::Estimate::new(1);
+        crate::estimate::preflight("report", &e, args.dynamics.budget, &crate::estimate::default_remedy)?;
+        e
+    } else {
+        super::chart::preflight("report", &rows, &options, args.dynamics.budget, Some("--no-charts"))?
+    };
     let out = crate::output::OutputDir::open(&args.out, "report")?;
-    let charts = if args.no_charts { None } else { Some(render_all(&rows, &out, &options)?) };
+    let charts = if args.no_charts {
+        None
+    } else {
+        Some(super::chart::render_with_progress("report", &rows, &out, &options, &e)?)
+    };
     let stability = match &args.stability {
         Some(path) => {
             let rows = super::stability_report::read(path)?;

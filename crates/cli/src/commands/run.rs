@@ -60,6 +60,61 @@ pub struct Args {
     /// skipped: on the 30 x 30 cloth a 1 s window costs far more than the run].
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0, allow_negative_numbers = true)]
     reference_error_window: f64,
+    /// Refuse to start (exit code 2) when the estimate printed before the run (a short
+    /// probe: the equilibrium solved and timed, a few steps of the method; stages
+    /// equilibrium, cells, reference for --reference-error-window) exceeds this wall time
+    /// (s); the message names the stages and the flags that shorten them. See
+    /// docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    budget: Option<f64>,
+}
+
+/// The estimate of a run: the exact equilibrium (solved and timed, unless
+/// --no-equilibrium), the run itself ([`springbench_core::estimate::REST_FRACTION`] of the
+/// horizon when it may stop at rest — the whole horizon for the reference on an undamped
+/// scene, which conserves energy and never rests — else the horizon) and, for
+/// --reference-error-window, the second solve (its window at 100^(1/8) ≈ 1.8× the steps:
+/// rtol / 100 on an 8th-order pair).
+fn estimate<const D: usize>(
+    scene: &Scene<D>,
+    args: &Args,
+    options: &springbench_core::MethodOptions,
+    run_options: &RunOptions,
+) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{Estimate, REST_FRACTION, StageKind, probe_method_with};
+    let start = std::time::Instant::now();
+    let mut e = Estimate::new(1);
+    if !args.no_equilibrium {
+        let t = std::time::Instant::now();
+        // A scene whose equilibrium cannot be solved runs without it (the run warns).
+        let _ = springbench_core::equilibrium(scene);
+        e.add(StageKind::Equilibrium, 0.0, t.elapsed().as_secs_f64());
+    }
+    let methods = springbench_core::MethodSet::registry();
+    let method = args.method.method.as_str();
+    let p = probe_method_with(scene, &methods, method, options, args.dt, None)?;
+    let full = run_options.max_steps(args.dt);
+    let conserves = method == "reference" && !scene.is_damped();
+    let steps = if run_options.stop_at_rest && !conserves { (full * REST_FRACTION).max(1.0) } else { full };
+    e.add(StageKind::Cells, steps, p.build_s + steps * p.step_s);
+    if method == "reference" && args.reference_error_window > 0.0 {
+        let window = args.reference_error_window.min(run_options.horizon);
+        let steps = (window / args.dt).ceil() * (1.0 + 100f64.powf(1.0 / 8.0));
+        e.add(StageKind::Reference, steps, steps * p.step_s);
+    }
+    e.probe_s = start.elapsed().as_secs_f64();
+    Ok(e)
+}
+
+/// What shortens each stage of a run.
+fn remedy(kind: springbench_core::estimate::StageKind) -> String {
+    use springbench_core::estimate::StageKind;
+    match kind {
+        StageKind::Equilibrium => "skip the exact equilibrium (--no-equilibrium)".into(),
+        StageKind::Reference => "a shorter --reference-error-window, or 0 to skip it".into(),
+        StageKind::Cells => "a shorter --horizon, a larger --dt or fewer --iterations".into(),
+        other => crate::estimate::default_remedy(other),
+    }
 }
 
 /// Runs the subcommand.
@@ -87,6 +142,9 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
     };
     // Checked before the progress bar appears: a refused run says so at once.
     run_options.check_method(scene, &args.method.method, args.dt, &options)?;
+    // Before any work: the estimate, and --budget.
+    let estimate = estimate(scene, args, &options, &run_options)?;
+    crate::estimate::preflight("run", &estimate, args.budget, &remedy)?;
     // Opened (and locked) before the run: a bad output path fails at once.
     let out = args.out.as_deref().map(|dir| OutputDir::open(dir, "run")).transpose()?;
     let bar = crate::output::progress_bar("run {bar:40} {pos}/{len} steps, {elapsed} elapsed, ~{eta} left");

@@ -1,11 +1,15 @@
 //! `springbench stability`: where each method is stable and accurate, and how it fails.
 
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
-use springbench_core::stability::{StabilityGrid, critical_time_steps, log_space, stability_map};
+use springbench_core::estimate::StageKind;
+use springbench_core::stability::{StabilityGrid, critical_time_steps, log_space, stability_map_cancellable};
+use springbench_core::AnyScene;
 
 use crate::Failure;
 use crate::output::{OutputDir, csv_bytes, json_bytes};
@@ -90,6 +94,72 @@ pub struct Args {
     /// iterations x substeps, the reference's internal RK4 steps) [default: 1e10].
     #[arg(long, allow_negative_numbers = true)]
     max_work: Option<f64>,
+    /// Refuse to start (exit code 2) when the estimate printed before the map (a short
+    /// probe of every run: the scene's equilibrium at each stiffness, a few steps of each
+    /// method, its fixed point's contraction; with --critical-dt the bisections) exceeds
+    /// this wall time (s); the message names the stages and the flags that shorten them.
+    /// See docs/estimate.md.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    budget: Option<f64>,
+}
+
+/// The map's estimate: its sweep ([`springbench_core::estimate::probe`] of the plan
+/// [`stability_map`] runs) and, with --critical-dt, each (method, stiffness, iterations)
+/// bisection's runs ([`springbench_core::estimate::critical_runs`] from 0.05 × the
+/// explicit limit to 10 s) of --critical-steps steps, the step timed at the explicit limit.
+fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estimate::Estimate, Failure> {
+    use springbench_core::estimate::{StageKind, critical_runs, probe, probe_method};
+    let threads = args.jobs.unwrap_or_else(rayon::current_num_threads);
+    let methods = springbench_core::MethodSet::registry();
+    let plan = springbench_core::sweep::SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref())?;
+    let mut e = probe(&plan, &methods, threads)?;
+    if !args.critical_dt {
+        return Ok(e);
+    }
+    fn typed<const D: usize>(
+        e: &mut springbench_core::estimate::Estimate,
+        scene: &springbench_core::Scene<D>,
+        grid: &StabilityGrid,
+        steps: f64,
+    ) -> Result<(), Failure> {
+        let methods = springbench_core::MethodSet::registry();
+        let exact = springbench_core::equilibrium(scene)?.positions;
+        let limit = 2.0 / springbench_core::spectrum::max_angular_frequency(scene, &exact);
+        let runs = critical_runs(0.05 * limit, 10.0, 1e-3);
+        for method in &grid.methods {
+            let counts: Vec<Option<usize>> = if springbench_core::method_info(method)?.has_option("iterations") {
+                grid.iterations.iter().map(|&n| Some(n)).collect()
+            } else {
+                vec![None]
+            };
+            for n in counts {
+                let p = probe_method(scene, &methods, method, n, limit, None)?;
+                e.add(StageKind::CriticalDt, runs * steps, runs * (p.build_s + steps * p.step_s));
+            }
+        }
+        Ok(())
+    }
+    let start = Instant::now();
+    for &k in &grid.stiffnesses {
+        match grid.scene_at(k)? {
+            AnyScene::Planar(s) => typed(&mut e, &s, grid, args.critical_steps as f64)?,
+            AnyScene::Spatial(s) => typed(&mut e, &s, grid, args.critical_steps as f64)?,
+        }
+    }
+    e.probe_s += start.elapsed().as_secs_f64();
+    Ok(e)
+}
+
+/// What shortens each stage of the map.
+fn remedy(kind: springbench_core::estimate::StageKind) -> String {
+    use springbench_core::estimate::StageKind;
+    match kind {
+        StageKind::Cells | StageKind::FixedPoints => {
+            "fewer --methods, --iterations, --dt or --stiffness, or a shorter --horizon".into()
+        }
+        StageKind::Equilibrium => "fewer --stiffness or a smaller scene".into(),
+        other => crate::estimate::default_remedy(other),
+    }
 }
 
 impl Args {
@@ -153,8 +223,21 @@ impl Args {
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let grid = args.grid()?;
+    // Before any work: the estimate, and --budget.
+    let estimate = estimate(&args, &grid)?;
+    crate::estimate::preflight("stability", &estimate, args.budget, &remedy)?;
     let out = OutputDir::open(&args.out, "stability")?;
-    let bar = crate::output::progress_bar("stability {bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left");
+    let mut map_part = estimate.clone();
+    map_part.stages.retain(|s| s.kind != StageKind::CriticalDt);
+    // Redrawn every 200 ms (not only when a run ends), with the steps the runs have taken.
+    let steps = Arc::new(AtomicU64::new(0));
+    let bar = crate::output::progress_bar(&format!(
+        "{{spinner}} stability {{bar:30}} {{pos}}/{{len}} runs (est. {}), {{elapsed}} elapsed{{msg}}",
+        crate::estimate::seconds(map_part.wall_s())
+    ));
+    if let Some(bar) = &bar {
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    }
     let progress = |done: usize, total: usize| {
         if let Some(bar) = &bar {
             bar.set_length(total as u64);
@@ -162,10 +245,15 @@ pub fn main(args: Args) -> Result<(), Failure> {
         }
     };
     let start = Instant::now();
-    let rows = stability_map(&grid, args.jobs, &progress)?;
+    let counting = springbench_core::Cancel::never().counting(steps.clone());
+    let registry = springbench_core::MethodSet::registry();
+    let follower = crate::estimate::follow_steps(bar.as_ref(), steps, None);
+    let rows = stability_map_cancellable(&grid, args.jobs, &progress, &registry, &counting);
+    drop(follower);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
+    let rows = rows?;
     out.write("stability.csv", &csv_bytes(&rows)?)?;
     #[derive(Serialize)]
     struct Json<'a, T: Serialize> {
@@ -184,7 +272,15 @@ pub fn main(args: Args) -> Result<(), Failure> {
     // Bisected before the pages are written, so that they hold its results too.
     let critical = if args.critical_dt {
         let start = Instant::now();
-        let critical = critical_time_steps(&grid, args.critical_steps)?;
+        let line = crate::estimate::StageLine::start(
+            "stability",
+            "critical dt (bisections)",
+            estimate.stage(StageKind::CriticalDt).map(|s| s.seconds),
+            None,
+        );
+        let critical = critical_time_steps(&grid, args.critical_steps);
+        drop(line);
+        let critical = critical?;
         out.write("critical_dt.csv", &csv_bytes(&critical)?)?;
         eprintln!(
             "springbench: critical time steps of {} configurations in {:.1} s; wrote {}",

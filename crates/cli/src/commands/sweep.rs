@@ -235,6 +235,7 @@ fn run_streamed(
     plan: &SweepPlan,
     out: &OutputDir,
     progress: &(dyn Fn(usize, usize) + Sync),
+    steps: std::sync::Arc<std::sync::atomic::AtomicU64>,
 ) -> Result<Vec<SweepRow>, Failure> {
     let path = out.path(FILE_NAME);
     let (log, mut rows) = match &args.resume {
@@ -271,7 +272,7 @@ fn run_streamed(
         jobs: args.jobs,
         done: &done,
         cancel: Some(&INTERRUPTED),
-        abort: springbench_core::Cancel::never(),
+        abort: springbench_core::Cancel::never().counting(steps),
         on_row: &on_row,
         progress,
     };
@@ -392,7 +393,7 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
     let contexts = plan.contexts.len();
     let bar = crate::output::progress_bar(&format!(
         "{{spinner}} {command} {{bar:30}} {{pos}}/{{len}} ({contexts} context{} then {} runs; est. {}), \
-         {{elapsed}} elapsed",
+         {{elapsed}} elapsed{{msg}}",
         if contexts == 1 { "" } else { "s" },
         plan.cells.len(),
         crate::estimate::seconds(sweep_part.wall_s())
@@ -400,6 +401,10 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
     if let Some(bar) = &bar {
         bar.enable_steady_tick(std::time::Duration::from_millis(200));
     }
+    // The steps every run has taken (the contexts' reference and study base included),
+    // shown beside the bar: a long context is seen moving.
+    let steps = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let follower = crate::estimate::follow_steps(bar.as_ref(), steps.clone(), None);
     let start = Instant::now();
     let progress = |done: usize, total: usize| {
         if let Some(bar) = &bar {
@@ -407,7 +412,8 @@ pub fn execute(args: &Args, command: &str) -> Result<Vec<SweepRow>, Failure> {
             bar.set_position(done as u64);
         }
     };
-    let rows = run_streamed(args, &plan, &out, &progress);
+    let rows = run_streamed(args, &plan, &out, &progress, steps);
+    drop(follower);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }

@@ -36,6 +36,11 @@ pub fn seconds(s: f64) -> String {
     }
 }
 
+/// A budget as given when it is below what [`seconds`] shows (`1e-6 s`, not `0.00 s`).
+fn budget_text(budget: f64) -> String {
+    if budget < 0.01 { format!("{budget:e} s") } else { seconds(budget) }
+}
+
 /// The estimate as lines (stage, jobs, steps, CPU seconds), the wall time last.
 pub fn lines(command: &str, e: &Estimate) -> Vec<String> {
     let mut out = vec![format!(
@@ -94,7 +99,7 @@ pub fn check_budget_with(
     Err(Failure::input(format!(
         "{command}: estimated {} wall exceeds --budget {}; not started. To fit: {}",
         seconds(e.wall_s()),
-        seconds(budget),
+        budget_text(budget),
         drops.join("; ")
     )))
 }
@@ -132,7 +137,8 @@ impl StageLine {
     /// counter it reads (with the steps expected).
     pub fn start(command: &str, stage: &str, estimate_s: Option<f64>, steps: Option<(Arc<AtomicU64>, f64)>) -> Self {
         let est = estimate_s.map_or(String::new(), |s| format!(" (est. {})", seconds(s)));
-        let bar = crate::output::progress_bar(&format!("{{spinner}} {command}: {stage}{est}, {{elapsed}} elapsed{{msg}}"));
+        let bar =
+            crate::output::progress_bar(&format!("{{spinner}} {command}: {stage}{est}, {{elapsed}} elapsed{{msg}}"));
         if let Some(bar) = &bar {
             bar.enable_steady_tick(Duration::from_millis(200));
         }

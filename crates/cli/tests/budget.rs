@@ -59,7 +59,13 @@ fn assert_runs(command: &str, args: &[&str], out: &Path, file: &str) -> String {
 fn run_refuses_over_budget_and_runs_within_it() {
     let dir = temp("run");
     let args = ["run", "--method", "backward-euler", "--iterations", "5", "--dt", "0.01", "--horizon", "2"];
-    assert_refused(args[0], &args[1..], &["--horizon", "--dt", "--no-equilibrium"], &dir.join("refused"), "summary.json");
+    assert_refused(
+        args[0],
+        &args[1..],
+        &["--horizon", "--dt", "--no-equilibrium"],
+        &dir.join("refused"),
+        "summary.json",
+    );
     let err = assert_runs(args[0], &args[1..], &dir.join("ok"), "summary.json");
     for stage in ["equilibrium", "cells"] {
         assert!(err.contains(&format!("  {stage} ")), "{err}");
@@ -81,7 +87,8 @@ fn convergence_refuses_over_budget_and_runs_within_it() {
 #[test]
 fn stability_refuses_over_budget_and_runs_within_it() {
     let dir = temp("stability");
-    let args = ["--methods", "symplectic-euler", "--dt", "0.001,0.01", "--stiffness", "1e3", "--horizon", "2", "--no-charts"];
+    let args =
+        ["--methods", "symplectic-euler", "--dt", "0.001,0.01", "--stiffness", "1e3", "--horizon", "2", "--no-charts"];
     assert_refused("stability", &args, &["--methods", "--horizon"], &dir.join("refused"), "stability.csv");
     let mut critical = args.to_vec();
     critical.extend_from_slice(&["--critical-dt", "--critical-steps", "200"]);

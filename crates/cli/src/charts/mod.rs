@@ -528,10 +528,8 @@ pub fn estimate(
         let mut dts: Vec<f64> = of_scene.iter().map(|r| r.time_step_s).collect();
         dts.sort_by(|a, b| b.total_cmp(a));
         dts.dedup();
-        let shapes: Vec<PlannedRun> = methods
-            .iter()
-            .map(|(m, it)| PlannedRun { method: m.clone(), iterations: *it, dt, steps: None })
-            .collect();
+        let shapes: Vec<PlannedRun> =
+            methods.iter().map(|(m, it)| PlannedRun { method: m.clone(), iterations: *it, dt, steps: None }).collect();
         for k in stiffnesses(&of_scene) {
             let at = dynamics::scene_at(&of_scene, options, k)?;
             probe_runs(e, StageKind::Charts, &at, &shapes, &registry)?;

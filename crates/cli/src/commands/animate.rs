@@ -290,7 +290,8 @@ fn render_all<const D: usize>(
     let mut runs = e.clone();
     runs.stages.retain(|s| s.kind != StageKind::Frames);
     let steps = Arc::new(AtomicU64::new(0));
-    let expected = crate::estimate::stage_steps(&e, StageKind::Panels) + crate::estimate::stage_steps(&e, StageKind::Reference);
+    let expected =
+        crate::estimate::stage_steps(&e, StageKind::Panels) + crate::estimate::stage_steps(&e, StageKind::Reference);
     let line = crate::estimate::StageLine::start(
         "animate",
         &format!("{} panel runs{}", panels.len(), if options.ghost { " and the reference ghost" } else { "" }),
@@ -306,7 +307,9 @@ fn render_all<const D: usize>(
         let bar = crate::output::progress_bar(&format!(
             "animate {} {{bar:40}} {{pos}}/{{len}} frames (est. {}), {{elapsed}} elapsed, ~{{eta}} left",
             format.extension(),
-            crate::estimate::seconds(crate::estimate::stage_s(&e, StageKind::Frames).unwrap_or(0.0) / targets.len() as f64)
+            crate::estimate::seconds(
+                crate::estimate::stage_s(&e, StageKind::Frames).unwrap_or(0.0) / targets.len() as f64
+            )
         ));
         let progress = |done: usize, total: usize| {
             if let Some(bar) = &bar {

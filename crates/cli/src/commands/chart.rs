@@ -7,7 +7,6 @@ use clap::Args as ClapArgs;
 use crate::Failure;
 use crate::charts::{ChartOptions, read_sweep, render_all};
 
-
 /// What the dynamics and rest-shape charts re-run (they need trajectories, which the
 /// table does not hold).
 #[derive(ClapArgs, Debug, Clone)]
@@ -86,7 +85,12 @@ pub fn render_with_progress(
     options: &ChartOptions,
     e: &springbench_core::estimate::Estimate,
 ) -> Result<Vec<crate::charts::Chart>, Failure> {
-    let _line = crate::estimate::StageLine::start(command, "charts (dynamics, rest shapes, convergence)", Some(e.wall_s()), None);
+    let _line = crate::estimate::StageLine::start(
+        command,
+        "charts (dynamics, rest shapes, convergence)",
+        Some(e.wall_s()),
+        None,
+    );
     render_all(rows, out, options)
 }
 

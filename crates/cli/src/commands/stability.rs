@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use clap::Args as ClapArgs;
 use serde::Serialize;
+use springbench_core::AnyScene;
 use springbench_core::estimate::StageKind;
 use springbench_core::stability::{StabilityGrid, critical_time_steps, log_space, stability_map_cancellable};
-use springbench_core::AnyScene;
 
 use crate::Failure;
 use crate::output::{OutputDir, csv_bytes, json_bytes};

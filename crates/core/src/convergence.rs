@@ -210,27 +210,7 @@ pub fn convergence_study_within<const D: usize>(
     max_iterations: usize,
     limits: &crate::Limits,
 ) -> Result<ConvergenceStudy, Error> {
-    crate::error::positive("time_step", dt)?;
-    if max_iterations == 0 {
-        return Err(Error::parameter("max_iterations", max_iterations, "must be at least 1"));
-    }
-    for label in labels {
-        if !method_info(label)?.has_option("iterations") {
-            return Err(Error::parameter("method", label, "has no iterations: no convergence curve"));
-        }
-    }
-    let one_step = crate::RunOptions { horizon: dt, limits: *limits, ..Default::default() };
-    let footprint = crate::method::Footprint::new(scene);
-    let mut work = EXACT_ITERATIONS as f64;
-    if which == StartState::MidFall {
-        work += ((0.3 / dt).round().max(1.0)) * 50.0;
-    }
-    for label in labels {
-        one_step.check_method_on(&footprint, label, dt, &with_iterations(label, max_iterations)?)?;
-        let rungs: f64 = ladder(max_iterations).iter().map(|&n| n as f64).sum();
-        work += rungs * (1 + MAX_REPEATS) as f64;
-    }
-    limits.check_work("the convergence study (every method's ladder)", 1.0, work, dt)?;
+    check_study(scene, dt, which, labels, max_iterations, limits)?;
     let state = start_state(scene, dt, which)?;
     let (exact, exact_residual_n) = exact_step(scene, dt, &state)?;
     let mut y = state.positions.clone();
@@ -271,6 +251,40 @@ pub fn convergence_study_within<const D: usize>(
         }
     }
     Ok(ConvergenceStudy { time_step_s: dt, state: which, exact_residual_n, points })
+}
+
+/// The checks of [`convergence_study_within`] before anything is built (also made by the
+/// estimate before it probes: [`crate::estimate::probe_convergence`]).
+pub(crate) fn check_study<const D: usize>(
+    scene: &Scene<D>,
+    dt: f64,
+    which: StartState,
+    labels: &[String],
+    max_iterations: usize,
+    limits: &crate::Limits,
+) -> Result<(), Error> {
+    crate::error::positive("time_step", dt)?;
+    if max_iterations == 0 {
+        return Err(Error::parameter("max_iterations", max_iterations, "must be at least 1"));
+    }
+    for label in labels {
+        if !method_info(label)?.has_option("iterations") {
+            return Err(Error::parameter("method", label, "has no iterations: no convergence curve"));
+        }
+    }
+    let one_step = crate::RunOptions { horizon: dt, limits: *limits, ..Default::default() };
+    let footprint = crate::method::Footprint::new(scene);
+    let mut work = EXACT_ITERATIONS as f64;
+    if which == StartState::MidFall {
+        work += ((0.3 / dt).round().max(1.0)) * 50.0;
+    }
+    for label in labels {
+        one_step.check_method_on(&footprint, label, dt, &with_iterations(label, max_iterations)?)?;
+        let rungs: f64 = ladder(max_iterations).iter().map(|&n| n as f64).sum();
+        work += rungs * (1 + MAX_REPEATS) as f64;
+    }
+    limits.check_work("the convergence study (every method's ladder)", 1.0, work, dt)?;
+    Ok(())
 }
 
 /// The first point of `method` within `tolerance` m of the backward-Euler step (its first

@@ -430,7 +430,9 @@ pub fn convergence_rung_s(step_s: f64) -> f64 {
 /// for `mid-fall`) and the converged step (100 iterations), both from one timed step;
 /// each label's build and step timed at 1 and 10 iterations (tolerance 0, as the study
 /// runs them), a step of n iterations taken as the line through those two, and every
-/// rung of the ladder costed by [`convergence_rung_s`].
+/// rung of the ladder costed by [`convergence_rung_s`]. The study's checks against
+/// `limits` are made first.
+#[allow(clippy::too_many_arguments)] // the study's own six, plus where to add it
 pub fn probe_convergence<const D: usize>(
     estimate: &mut Estimate,
     kind: StageKind,
@@ -439,8 +441,12 @@ pub fn probe_convergence<const D: usize>(
     which: crate::convergence::StartState,
     labels: &[String],
     max_iterations: usize,
+    limits: &crate::Limits,
 ) -> Result<(), Error> {
-    use crate::convergence::{EXACT_ITERATIONS, StartState, ladder, with_iterations};
+    use crate::convergence::{EXACT_ITERATIONS, StartState, check_study, ladder, with_iterations};
+    // The study's own checks first (its inputs, memory and work): nothing is built for a
+    // study that would be refused.
+    check_study(scene, dt, which, labels, max_iterations, limits)?;
     let start = Instant::now();
     let timed = |label: &str, n: usize| -> Result<(f64, f64), Error> {
         let t = Instant::now();

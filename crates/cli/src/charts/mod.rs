@@ -543,6 +543,7 @@ pub fn estimate(
                         StartState::MidFall,
                         &accepted_labels(&labels, s, dt),
                         SWEEP_CONVERGENCE_ITERATIONS,
+                        &options.limits,
                     )?,
                     AnyScene::Spatial(s) => probe_convergence(
                         e,
@@ -552,6 +553,7 @@ pub fn estimate(
                         StartState::MidFall,
                         &accepted_labels(&labels, s, dt),
                         SWEEP_CONVERGENCE_ITERATIONS,
+                        &options.limits,
                     )?,
                 }
             }

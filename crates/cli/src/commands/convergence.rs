@@ -69,9 +69,10 @@ fn estimate<const D: usize>(
 ) -> Result<springbench_core::estimate::Estimate, Failure> {
     use springbench_core::estimate::{Estimate, StageKind, probe_convergence};
     let mut e = Estimate::new(1);
+    let limits = args.scene.limits()?;
     for &dt in &args.dt {
         for &state in &args.state {
-            probe_convergence(&mut e, StageKind::Convergence, scene, dt, state, labels, args.max_iterations)?;
+            probe_convergence(&mut e, StageKind::Convergence, scene, dt, state, labels, args.max_iterations, &limits)?;
         }
     }
     Ok(e)

@@ -14,7 +14,7 @@ use springbench_core::{AccuracyMeasure, OutcomeKind};
 
 use super::chart::DynamicsArgs;
 use crate::Failure;
-use crate::charts::{Chart, read_sweep, render_all};
+use crate::charts::{Chart, read_sweep};
 use crate::html::{base64, esc};
 
 /// Write `report.html` (self-contained: charts embedded as base64 PNG) and `report.md`
@@ -53,10 +53,23 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let options = args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
     let peers = Peers::read(&args.csv, &rows)?;
-    let out = crate::output::OutputDir::open(&args.out, "report")?;
     // The charts re-run methods by name, which the CLI cannot do for a peer: they draw ours.
     let ours = peers.ours(&rows);
-    let charts = if args.no_charts { None } else { Some(render_all(&ours, &out, &options)?) };
+    // Before any work: the estimate (of the charts: the rest is reading and writing), and
+    // --budget.
+    let e = if args.no_charts {
+        let e = springbench_core::estimate::Estimate::new(1);
+        crate::estimate::preflight("report", &e, args.dynamics.budget, &crate::estimate::default_remedy)?;
+        e
+    } else {
+        super::chart::preflight("report", &ours, &options, args.dynamics.budget, Some("--no-charts"))?
+    };
+    let out = crate::output::OutputDir::open(&args.out, "report")?;
+    let charts = if args.no_charts {
+        None
+    } else {
+        Some(super::chart::render_with_progress("report", &ours, &out, &options, &e)?)
+    };
     let stability = match &args.stability {
         Some(path) => {
             let rows = super::stability_report::read(path)?;

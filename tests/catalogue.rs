@@ -104,7 +104,9 @@ fn labels_parse_once_and_refuse_what_a_method_does_not_allow() {
     };
     assert!(refused("vbd+anderson").contains("not one of chebyshev"), "{}", refused("vbd+anderson"));
     assert!(refused("pbd+chebyshev").contains("no acceleration option"));
-    assert!(refused("admm-pd+none").contains("not one of chebyshev, anderson"));
+    assert!(refused("admm-pd+nesterov").contains("not one of chebyshev, anderson"));
+    // `+none` is the plain method (tests/acceleration.rs runs it against the plain one).
+    assert_eq!(MethodLabel::parse("admm-pd+none").unwrap(), MethodLabel::parse("admm-pd").unwrap());
     assert!(matches!(MethodLabel::parse("nope+chebyshev"), Err(Error::UnknownMethod { .. })));
     // Unknown labels (custom methods) take the custom colours in order of appearance.
     let shown = ["xpbd", "mine", "vbd", "theirs"];

@@ -161,7 +161,8 @@ fn work_limits_count_iterations_substeps_and_internal_steps() {
     refused(
         "work: re-runs",
         &["chart", &baseline_csv(), "--max-work", "1000", "--out", &temp_dir("chart").display().to_string()],
-        &["work of reference", "above the limit of 1.000e3"],
+        // The first re-run over the limit is named (the convergence study is checked first).
+        &["work of", "above the limit of 1.000e3"],
         30,
     );
     refused(

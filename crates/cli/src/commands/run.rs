@@ -86,7 +86,13 @@ fn estimate<const D: usize>(
     let mut e = Estimate::new(1);
     if !args.no_equilibrium {
         let t = std::time::Instant::now();
-        // A scene whose equilibrium cannot be solved runs without it (the run warns).
+        // Within the run's memory limit (a refused equilibrium is refused here, before
+        // it is built); a scene whose equilibrium cannot be solved otherwise runs without
+        // it (the run warns).
+        springbench_core::simulation::check_equilibrium_memory(
+            &springbench_core::Footprint::new(scene),
+            &run_options.limits,
+        )?;
         let _ = springbench_core::equilibrium(scene);
         e.add(StageKind::Equilibrium, 0.0, t.elapsed().as_secs_f64());
     }

@@ -123,6 +123,8 @@ fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estim
         steps: f64,
     ) -> Result<(), Failure> {
         let methods = springbench_core::MethodSet::registry();
+        // Within the map's memory limit: refused here, before the factor is built.
+        springbench_core::simulation::check_equilibrium_memory(&springbench_core::Footprint::new(scene), &grid.limits)?;
         let exact = springbench_core::equilibrium(scene)?.positions;
         let limit = 2.0 / springbench_core::spectrum::max_angular_frequency(scene, &exact);
         let runs = critical_runs(0.05 * limit, 10.0, 1e-3);

@@ -100,6 +100,8 @@ impl MethodLabel {
         let allowed = || base.accelerations.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ");
         let message = match Acceleration::from_name(text) {
             _ if base.accelerations.is_empty() => format!("`{label}`: the method has no acceleration option"),
+            // `NAME+none` names the plain method (accepted since labels had accelerations).
+            Some(Acceleration::None) => return Ok(Self { base, acceleration: None }),
             Some(a) if base.accelerations.contains(&a) => return Ok(Self { base, acceleration: Some(a) }),
             _ => format!("`{label}`: acceleration `{text}` is not one of {}", allowed()),
         };

@@ -71,7 +71,9 @@ def test_the_default_sweep_on_dask_is_the_local_one(client):
     got = sb.sweep(client=client)
     assert len(got) == len(want)
     for i, (g, w) in enumerate(zip(got, want)):
-        assert list(g) == list(w)
+        # Columns added since the baseline was recorded (static_status, trajectory_error_*)
+        # are new ones, as crates/cli/tests/baseline.rs allows; the baseline's keep their order.
+        assert [c for c in g if c in w] == list(w)
         diff = {k: (g[k], w[k]) for k in w if k not in WALL and not _cell_text(g[k], w[k])}
         assert not diff, f"row {i} ({w['method']}, dt {w['time_step_s']}, k {w['stiffness_n_per_m']}): {diff}"
 

@@ -189,6 +189,9 @@ impl Climbed {
     }
 }
 
+/// One method's climb: its chain index, its rows (with their plan cell index) and why it stopped.
+type ClimbResult = (usize, Vec<(usize, SweepRow)>, Stop);
+
 /// Runs `plan` (a grid whose iterative methods list [`LADDER`]'s rungs, e.g. [`grid`])
 /// adaptively: its contexts once, then each (context, method, time step) chain rung by
 /// rung from the fewest iterations, stopping where [`climbs_on`] says, with `accuracy`
@@ -244,7 +247,7 @@ pub fn climb(
     pool.install(|| {
         let contexts: Vec<OnceLock<PreparedContext>> = plan.contexts.iter().map(|_| OnceLock::new()).collect();
         let errors: Mutex<Vec<(usize, Error)>> = Mutex::new(Vec::new());
-        let results: Mutex<Vec<(usize, Vec<(usize, SweepRow)>, Stop)>> = Mutex::new(Vec::new());
+        let results: Mutex<Vec<ClimbResult>> = Mutex::new(Vec::new());
         rayon::scope_fifo(|s| {
             for i in 0..plan.contexts.len() {
                 let (contexts, errors, chains, order, results) = (&contexts, &errors, &chains, &order, &results);

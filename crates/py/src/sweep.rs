@@ -232,6 +232,9 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 /// registry methods only has exactly sweep.csv's columns). Their steps take the GIL, so
 /// they run one at a time while the registry's run in parallel; rows keep grid order.
 /// Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
+/// `reference_agreement` (m) ends the reference window where the reference and a looser
+/// twin of it differ by more than that (where it stops being trustworthy; None: the
+/// whole window), as `sweep --reference-agreement`.
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
     rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, max_steps=None,

@@ -167,13 +167,28 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
     }
     let (result, summary) = outcome?;
     let estimate = reference_error(scene, args, &options, &run_options)?;
-    let mut summary_json = serde_json::to_value(&summary).expect("JSON of plain data");
-    if let (Some(e), serde_json::Value::Object(map)) = (&estimate, &mut summary_json) {
-        map.insert("reference_scheme".into(), serde_json::json!(format!("{:?}", e.scheme).to_lowercase()));
-        map.insert("reference_error_estimate_m".into(), serde_json::json!(e.max_deviation_m));
-        map.insert("reference_error_window_s".into(), serde_json::json!(e.window_s));
-        map.insert("reference_error_against".into(), serde_json::json!(e.tighter));
+    // The summary's fields in their declared order, then the reference's error estimate
+    // when one was asked for (a Value object would sort the keys).
+    #[derive(serde::Serialize)]
+    struct WithEstimate<'a, S: serde::Serialize> {
+        #[serde(flatten)]
+        summary: &'a S,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        reference_scheme: Option<String>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        reference_error_estimate_m: Option<f64>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        reference_error_window_s: Option<f64>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        reference_error_against: Option<&'static str>,
     }
+    let summary_json = WithEstimate {
+        summary: &summary,
+        reference_scheme: estimate.as_ref().map(|e| format!("{:?}", e.scheme).to_lowercase()),
+        reference_error_estimate_m: estimate.as_ref().map(|e| e.max_deviation_m),
+        reference_error_window_s: estimate.as_ref().map(|e| e.window_s),
+        reference_error_against: estimate.as_ref().map(|e| e.tighter),
+    };
     if let Some(e) = summary.equilibrium_error.as_ref().filter(|_| compare) {
         eprintln!("springbench: warning: no exact equilibrium to compare with ({e}); the error columns are empty");
     }

@@ -485,7 +485,7 @@ fn write_evidence(args: &Args, job: &Job, out: &OutputDir, rows: &[SweepRow], se
     let (grid, options) = (&job.grid, &job.options);
     let rows = rows.to_vec();
     out.write("sweep.csv", &csv_bytes(&rows)?)?;
-    let json = SweepJson { grid: &grid, scene_file: args.scene.as_ref().map(|p| p.display().to_string()), rows: &rows };
+    let json = SweepJson { grid, scene_file: args.scene.as_ref().map(|p| p.display().to_string()), rows: &rows };
     out.write("sweep.json", &json_bytes(&json))?;
     eprintln!(
         "springbench: {} runs in {seconds:.1} s; wrote {} and {}",

@@ -519,27 +519,29 @@ pub fn estimate(
             let at = dynamics::scene_at(&of_scene, options, k)?;
             probe_runs(e, StageKind::Charts, &at, &shapes, &registry)?;
             for &dt in &dts {
+                // The sweep's convergence chart at this time step, either dimension.
+                fn probe<const D: usize>(
+                    e: &mut springbench_core::estimate::Estimate,
+                    s: &springbench_core::Scene<D>,
+                    dt: f64,
+                    labels: &[String],
+                    limits: &springbench_core::Limits,
+                ) -> Result<(), springbench_core::Error> {
+                    let labels = accepted_labels(labels, s, dt);
+                    probe_convergence(
+                        e,
+                        StageKind::Convergence,
+                        s,
+                        dt,
+                        StartState::MidFall,
+                        &labels,
+                        SWEEP_CONVERGENCE_ITERATIONS,
+                        limits,
+                    )
+                }
                 match &at {
-                    AnyScene::Planar(s) => probe_convergence(
-                        e,
-                        StageKind::Convergence,
-                        s,
-                        dt,
-                        StartState::MidFall,
-                        &accepted_labels(&labels, s, dt),
-                        SWEEP_CONVERGENCE_ITERATIONS,
-                        &options.limits,
-                    )?,
-                    AnyScene::Spatial(s) => probe_convergence(
-                        e,
-                        StageKind::Convergence,
-                        s,
-                        dt,
-                        StartState::MidFall,
-                        &accepted_labels(&labels, s, dt),
-                        SWEEP_CONVERGENCE_ITERATIONS,
-                        &options.limits,
-                    )?,
+                    AnyScene::Planar(s) => probe(e, s, dt, &labels, &options.limits)?,
+                    AnyScene::Spatial(s) => probe(e, s, dt, &labels, &options.limits)?,
                 }
             }
         }

@@ -137,8 +137,9 @@ fn settled(measure: AccuracyMeasure, rows: &[&SweepRow], accuracy: f64) -> bool 
 /// The adaptive ladder's rule: after a method's `rows` (its rungs so far, in climbing
 /// order), `None` to run its next rung, or why it stops — [`Stop::Reached`] when every
 /// measure of [`MEASURES`] reached `accuracy` at some rung (exact), [`Stop::Settled`]
-/// when every measure not reached has [`settled`] (heuristic), [`Stop::Top`] after the
-/// last rung (`last`).
+/// when every measure not reached has settled (changed by at most [`SETTLED`] of its gap
+/// to the target over the last two rungs: a heuristic), [`Stop::Top`] after the last
+/// rung (`last`).
 pub fn climbs_on(rows: &[&SweepRow], accuracy: f64, last: bool) -> Option<Stop> {
     let reached = |m: AccuracyMeasure| rows.iter().any(|r| m.ranks(r) && m.value(r).is_some_and(|v| v <= accuracy));
     if MEASURES.iter().all(|&m| reached(m)) {

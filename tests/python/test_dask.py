@@ -142,8 +142,10 @@ if os.environ.get("SPRINGBENCH_TEST_PYPBD"):
 
 needs_pypbd = pytest.mark.skipif(not sb.peers.available("pypbd-xpbd"), reason="pyPBD 2.2.2 not installed")
 
+# dt 0.1 and 0.01 s (not 0.001): the same 16 cells and orders in a tenth of the steps, since
+# pyPBD's cells step through a worker process (4.8 min under load with 0.001 s; CI time).
 PEER_GRID = dict(methods=["xpbd", "pypbd-xpbd", "pypbd-pbd"], iterations={"xpbd": [20], "pypbd-xpbd": [1, 20]},
-                 time_steps=[0.01, 0.001], stiffnesses=[1e3, 1e6], horizon=3.0, reference_window=1.0)
+                 time_steps=[0.1, 0.01], stiffnesses=[1e3, 1e6], horizon=3.0, reference_window=1.0)
 
 
 @needs_pypbd

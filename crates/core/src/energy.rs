@@ -13,7 +13,7 @@ use nalgebra::SMatrix;
 use rayon::prelude::*;
 
 use crate::linsys::BlockSlots;
-use crate::parallel::{MIN_TASK_LEN, deterministic_sum, is_large, parallel_max};
+use crate::parallel::{MIN_TASK_LEN, SUM_CHUNKS, chunk, deterministic_sum, is_large, parallel_max};
 use crate::scene::{Rayleigh, Scene, Spring, Vector};
 
 /// Energy, gradient and Hessian block of one spring at given endpoint positions.
@@ -122,6 +122,38 @@ pub fn elastic_gradient<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], out: 
     }
 }
 
+/// What a force pass over the springs measures of its positions on the way, so that the
+/// run loop need not pass over the springs again (see
+/// [`crate::method::Integrator::measure_input`]): each field has exactly the bits of the
+/// function that measures it alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpringSums {
+    /// Elastic energy (J), the bits of [`elastic_energy`].
+    pub elastic_j: f64,
+    /// Largest stretch |l − l₀| (m), the bits of [`max_stretch`].
+    pub max_stretch_m: f64,
+}
+
+/// [`elastic_gradient`] that also returns the [`SpringSums`] of `x`: the lengths it computes
+/// anyway give the energy (summed in spring order from −0.0, as `Iterator::sum` does) and
+/// the stretch.
+pub fn elastic_gradient_measuring<const D: usize>(
+    scene: &Scene<D>,
+    x: &[Vector<D>],
+    out: &mut [Vector<D>],
+) -> SpringSums {
+    out.fill(Vector::<D>::zeros());
+    let mut sums = SpringSums { elastic_j: -0.0, max_stretch_m: 0.0 };
+    for s in scene.springs() {
+        let t = spring_terms(s, &x[s.i], &x[s.j]);
+        out[s.i] += t.gradient;
+        out[s.j] -= t.gradient;
+        sums.elastic_j += t.energy;
+        sums.max_stretch_m = sums.max_stretch_m.max((t.length - s.rest_length).abs());
+    }
+    sums
+}
+
 /// Per-node sums of the springs' gradients for large scenes, in parallel and without a
 /// data race: first every spring's gradient (scaled) into its own slot, then every node
 /// gathers the slots of its springs in ascending spring order, adding at its `i` end and
@@ -131,6 +163,9 @@ pub fn elastic_gradient<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], out: 
 pub(crate) struct SpringGather<const D: usize> {
     springs: NodeSprings,
     per_spring: Vec<Vector<D>>,
+    /// Each spring's energy and stretch of the last [`SpringGather::accumulate_measuring`]
+    /// (empty until it is first called).
+    measured: Vec<(f64, f64)>,
 }
 
 /// The springs of each node, ascending, each with whether the node is the spring's `i`
@@ -173,7 +208,48 @@ impl NodeSprings {
 impl<const D: usize> SpringGather<D> {
     /// The node-to-spring table of `scene`.
     pub(crate) fn new(scene: &Scene<D>) -> Self {
-        Self { springs: NodeSprings::new(scene), per_spring: vec![Vector::<D>::zeros(); scene.springs().len()] }
+        Self {
+            springs: NodeSprings::new(scene),
+            per_spring: vec![Vector::<D>::zeros(); scene.springs().len()],
+            measured: Vec::new(),
+        }
+    }
+
+    /// Sizes the buffer of [`SpringGather::accumulate_measuring`] (once: its steps then
+    /// do not allocate).
+    pub(crate) fn reserve_measured(&mut self) {
+        if self.measured.len() != self.per_spring.len() {
+            self.measured = vec![(0.0, 0.0); self.per_spring.len()];
+        }
+    }
+
+    /// [`SpringGather::accumulate`] without scale from zero, also returning the
+    /// [`SpringSums`] of `x`: each spring's energy and stretch kept beside its gradient,
+    /// then summed with the chunks of [`elastic_energy`] (same bits) and maximised.
+    pub(crate) fn accumulate_measuring(
+        &mut self,
+        scene: &Scene<D>,
+        x: &[Vector<D>],
+        out: &mut [Vector<D>],
+    ) -> SpringSums {
+        let springs = scene.springs();
+        self.reserve_measured();
+        self.per_spring
+            .par_iter_mut()
+            .zip(self.measured.par_iter_mut())
+            .zip(springs.par_iter())
+            .with_min_len(MIN_TASK_LEN)
+            .for_each(|((g, m), s)| {
+                let t = spring_terms(s, &x[s.i], &x[s.j]);
+                *g = t.gradient;
+                *m = (t.energy, (t.length - s.rest_length).abs());
+            });
+        self.gather(|_| Vector::<D>::zeros(), out);
+        let measured = &self.measured;
+        SpringSums {
+            elastic_j: deterministic_sum(springs.len(), |r| measured[r].iter().map(|m| m.0).sum()),
+            max_stretch_m: parallel_max(springs.len(), |k| measured[k].1),
+        }
     }
 
     /// `out[n] = init(n) ± Σₛ∋ₙ ∂Eₛ/∂xᵢ · scale` (+ at the spring's i end, − at its j end),
@@ -194,6 +270,11 @@ impl<const D: usize> SpringGather<D> {
                 None => gradient,
             };
         });
+        self.gather(init, out);
+    }
+
+    /// `out[n] = init(n) ± Σₛ∋ₙ per_spring[s]`, each node's springs in ascending order.
+    fn gather(&self, init: impl Fn(usize) -> Vector<D> + Sync, out: &mut [Vector<D>]) {
         let (springs, per_spring) = (&self.springs, &self.per_spring);
         out.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(n, o)| {
             let mut sum = init(n);
@@ -337,6 +418,72 @@ pub fn max_stretch<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
     springs.iter().map(stretch).fold(0.0, f64::max)
 }
 
+/// What the run loop's check reads of a state's nodes, in one pass over them instead of
+/// four ([`node_sums`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeSums<const D: usize> {
+    /// Whether every coordinate of every position and velocity is finite.
+    pub finite: bool,
+    /// Kinetic energy (J), the bits of [`kinetic_energy`].
+    pub kinetic: f64,
+    /// Gravity potential (J), the bits of [`gravity_energy`].
+    pub gravity: f64,
+    /// Lower corner of the positions' bounding box (m).
+    pub lo: Vector<D>,
+    /// Upper corner of the positions' bounding box (m).
+    pub hi: Vector<D>,
+}
+
+impl<const D: usize> NodeSums<D> {
+    fn empty() -> Self {
+        Self {
+            finite: true,
+            kinetic: -0.0,
+            gravity: -0.0,
+            lo: Vector::<D>::repeat(f64::INFINITY),
+            hi: Vector::<D>::repeat(f64::NEG_INFINITY),
+        }
+    }
+
+    /// The diagonal of the bounding box (m), the bits of [`crate::run::extent`].
+    pub fn extent(&self) -> f64 {
+        (self.hi - self.lo).norm()
+    }
+}
+
+/// Finiteness, kinetic energy, gravity potential and bounding box of positions `x` and
+/// velocities `v` in one pass, each sum with exactly the bits of the function that computes
+/// it alone (the same terms in the same order from −0.0, in the same fixed chunks on large
+/// scenes).
+pub fn node_sums<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], v: &[Vector<D>]) -> NodeSums<D> {
+    let g = scene.gravity();
+    let nodes = scene.nodes();
+    let part = |r: std::ops::Range<usize>| {
+        let mut s = NodeSums::<D>::empty();
+        for ((n, xi), vi) in nodes[r.clone()].iter().zip(&x[r.clone()]).zip(&v[r]) {
+            s.finite &= xi.iter().chain(vi.iter()).all(|c| c.is_finite());
+            s.kinetic += 0.5 * n.mass * vi.norm_squared();
+            s.gravity += -n.mass * g.dot(xi);
+            s.lo = s.lo.inf(xi);
+            s.hi = s.hi.sup(xi);
+        }
+        s
+    };
+    if !is_large(nodes.len()) {
+        return part(0..nodes.len());
+    }
+    let mut partials = [NodeSums::<D>::empty(); SUM_CHUNKS];
+    partials.par_iter_mut().enumerate().for_each(|(c, p)| *p = part(chunk(nodes.len(), c)));
+    // As deterministic_sum: the chunks' partial sums added in order from −0.0.
+    partials.iter().fold(NodeSums::<D>::empty(), |a, p| NodeSums {
+        finite: a.finite && p.finite,
+        kinetic: a.kinetic + p.kinetic,
+        gravity: a.gravity + p.gravity,
+        lo: a.lo.inf(&p.lo),
+        hi: a.hi.sup(&p.hi),
+    })
+}
+
 /// Kinetic, elastic and gravity energy of a state (J).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Energies {
@@ -365,6 +512,38 @@ mod tests {
 
     fn spring() -> Spring {
         Spring { i: 0, j: 1, rest_length: 0.7, stiffness: 123.0, damping: 0.0 }
+    }
+
+    #[test]
+    fn one_pass_sums_have_the_bits_of_the_separate_functions() {
+        for nodes in [10usize, 12_001] {
+            let scene: Scene<2> = crate::Rope::with_nodes(nodes).build().unwrap();
+            // Irregular values so that summation order shows in the last bits.
+            let x: Vec<Vector<2>> = (0..nodes)
+                .map(|n| scene.nodes()[n].position + Vector::<2>::new((n as f64).cos() * 1e-3, (n as f64).sin() * 0.3))
+                .collect();
+            let v: Vec<Vector<2>> =
+                (0..nodes).map(|n| Vector::<2>::new((n as f64 * 0.7).sin(), (n as f64).cos() * 3.1)).collect();
+            let s = node_sums(&scene, &x, &v);
+            assert!(s.finite);
+            assert_eq!(s.kinetic.to_bits(), kinetic_energy(&scene, &v).to_bits(), "{nodes}");
+            assert_eq!(s.gravity.to_bits(), gravity_energy(&scene, &x).to_bits(), "{nodes}");
+            assert_eq!(s.extent().to_bits(), crate::run::extent(&x).to_bits(), "{nodes}");
+            let mut grad = vec![Vector::<2>::zeros(); nodes];
+            let sums = if nodes > 10_000 {
+                SpringGather::new(&scene).accumulate_measuring(&scene, &x, &mut grad)
+            } else {
+                elastic_gradient_measuring(&scene, &x, &mut grad)
+            };
+            let mut plain = vec![Vector::<2>::zeros(); nodes];
+            elastic_gradient(&scene, &x, &mut plain);
+            assert_eq!(grad, plain, "{nodes}");
+            assert_eq!(sums.elastic_j.to_bits(), elastic_energy(&scene, &x).to_bits(), "{nodes}");
+            assert_eq!(sums.max_stretch_m.to_bits(), max_stretch(&scene, &x).to_bits(), "{nodes}");
+            let mut bad = v.clone();
+            bad[nodes / 2].x = f64::NAN;
+            assert!(!node_sums(&scene, &x, &bad).finite);
+        }
     }
 
     #[test]

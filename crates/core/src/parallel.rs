@@ -39,7 +39,7 @@ pub(crate) fn is_large(len: usize) -> bool {
 
 /// The `c`-th of [`SUM_CHUNKS`] fixed chunks of `0..len` (bounds depend on `len` only).
 #[inline]
-fn chunk(len: usize, c: usize) -> Range<usize> {
+pub(crate) fn chunk(len: usize, c: usize) -> Range<usize> {
     (c * len / SUM_CHUNKS)..((c + 1) * len / SUM_CHUNKS)
 }
 

@@ -724,17 +724,36 @@ impl StepCheck {
         next: &mut State<D>,
     ) -> Result<(StepReport, Energies), Divergence> {
         let report = integrator.step(current, next).map_err(|e| Divergence::Solver(e.to_string()))?;
-        if !next.is_finite() {
+        Ok((report, self.judge(scene, next, None)?))
+    }
+
+    /// The verdict on `state`, a step's output: its energies, or why it diverged
+    /// (non-finite, then energy, then extent above the bounds). `elastic` is V(state) (J)
+    /// when the caller has it with the bits of [`crate::energy::elastic_energy`] (a
+    /// method's force pass, [`Integrator::measure_input`]); `None` computes it.
+    pub fn judge<const D: usize>(
+        &self,
+        scene: &Scene<D>,
+        state: &State<D>,
+        elastic: Option<f64>,
+    ) -> Result<Energies, Divergence> {
+        // One pass over the nodes for finiteness, Ek, gravity and the box (same bits).
+        let nodes = crate::energy::node_sums(scene, &state.positions, &state.velocities);
+        if !nodes.finite {
             return Err(Divergence::NonFinite);
         }
-        let energies = Energies::of(scene, &next.positions, &next.velocities);
-        if self.energy(scene, next, &energies) > self.energy_bound {
+        let energies = Energies {
+            kinetic: nodes.kinetic,
+            elastic: elastic.unwrap_or_else(|| crate::energy::elastic_energy(scene, &state.positions)),
+            gravity: nodes.gravity,
+        };
+        if self.energy(scene, state, &energies) > self.energy_bound {
             return Err(Divergence::Energy);
         }
-        if extent(&next.positions) > self.extent_bound {
+        if nodes.extent() > self.extent_bound {
             return Err(Divergence::Extent);
         }
-        Ok((report, energies))
+        Ok(energies)
     }
 
     fn kinetic<const D: usize>(&self, scene: &Scene<D>, state: &State<D>, kinetic: f64) -> f64 {
@@ -990,24 +1009,70 @@ fn run_inner<const D: usize>(
     if let Some(p) = probe.as_mut() {
         p(&current.positions);
     }
-    let mut rest = RestClock::new(scene, &current, options, check.exact_potential);
+    let rest = RestClock::new(scene, &current, options, check.exact_potential);
     result.rest_threshold_j = rest.threshold;
-    let mut probe_s = 0.0;
+    let mut books = Books { options, probe, probe_s: 0.0, rest, record_every, max_steps, progress };
+    // A method that measures its input in its force pass is judged one step late, with
+    // those sums: the loop then never passes over the springs itself (docs/performance.md).
+    let lagged = integrator.measure_input(true);
     let start = Instant::now();
-    for step in 1..=max_steps {
-        if step % CANCEL_POLL_STEPS == 0 {
-            options.cancel.check("run")?;
-            options.cancel.advance(CANCEL_POLL_STEPS);
+    let ended = if lagged {
+        lagged_loop(scene, integrator, &check, &mut current, &mut next, &mut result, &mut books)
+    } else {
+        plain_loop(scene, integrator, &check, &mut current, &mut next, &mut result, &mut books)
+    };
+    if lagged {
+        integrator.measure_input(false);
+    }
+    ended?;
+    let probe_s = books.probe_s;
+    result.wall_s = (start.elapsed().as_secs_f64() - probe_s).max(0.0);
+    if result.outcome == Outcome::Horizon && result.time_to_rest.is_some() {
+        result.outcome = Outcome::Rest;
+    }
+    if result.frame_time.last() != Some(&result.simulated) {
+        result.frame_time.push(result.simulated);
+        result.frames.push(current.positions.clone());
+    }
+    result.final_state = current;
+    Ok(result)
+}
+
+/// The run loop's bookkeeping of accepted steps, shared by [`plain_loop`] and
+/// [`lagged_loop`].
+struct Books<'a, 'p, const D: usize> {
+    options: &'a RunOptions,
+    probe: Option<Probe<'p, D>>,
+    /// Time spent in the probe (s), left out of the wall time.
+    probe_s: f64,
+    rest: RestClock,
+    record_every: usize,
+    max_steps: usize,
+    progress: &'a mut dyn FnMut(usize, usize),
+}
+
+impl<const D: usize> Books<'_, '_, D> {
+    /// The cancel poll before step `step` is taken.
+    fn before(&self, step: usize) -> Result<(), Error> {
+        if step.is_multiple_of(CANCEL_POLL_STEPS) {
+            self.options.cancel.check("run")?;
+            self.options.cancel.advance(CANCEL_POLL_STEPS);
         }
+        Ok(())
+    }
+
+    /// Records step `step`, which reached `state` with `report` and `energies`, as
+    /// accepted: Ok(false) when the run ends there (at rest, or the probe says so).
+    fn accept(
+        &mut self,
+        result: &mut RunResult<D>,
+        step: usize,
+        state: &State<D>,
+        report: &StepReport,
+        energies: Energies,
+    ) -> Result<bool, Error> {
+        let (options, dt) = (self.options, result.time_step);
         let t = step as f64 * dt;
-        let (report, energies) = match check.step(scene, integrator, &current, &mut next) {
-            Ok(r) => r,
-            Err(reason) => {
-                result.outcome = Outcome::Diverged { time: t, reason };
-                break;
-            }
-        };
-        std::mem::swap(&mut current, &mut next);
         result.steps = step;
         result.simulated = t;
         result.time.push(t);
@@ -1030,38 +1095,120 @@ fn run_inner<const D: usize>(
         }
         result.max_violation_m = result.max_violation_m.max(report.max_violation_m);
         let mut go_on = true;
-        if let Some(p) = probe.as_mut() {
+        if let Some(p) = self.probe.as_mut() {
             let probe_start = Instant::now();
-            go_on = p(&current.positions);
-            probe_s += probe_start.elapsed().as_secs_f64();
+            go_on = p(&state.positions);
+            self.probe_s += probe_start.elapsed().as_secs_f64();
         }
-        if options.record_frames && step % record_every == 0 {
+        if options.record_frames && step.is_multiple_of(self.record_every) {
             result.frame_time.push(t);
-            result.frames.push(current.positions.clone());
+            result.frames.push(state.positions.clone());
         }
-        if step % 4096 == 0 {
-            progress(step, max_steps);
+        if step.is_multiple_of(4096) {
+            (self.progress)(step, self.max_steps);
         }
-
-        result.time_to_rest = rest.sample(t, energies.kinetic, dt);
+        result.time_to_rest = self.rest.sample(t, energies.kinetic, dt);
         if result.time_to_rest.is_some() && options.stop_at_rest {
             result.outcome = Outcome::Rest;
-            break;
+            return Ok(false);
         }
-        if !go_on {
-            break;
+        Ok(go_on)
+    }
+}
+
+/// The run loop: each step judged as soon as it is taken ([`StepCheck::step`]); `current`
+/// ends as the last accepted state.
+fn plain_loop<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    check: &StepCheck,
+    current: &mut State<D>,
+    next: &mut State<D>,
+    result: &mut RunResult<D>,
+    books: &mut Books<'_, '_, D>,
+) -> Result<(), Error> {
+    for step in 1..=books.max_steps {
+        books.before(step)?;
+        match check.step(scene, integrator, current, next) {
+            Ok((report, energies)) => {
+                std::mem::swap(current, next);
+                if !books.accept(result, step, current, &report, energies)? {
+                    break;
+                }
+            }
+            Err(reason) => {
+                result.outcome = Outcome::Diverged { time: step as f64 * result.time_step, reason };
+                break;
+            }
         }
     }
-    result.wall_s = (start.elapsed().as_secs_f64() - probe_s).max(0.0);
-    if result.outcome == Outcome::Horizon && result.time_to_rest.is_some() {
-        result.outcome = Outcome::Rest;
+    Ok(())
+}
+
+/// The run loop of a method that measures its input ([`Integrator::measure_input`]): the
+/// state of step s is judged after step s + 1 was taken from it, with the elastic energy
+/// and stretch that step's force pass measured of it (exactly the bits of
+/// [`crate::energy::elastic_energy`] and [`crate::energy::max_stretch`], so every verdict,
+/// time and energy is that of [`plain_loop`]); the last state, or one whose next step
+/// failed, is measured directly. A run that ends (rest, divergence, the probe) has taken
+/// one step it discards. `current` ends as the last accepted state.
+fn lagged_loop<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    check: &StepCheck,
+    current: &mut State<D>,
+    next: &mut State<D>,
+    result: &mut RunResult<D>,
+    books: &mut Books<'_, '_, D>,
+) -> Result<(), Error> {
+    let dt = result.time_step;
+    // Three states rotate: `current` the last accepted, `pending` the output of step s not
+    // yet judged, `next` the output of step s + 1 (a divergence keeps `current` intact).
+    let mut pending = current.clone();
+    let mut judged: Option<(usize, StepReport)> = None;
+    for step in 1..=books.max_steps + 1 {
+        let stepped = if step <= books.max_steps {
+            books.before(step)?;
+            let from = if judged.is_some() { &pending } else { &*current };
+            Some(integrator.step(from, next))
+        } else {
+            None
+        };
+        if let Some((s, mut report)) = judged.take() {
+            let sums = match &stepped {
+                Some(Ok(_)) => integrator.input_sums(),
+                _ => None,
+            };
+            match check.judge(scene, &pending, sums.map(|m| m.elastic_j)) {
+                Ok(energies) => {
+                    report.max_violation_m =
+                        sums.map_or_else(|| crate::energy::max_stretch(scene, &pending.positions), |m| m.max_stretch_m);
+                    let go_on = books.accept(result, s, &pending, &report, energies)?;
+                    std::mem::swap(current, &mut pending);
+                    if !go_on {
+                        return Ok(());
+                    }
+                }
+                Err(reason) => {
+                    result.outcome = Outcome::Diverged { time: s as f64 * dt, reason };
+                    return Ok(());
+                }
+            }
+        }
+        match stepped {
+            None => break,
+            Some(Err(e)) => {
+                result.outcome =
+                    Outcome::Diverged { time: step as f64 * dt, reason: Divergence::Solver(e.to_string()) };
+                break;
+            }
+            Some(Ok(report)) => {
+                judged = Some((step, report));
+                std::mem::swap(&mut pending, next);
+            }
+        }
     }
-    if result.frame_time.last() != Some(&result.simulated) {
-        result.frame_time.push(result.simulated);
-        result.frames.push(current.positions.clone());
-    }
-    result.final_state = current;
-    Ok(result)
+    Ok(())
 }
 
 /// The diagonal of the bounding box of `positions` (m).

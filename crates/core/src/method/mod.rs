@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 
 use serde::de::DeserializeOwned;
 
+use crate::energy::SpringSums;
 use crate::error::{Error, positive};
 use crate::scene::{Scene, State};
 
@@ -43,6 +44,20 @@ pub trait Integrator<const D: usize>: Send {
     /// Advances `current` by one time step into `next` (same number of nodes).
     /// Pinned nodes keep their positions and zero velocity. Never allocates.
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error>;
+    /// Asks the method to measure, in the force pass over the springs that its step does
+    /// anyway, the [`SpringSums`] of each step's *input* positions ([`Integrator::input_sums`])
+    /// and to leave [`StepReport::max_violation_m`] of its output unmeasured (NaN): the run
+    /// loop ([`crate::run`]) then judges each state one step late with those sums instead
+    /// of passing over the springs again. `on = false` restores the plain behaviour.
+    /// Returns whether the method measures (default: it does not; nothing changes).
+    fn measure_input(&mut self, _on: bool) -> bool {
+        false
+    }
+    /// The [`SpringSums`] of the last step's input positions while measuring
+    /// ([`Integrator::measure_input`]); `None` otherwise.
+    fn input_sums(&self) -> Option<SpringSums> {
+        None
+    }
     /// Whether the method's motion depends on the springs' stiffness k (the divergence
     /// bound then counts elastic energy, see [`MethodInfo::uses_stiffness`]). Default: the
     /// registry's entry for [`Integrator::name`], true for a name it does not know.

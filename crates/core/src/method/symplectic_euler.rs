@@ -8,7 +8,9 @@
 //! explicit stability limit is dt·λ(M⁻¹C) < 2 on top of the elastic one.
 
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
-use crate::energy::{SpringGather, add_damping_force, elastic_gradient, max_stretch};
+use crate::energy::{
+    SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
+};
 use crate::error::Error;
 use crate::parallel::is_large;
 use crate::scene::{Scene, State, Vector};
@@ -51,6 +53,7 @@ pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions)
         grad: vec![Vector::<D>::zeros(); scene.len()],
         gather,
         damped: scene.is_damped(),
+        measured: None,
     })
 }
 
@@ -63,6 +66,8 @@ pub struct SymplecticEuler<const D: usize> {
     gather: Option<SpringGather<D>>,
     /// Whether the scene has damping (cached).
     damped: bool,
+    /// While measuring ([`Integrator::measure_input`]): the sums of the last step's input.
+    measured: Option<SpringSums>,
 }
 
 impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
@@ -76,11 +81,12 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
 
     /// No iteration: the residual is NaN.
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
-        match &mut self.gather {
-            Some(gather) => {
-                gather.accumulate(&self.scene, &current.positions, None, |_| Vector::<D>::zeros(), &mut self.grad)
-            }
-            None => elastic_gradient(&self.scene, &current.positions, &mut self.grad),
+        let x = &current.positions;
+        match (&mut self.gather, self.measured.is_some()) {
+            (Some(gather), false) => gather.accumulate(&self.scene, x, None, |_| Vector::<D>::zeros(), &mut self.grad),
+            (None, false) => elastic_gradient(&self.scene, x, &mut self.grad),
+            (Some(gather), true) => self.measured = Some(gather.accumulate_measuring(&self.scene, x, &mut self.grad)),
+            (None, true) => self.measured = Some(elastic_gradient_measuring(&self.scene, x, &mut self.grad)),
         }
         if self.damped {
             // grad holds ∇E = −F_elastic: subtracting the damping force adds C(xₙ)vₙ.
@@ -103,6 +109,27 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
                 next.positions[n] = current.positions[n] + v * self.dt;
             }
         }
-        Ok(StepReport { iterations: 1, residual: f64::NAN, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        // While measuring, the run loop takes the stretch of `next` from the next step.
+        let max_violation_m =
+            if self.measured.is_some() { f64::NAN } else { max_stretch(&self.scene, &next.positions) };
+        Ok(StepReport { iterations: 1, residual: f64::NAN, max_violation_m })
+    }
+
+    /// The force pass at xₙ gives V(xₙ) and the stretch of xₙ (see [`Integrator::measure_input`]).
+    fn measure_input(&mut self, on: bool) -> bool {
+        if on {
+            if let Some(gather) = &mut self.gather {
+                gather.reserve_measured();
+            }
+            // A placeholder until the first step measures (never read before it).
+            self.measured = Some(SpringSums { elastic_j: f64::NAN, max_stretch_m: f64::NAN });
+        } else {
+            self.measured = None;
+        }
+        true
+    }
+
+    fn input_sums(&self) -> Option<SpringSums> {
+        self.measured
     }
 }

@@ -11,7 +11,7 @@ use std::sync::{Mutex, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
-use crate::analysis::AccuracyMeasure;
+use crate::analysis::{AccuracyMeasure, CostMeasure};
 use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::run::{Limits, OutcomeKind};
@@ -337,8 +337,12 @@ pub struct Candidate {
     pub value_m: f64,
     /// Wall time per step (s).
     pub wall_per_step_s: f64,
-    /// Wall time per simulated second (s/s): the cost ranked.
+    /// Wall time per simulated second (s/s): the cost ranked with [`CostMeasure::Wall`].
     pub wall_per_simulated_s: f64,
+    /// CPU time per simulated second (s/s): the cost ranked with [`CostMeasure::Cpu`] (the
+    /// default); `None` for a row of a table written before the column existed.
+    #[serde(default)]
+    pub cpu_per_simulated_s: Option<f64>,
     /// Measured numerical damping of the lowest mode (ζ measured − ζ target); `None` when
     /// there was no modal analysis or no decay fit.
     pub numerical_damping_mode1: Option<f64>,
@@ -384,7 +388,7 @@ pub struct Answer {
     /// The target (m).
     pub target_m: f64,
     /// Every method that reaches the target, at the fewest iterations that do, cheapest per
-    /// simulated second first; the first is the answer.
+    /// simulated second first (by [`Advice::cost`]); the first is the answer.
     pub ranked: Vec<Candidate>,
     /// The methods none of whose rows reach it, in row order.
     pub failures: Vec<MethodFailure>,
@@ -398,6 +402,9 @@ pub struct Advice {
     /// Whether the rows carry the measured mode-1 damping (a modal analysis of the scene
     /// was possible and the decay could be fitted for some row).
     pub damping_measured: bool,
+    /// The time the candidates are ranked by (CPU unless asked otherwise).
+    #[serde(default)]
+    pub cost: CostMeasure,
 }
 
 fn candidate(row: &SweepRow, value_m: f64) -> Candidate {
@@ -407,14 +414,29 @@ fn candidate(row: &SweepRow, value_m: f64) -> Candidate {
         value_m,
         wall_per_step_s: row.wall_per_step_s,
         wall_per_simulated_s: row.wall_per_simulated_s,
+        cpu_per_simulated_s: row.cpu_per_simulated_s,
         numerical_damping_mode1: row.numerical_damping_mode1,
         outcome: row.outcome,
     }
 }
 
 /// Ranks `rows` (one scene, time step and stiffness; `reference` rows are ignored) against
-/// `accuracy` (m) for every measure.
+/// `accuracy` (m) for every measure, by CPU time per simulated second ([`rank_by`] with
+/// the default [`CostMeasure`]).
 pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
+    rank_by(rows, accuracy, CostMeasure::default())
+}
+
+/// [`rank`] by `cost` per simulated second (a candidate without that cost, from an older
+/// table, ranks last).
+pub fn rank_by(rows: &[SweepRow], accuracy: f64, cost: CostMeasure) -> Advice {
+    let per_simulated = |c: &Candidate| {
+        match cost {
+            CostMeasure::Cpu => c.cpu_per_simulated_s,
+            CostMeasure::Wall => Some(c.wall_per_simulated_s),
+        }
+        .unwrap_or(f64::INFINITY)
+    };
     let rows: Vec<&SweepRow> = rows.iter().filter(|r| r.method != "reference").collect();
     let mut methods: Vec<&str> = Vec::new();
     for r in &rows {
@@ -436,9 +458,7 @@ pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
                     .filter_map(|r| measure.value(r).filter(|v| *v <= accuracy).map(|v| candidate(r, v)))
                     // The fewest iterations that reach it: more iterations cost more per step,
                     // and the choice does not hang on timing noise between near-equal rows.
-                    .min_by(|a, b| {
-                        a.iterations.cmp(&b.iterations).then(a.wall_per_simulated_s.total_cmp(&b.wall_per_simulated_s))
-                    });
+                    .min_by(|a, b| a.iterations.cmp(&b.iterations).then(per_simulated(a).total_cmp(&per_simulated(b))));
                 if let Some(c) = reach {
                     ranked.push(c);
                     continue;
@@ -460,9 +480,9 @@ pub fn rank(rows: &[SweepRow], accuracy: f64) -> Advice {
                 };
                 failures.push(MethodFailure { method: m.to_string(), failure });
             }
-            ranked.sort_by(|a, b| a.wall_per_simulated_s.total_cmp(&b.wall_per_simulated_s));
+            ranked.sort_by(|a, b| per_simulated(a).total_cmp(&per_simulated(b)));
             Answer { measure, column: measure.column().to_string(), target_m: accuracy, ranked, failures }
         })
         .collect();
-    Advice { answers, damping_measured: rows.iter().any(|r| r.numerical_damping_mode1.is_some()) }
+    Advice { answers, damping_measured: rows.iter().any(|r| r.numerical_damping_mode1.is_some()), cost }
 }

@@ -111,6 +111,122 @@ impl std::fmt::Display for AccuracyMeasure {
     }
 }
 
+/// Which time a cost axis, a Pareto front or a ranking reads: the run's CPU time
+/// (`cpu_s`, `cpu_per_simulated_s`: the threads that ran it, [`crate::cpu`]) or its wall
+/// time (`wall_s`, `wall_per_simulated_s`). CPU time is the default everywhere: the
+/// machine's load does not inflate it, so a front ranked by it is the same on a busy
+/// machine as on an idle one; wall time is what a user waits, load included.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CostMeasure {
+    /// `cpu_s` / `cpu_per_simulated_s`.
+    #[default]
+    Cpu,
+    /// `wall_s` / `wall_per_simulated_s`.
+    Wall,
+}
+
+impl CostMeasure {
+    /// Both, the default first.
+    pub const ALL: [CostMeasure; 2] = [CostMeasure::Cpu, CostMeasure::Wall];
+
+    /// The name `--cost` takes: `cpu` or `wall`.
+    pub fn key(self) -> &'static str {
+        match self {
+            CostMeasure::Cpu => "cpu",
+            CostMeasure::Wall => "wall",
+        }
+    }
+
+    /// The unit of an axis or a column header: `CPU s` or `wall s`.
+    pub fn seconds(self) -> &'static str {
+        match self {
+            CostMeasure::Cpu => "CPU s",
+            CostMeasure::Wall => "wall s",
+        }
+    }
+
+    /// The column of the run's total time: `cpu_s` or `wall_s`.
+    pub fn column(self) -> &'static str {
+        match self {
+            CostMeasure::Cpu => "cpu_s",
+            CostMeasure::Wall => "wall_s",
+        }
+    }
+
+    /// The column of the time per simulated second: `cpu_per_simulated_s` or
+    /// `wall_per_simulated_s`.
+    pub fn per_simulated_column(self) -> &'static str {
+        match self {
+            CostMeasure::Cpu => "cpu_per_simulated_s",
+            CostMeasure::Wall => "wall_per_simulated_s",
+        }
+    }
+
+    /// The row's time of the run (s); `None` for CPU time in a table written before
+    /// `cpu_s` existed.
+    pub fn total(self, row: &SweepRow) -> Option<f64> {
+        match self {
+            CostMeasure::Cpu => row.cpu_s,
+            CostMeasure::Wall => Some(row.wall_s),
+        }
+    }
+
+    /// The row's time per simulated second (s/s); `None` as for [`Self::total`].
+    pub fn per_simulated(self, row: &SweepRow) -> Option<f64> {
+        match self {
+            CostMeasure::Cpu => row.cpu_per_simulated_s,
+            CostMeasure::Wall => Some(row.wall_per_simulated_s),
+        }
+    }
+
+    /// Refuses a table none of whose rows has this cost (CPU time asked of a table
+    /// written before the `cpu_s` column): an error naming the column and the way out,
+    /// rather than a chart or ranking with nothing on it.
+    pub fn check(self, rows: &[SweepRow]) -> Result<(), crate::Error> {
+        if rows.is_empty() || rows.iter().any(|r| self.total(r).is_some()) {
+            return Ok(());
+        }
+        Err(crate::Error::parameter(
+            "cost",
+            self.key(),
+            format!(
+                "no row has {} (a table written before the column existed): run the sweep again, or rank by \
+                 wall time (--cost wall)",
+                self.column()
+            ),
+        ))
+    }
+
+    /// The cost to use for `rows`: `requested` if given (refused, [`Self::check`], when no
+    /// row has it); otherwise CPU time, or wall time for a table written before `cpu_s`
+    /// existed (no row has it), so that older tables still chart and rank as they did.
+    pub fn resolve(requested: Option<CostMeasure>, rows: &[SweepRow]) -> Result<CostMeasure, crate::Error> {
+        match requested {
+            Some(c) => c.check(rows).map(|()| c),
+            None if CostMeasure::Cpu.check(rows).is_ok() => Ok(CostMeasure::Cpu),
+            None => Ok(CostMeasure::Wall),
+        }
+    }
+}
+
+impl std::fmt::Display for CostMeasure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+impl std::str::FromStr for CostMeasure {
+    type Err = crate::Error;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        CostMeasure::ALL
+            .into_iter()
+            .find(|c| c.key() == s)
+            .ok_or_else(|| crate::Error::parameter("cost", s, "expected cpu or wall"))
+    }
+}
+
 /// The Pareto front of `rows` under `measure` against `cost` (both minimised; a row's cost
 /// must be finite and > 0): of the rows the measure ranks ([`AccuracyMeasure::ranks`]),
 /// those no other beats on both. Indices into `rows`, cheapest first.

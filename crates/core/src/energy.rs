@@ -187,24 +187,35 @@ impl<const D: usize> SpringGather<D> {
         out: &mut [Vector<D>],
     ) {
         let springs = scene.springs();
-        self.per_spring.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each(|(g, s)| {
-            let gradient = spring_terms(s, &x[s.i], &x[s.j]).gradient;
-            *g = match scale {
-                Some(c) => gradient * c,
-                None => gradient,
-            };
+        let per_spring = &mut self.per_spring;
+        crate::cpu::parallel(|t| {
+            per_spring.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (g, s)| {
+                    let gradient = spring_terms(s, &x[s.i], &x[s.j]).gradient;
+                    *g = match scale {
+                        Some(c) => gradient * c,
+                        None => gradient,
+                    };
+                },
+            )
         });
         let (springs, per_spring) = (&self.springs, &self.per_spring);
-        out.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(n, o)| {
-            let mut sum = init(n);
-            for &(k, is_i) in springs.of(n) {
-                if is_i {
-                    sum += per_spring[k];
-                } else {
-                    sum -= per_spring[k];
-                }
-            }
-            *o = sum;
+        crate::cpu::parallel(|t| {
+            out.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (n, o)| {
+                    let mut sum = init(n);
+                    for &(k, is_i) in springs.of(n) {
+                        if is_i {
+                            sum += per_spring[k];
+                        } else {
+                            sum -= per_spring[k];
+                        }
+                    }
+                    *o = sum;
+                },
+            )
         });
     }
 }

@@ -16,6 +16,7 @@ pub mod animation;
 pub mod builders;
 pub mod conclusions;
 pub mod convergence;
+pub mod cpu;
 pub mod custom;
 pub mod energy;
 pub mod equilibrium;
@@ -39,7 +40,7 @@ pub mod suite;
 pub mod sweep;
 pub mod units;
 
-pub use analysis::AccuracyMeasure;
+pub use analysis::{AccuracyMeasure, CostMeasure};
 pub use builders::{Block, Cloth, ClothPins};
 pub use custom::{CustomMethod, MethodSet};
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};

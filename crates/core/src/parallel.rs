@@ -13,6 +13,10 @@
 //! Scenes with fewer than [`PARALLEL_MIN_ITEMS`] items (springs or nodes) take the
 //! serial code they always took, bit for bit: below it the fork/join overhead (a few µs)
 //! exceeds the work, and the study's small scenes keep their published numbers.
+//!
+//! Every parallel loop of a step runs inside [`crate::cpu::parallel`] with a
+//! [`crate::cpu::Tasks`] clock per task, so that a run's CPU time counts its tasks on
+//! whichever thread ran them (`RunResult::cpu_s`).
 
 use std::marker::PhantomData;
 use std::ops::Range;
@@ -47,14 +51,22 @@ fn chunk(len: usize, c: usize) -> Range<usize> {
 /// serial sum of the chunks in order: the same bits on any number of threads.
 pub(crate) fn deterministic_sum(len: usize, part: impl Fn(Range<usize>) -> f64 + Sync) -> f64 {
     let mut partials = [0.0f64; SUM_CHUNKS];
-    partials.par_iter_mut().enumerate().for_each(|(c, p)| *p = part(chunk(len, c)));
+    crate::cpu::parallel(|t| {
+        partials.par_iter_mut().enumerate().for_each_init(|| t.clock(), |_, (c, p)| *p = part(chunk(len, c)))
+    });
     partials.iter().sum()
 }
 
 /// Max over `0..len` of `value(k)`, starting from 0 (like `fold(0.0, f64::max)`): the
 /// maximum does not depend on the order, so the split does not matter.
 pub(crate) fn parallel_max(len: usize, value: impl Fn(usize) -> f64 + Sync) -> f64 {
-    (0..len).into_par_iter().with_min_len(MIN_TASK_LEN).map(&value).reduce(|| 0.0, f64::max)
+    crate::cpu::parallel(|t| {
+        (0..len)
+            .into_par_iter()
+            .with_min_len(MIN_TASK_LEN)
+            .map_init(|| t.clock(), |_, k| value(k))
+            .reduce(|| 0.0, f64::max)
+    })
 }
 
 /// A slice shared by the tasks of one parallel loop, each task writing only indices no

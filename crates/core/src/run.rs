@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::cpu::CpuMeter;
 use crate::energy::Energies;
 use crate::error::{Error, positive};
 use crate::method::{Integrator, StepReport};
@@ -539,8 +540,13 @@ pub struct RunResult<const D: usize> {
     pub max_residual: Option<f64>,
     /// Largest spring stretch |l − l₀| seen (m).
     pub max_violation_m: f64,
-    /// Wall-clock time of the step loop (s). The only non-deterministic field.
+    /// Wall-clock time of the step loop (s). Non-deterministic, like `cpu_s`.
     pub wall_s: f64,
+    /// CPU time of the step loop (s): of the thread that ran it and of the tasks of its
+    /// parallel loops on every other thread, over the same window as `wall_s` (the probe
+    /// left out too); see [`crate::cpu`] for exactly what it counts. Unlike `wall_s` it
+    /// does not grow with the machine's load. Non-deterministic.
+    pub cpu_s: f64,
 }
 
 /// The one checked step of springbench: validates states against the scene and classifies
@@ -908,7 +914,8 @@ pub fn run_observed<const D: usize>(
 /// [`run`], calling `probe(positions)` with the initial positions and after every accepted
 /// step (the samples of [`RunResult::time`]): what a metric that needs more than the
 /// energies records (e.g. a modal coordinate, [`crate::modal::Mode::coordinate`]) without
-/// keeping whole trajectories. The probe's time is left out of [`RunResult::wall_s`].
+/// keeping whole trajectories. The probe's time is left out of [`RunResult::wall_s`] and
+/// [`RunResult::cpu_s`].
 pub fn run_probed<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn Integrator<D>,
@@ -983,6 +990,7 @@ fn run_inner<const D: usize>(
         max_residual: None,
         max_violation_m: 0.0,
         wall_s: 0.0,
+        cpu_s: 0.0,
     };
     result.time.push(0.0);
     result.energies.push(Energies::of(scene, &current.positions, &current.velocities));
@@ -993,6 +1001,7 @@ fn run_inner<const D: usize>(
     let mut rest = RestClock::new(scene, &current, options, check.exact_potential);
     result.rest_threshold_j = rest.threshold;
     let mut probe_s = 0.0;
+    let mut cpu = CpuMeter::start();
     let start = Instant::now();
     for step in 1..=max_steps {
         if step % CANCEL_POLL_STEPS == 0 {
@@ -1032,7 +1041,9 @@ fn run_inner<const D: usize>(
         let mut go_on = true;
         if let Some(p) = probe.as_mut() {
             let probe_start = Instant::now();
+            cpu.pause();
             go_on = p(&current.positions);
+            cpu.resume();
             probe_s += probe_start.elapsed().as_secs_f64();
         }
         if options.record_frames && step % record_every == 0 {
@@ -1053,6 +1064,7 @@ fn run_inner<const D: usize>(
         }
     }
     result.wall_s = (start.elapsed().as_secs_f64() - probe_s).max(0.0);
+    result.cpu_s = cpu.stop();
     if result.outcome == Outcome::Horizon && result.time_to_rest.is_some() {
         result.outcome = Outcome::Rest;
     }

@@ -668,6 +668,17 @@ pub struct SweepRow {
     pub wall_per_step_s: f64,
     /// Wall time per simulated second (s/s). Differs between reruns.
     pub wall_per_simulated_s: f64,
+    /// CPU time of the run (s): of the thread that ran its step loop and of its parallel
+    /// loops' tasks on other threads, over the window of `wall_s` ([`crate::cpu`]); the
+    /// minimum over the same repeated timings as `wall_s`. Does not grow with the
+    /// machine's load as wall time does. Differs between reruns. Empty in tables written
+    /// before the column existed.
+    #[serde(default)]
+    pub cpu_s: Option<f64>,
+    /// CPU time per simulated second (s/s): `cpu_s / simulated_s` (0 without simulated
+    /// time, as `wall_per_simulated_s`). Differs between reruns; empty in older tables.
+    #[serde(default)]
+    pub cpu_per_simulated_s: Option<f64>,
     /// Measured damping ratio ζ of the lowest mode (1): the run's modal coordinate
     /// q₁(t) = φ₁ᵀM(x(t) − x_eq) fitted as a damped oscillation ([`modal_decay`], window in
     /// `damping_window_mode1`). Empty: fewer than 3 half-cycles (over-damped, diverged).
@@ -1250,6 +1261,7 @@ fn sampled<const D: usize>(
         max_residual: fine.max_residual,
         max_violation_m: fine.max_violation_m,
         wall_s: fine.wall_s,
+        cpu_s: fine.cpu_s,
         time,
         energies,
     }
@@ -1317,7 +1329,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                         &MethodOptions::new(),
                         r,
                         q,
-                        r.wall_s,
+                        Timing { wall_s: r.wall_s, cpu_s: r.cpu_s },
                         trajectory,
                     )?);
                 }
@@ -1367,9 +1379,23 @@ pub(crate) fn run_cell_timed(
     }
 }
 
-/// The wall time of one fresh run of `cell` on its context (s), construction excluded.
-fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result<f64, Error> {
-    fn typed<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet) -> Result<f64, Error> {
+/// The wall and CPU time of one run (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Timing {
+    wall_s: f64,
+    cpu_s: f64,
+}
+
+impl Timing {
+    /// Each time the smaller of the two (interference only ever adds time, to each).
+    fn min(self, other: Timing) -> Timing {
+        Timing { wall_s: self.wall_s.min(other.wall_s), cpu_s: self.cpu_s.min(other.cpu_s) }
+    }
+}
+
+/// The times of one fresh run of `cell` on its context, construction excluded.
+fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
+    fn typed<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
         let options = options_for(&cell.method, cell.iterations)?;
         time_once(&ctx.scene, cell, &options, &ctx.settings, methods)
     }
@@ -1379,16 +1405,17 @@ fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result
     }
 }
 
-/// The wall time of one run of `cell` with a fresh integrator (s), construction excluded.
+/// The times of one run of `cell` with a fresh integrator, construction excluded.
 fn time_once<const D: usize>(
     scene: &Scene<D>,
     cell: &Cell,
     options: &MethodOptions,
     settings: &CellSettings,
     methods: &MethodSet,
-) -> Result<f64, Error> {
+) -> Result<Timing, Error> {
     let mut integrator = methods.build(&cell.method, scene, cell.time_step, options)?;
-    Ok(run(scene, integrator.as_mut(), None, &settings.run_options())?.wall_s)
+    let r = run(scene, integrator.as_mut(), None, &settings.run_options())?;
+    Ok(Timing { wall_s: r.wall_s, cpu_s: r.cpu_s })
 }
 
 fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repeat: bool) -> Result<SweepRow, Error> {
@@ -1436,11 +1463,12 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
         })?;
     }
     let trajectory = compare.finish(cell.time_step);
-    let wall_s = if repeat { timed_wall(scene, cell, &options, settings, methods, r.wall_s)? } else { r.wall_s };
-    row_from_run(ctx, cell, methods, &options, &r, &q, wall_s, trajectory)
+    let first = Timing { wall_s: r.wall_s, cpu_s: r.cpu_s };
+    let timing = if repeat { timed_wall(scene, cell, &options, settings, methods, first)? } else { first };
+    row_from_run(ctx, cell, methods, &options, &r, &q, timing, trajectory)
 }
 
-/// The row of `cell` from its run `r` (wall time `wall_s`, s), its lowest mode's
+/// The row of `cell` from its run `r` (its wall and CPU time `timing`), its lowest mode's
 /// coordinate `q` at every sample (empty without a mode) and its trajectory error
 /// (max, rms, window) if one was compared: the metrics, and the static bias from a fresh
 /// integrator.
@@ -1452,7 +1480,7 @@ fn row_from_run<const D: usize>(
     options: &MethodOptions,
     r: &RunResult<D>,
     q: &[f64],
-    wall_s: f64,
+    timing: Timing,
     trajectory: Option<(f64, f64, f64)>,
 ) -> Result<SweepRow, Error> {
     let settings = &ctx.settings;
@@ -1494,7 +1522,7 @@ fn row_from_run<const D: usize>(
     let decay = if r.outcome.kind() == OutcomeKind::Diverged { None } else { modal_decay(&r.time, q) };
     let target = ctx.mode1.as_ref().map(|(_, t)| *t);
     let linear_period = ctx.mode1.as_ref().map(|(m, _)| m.period());
-    Ok(SweepRow {
+    let mut row = SweepRow {
         method: cell.method.clone(),
         iterations: cell.iterations,
         time_step_s: cell.time_step,
@@ -1531,9 +1559,11 @@ fn row_from_run<const D: usize>(
         energy_loss_per_oscillation: loss(r, ctx.exact_potential, &all),
         energy_loss_per_oscillation_reference: reference.and_then(|x| x.loss),
         mean_iterations: r.total_iterations as f64 / steps,
-        wall_s,
-        wall_per_step_s: wall_s / steps,
-        wall_per_simulated_s: if r.simulated > 0.0 { wall_s / r.simulated } else { 0.0 },
+        wall_s: 0.0,
+        wall_per_step_s: 0.0,
+        wall_per_simulated_s: 0.0,
+        cpu_s: None,
+        cpu_per_simulated_s: None,
         damping_ratio_mode1: decay.and_then(|d| finite(d.damping_ratio)),
         damping_ratio_target_mode1: target,
         numerical_damping_mode1: decay.zip(target).and_then(|(d, t)| finite(d.damping_ratio - t)),
@@ -1543,15 +1573,26 @@ fn row_from_run<const D: usize>(
         trajectory_error_max_m: trajectory.and_then(|t| finite(t.0)),
         trajectory_error_rms_m: trajectory.and_then(|t| finite(t.1)),
         trajectory_error_window_s: trajectory.map(|t| t.2),
-    })
+    };
+    row.set_timing(timing);
+    Ok(row)
 }
 
 impl SweepRow {
-    /// Sets the row's wall time (s) and the two costs derived from it.
-    fn set_wall(&mut self, wall_s: f64) {
+    /// Sets the row's wall and CPU time and the costs derived from them.
+    fn set_timing(&mut self, timing: Timing) {
+        let Timing { wall_s, cpu_s } = timing;
+        let per_simulated = |t: f64| if self.simulated_s > 0.0 { t / self.simulated_s } else { 0.0 };
+        (self.wall_per_simulated_s, self.cpu_per_simulated_s) = (per_simulated(wall_s), Some(per_simulated(cpu_s)));
         self.wall_s = wall_s;
         self.wall_per_step_s = wall_s / self.steps.max(1) as f64;
-        self.wall_per_simulated_s = if self.simulated_s > 0.0 { wall_s / self.simulated_s } else { 0.0 };
+        self.cpu_s = Some(cpu_s);
+    }
+
+    /// The row's wall and CPU time (a row without `cpu_s`, from an older table, counts
+    /// its wall time as CPU time: it is only re-timed where it was made).
+    fn timing(&self) -> Timing {
+        Timing { wall_s: self.wall_s, cpu_s: self.cpu_s.unwrap_or(self.wall_s) }
     }
 }
 
@@ -1565,7 +1606,8 @@ pub const TIMING_ROUNDS: usize = 8;
 /// run a share of its repetitions per pass ([`TIMING_BUDGET_S`] in all, at most
 /// [`TIMING_MAX_RUNS`]) — so a slow spell of the machine falls on every row alike rather
 /// than on whichever row was being timed; each row keeps its minimum (interference only
-/// ever adds time). Returns the indices of the rows whose time changed.
+/// ever adds time), of its wall and of its CPU time each. Returns the indices of the rows
+/// whose times changed.
 pub(crate) fn retime_short_rows(
     plan: &SweepPlan,
     contexts: &[Option<PreparedContext>],
@@ -1574,17 +1616,17 @@ pub(crate) fn retime_short_rows(
     cancelled: &dyn Fn() -> bool,
 ) -> Result<Vec<usize>, Error> {
     // (cell, runs per round, best so far)
-    let mut short: Vec<(usize, usize, f64)> = rows
+    let mut short: Vec<(usize, usize, Timing)> = rows
         .iter()
         .enumerate()
-        .filter_map(|(c, r)| r.as_ref().map(|r| (c, r.wall_s)))
-        .filter(|&(c, wall)| {
+        .filter_map(|(c, r)| r.as_ref().map(|r| (c, r.timing())))
+        .filter(|&(c, t)| {
             let cell = &plan.cells[c];
-            wall < TIMING_BUDGET_S && contexts[cell.context].as_ref().is_some_and(|x| !x.has_precomputed(cell))
+            t.wall_s < TIMING_BUDGET_S && contexts[cell.context].as_ref().is_some_and(|x| !x.has_precomputed(cell))
         })
-        .map(|(c, wall)| {
-            let runs = ((TIMING_BUDGET_S / wall.max(1e-9)).ceil() as usize).clamp(1, TIMING_MAX_RUNS);
-            (c, runs.div_ceil(TIMING_ROUNDS), wall)
+        .map(|(c, t)| {
+            let runs = ((TIMING_BUDGET_S / t.wall_s.max(1e-9)).ceil() as usize).clamp(1, TIMING_MAX_RUNS);
+            (c, runs.div_ceil(TIMING_ROUNDS), t)
         })
         .collect();
     for _ in 0..TIMING_ROUNDS {
@@ -1602,8 +1644,8 @@ pub(crate) fn retime_short_rows(
     let mut changed = Vec::new();
     for (c, _, best) in short {
         let row = rows[c].as_mut().expect("filtered above");
-        if best != row.wall_s {
-            row.set_wall(best);
+        if best != row.timing() {
+            row.set_timing(best);
             changed.push(c);
         }
     }
@@ -1615,9 +1657,9 @@ pub const TIMING_BUDGET_S: f64 = 0.01;
 /// At most this many timings of one run.
 pub const TIMING_MAX_RUNS: usize = 1000;
 
-/// The wall time of a row's run (s) when the cell runs alone ([`run_cell`], e.g. on a
-/// distributed worker): `first`, the time of the run that made the row, if it is at
-/// least [`TIMING_BUDGET_S`]; otherwise the minimum over repeated runs of the same cell
+/// The wall and CPU time of a row's run when the cell runs alone ([`run_cell`], e.g. on a
+/// distributed worker): `first`, the times of the run that made the row, if its wall time
+/// is at least [`TIMING_BUDGET_S`]; otherwise the minimum (of each) over repeated runs of the same cell
 /// (a fresh integrator each, built outside the timing as in [`run`]), repeated until
 /// they total [`TIMING_BUDGET_S`] or number [`TIMING_MAX_RUNS`]. Runs are deterministic,
 /// so every repetition does the same work, and interference only ever adds time. A local
@@ -1631,13 +1673,13 @@ fn timed_wall<const D: usize>(
     options: &MethodOptions,
     settings: &CellSettings,
     methods: &MethodSet,
-    first: f64,
-) -> Result<f64, Error> {
-    let (mut best, mut total, mut runs) = (first, first, 1);
+    first: Timing,
+) -> Result<Timing, Error> {
+    let (mut best, mut total, mut runs) = (first, first.wall_s, 1);
     while total < TIMING_BUDGET_S && runs < TIMING_MAX_RUNS {
-        let wall = time_once(scene, cell, options, settings, methods)?;
-        best = best.min(wall);
-        total += wall;
+        let t = time_once(scene, cell, options, settings, methods)?;
+        best = best.min(t);
+        total += t.wall_s;
         runs += 1;
     }
     Ok(best)

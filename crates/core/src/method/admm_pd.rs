@@ -273,23 +273,29 @@ impl<const D: usize> AdmmPd<D> {
             // Each spring writes only its own zₛ, ūₛ and target, and the residual is a
             // maximum: the parallel loop gives the serial bits on any number of threads.
             let (x, w2) = (&self.x, &self.w2);
-            let residual = (&mut self.z, &mut self.u, &mut self.targets)
-                .into_par_iter()
-                .zip(springs.par_iter().zip(w2.par_iter()))
-                .with_min_len(MIN_TASK_LEN)
-                .map(|((z, u, target), (s, &w2))| {
-                    let dx = x[s.i] - x[s.j];
-                    let q = dx + *u;
-                    let l = q.norm();
-                    let kk = s.stiffness;
-                    let direction =
-                        if l > 0.0 { q / l } else { z.try_normalize(0.0).unwrap_or_else(Vector::<D>::zeros) };
-                    *z = direction * ((kk * s.rest_length + w2 * l) / (kk + w2));
-                    *u += dx - *z;
-                    *target = *z - *u;
-                    (dx - *z).norm()
-                })
-                .reduce(|| 0.0, f64::max);
+            let (z, u, targets) = (&mut self.z, &mut self.u, &mut self.targets);
+            let residual = crate::cpu::parallel(|t| {
+                (z, u, targets)
+                    .into_par_iter()
+                    .zip(springs.par_iter().zip(w2.par_iter()))
+                    .with_min_len(MIN_TASK_LEN)
+                    .map_init(
+                        || t.clock(),
+                        |_, ((z, u, target), (s, &w2))| {
+                            let dx = x[s.i] - x[s.j];
+                            let q = dx + *u;
+                            let l = q.norm();
+                            let kk = s.stiffness;
+                            let direction =
+                                if l > 0.0 { q / l } else { z.try_normalize(0.0).unwrap_or_else(Vector::<D>::zeros) };
+                            *z = direction * ((kk * s.rest_length + w2 * l) / (kk + w2));
+                            *u += dx - *z;
+                            *target = *z - *u;
+                            (dx - *z).norm()
+                        },
+                    )
+                    .reduce(|| 0.0, f64::max)
+            });
             self.global_solve();
             return residual;
         }

@@ -260,24 +260,30 @@ pub(crate) fn coloured_sweep<const D: usize>(
         }
         if springs.len() >= PARALLEL_COLOUR_MIN {
             let shared = Disjoint::new(x);
-            let r = lambda
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(MIN_TASK_LEN)
-                .map(|(k, lambda)| {
-                    let sp = &springs[k];
-                    let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
-                    // SAFETY: the springs of one colour share no node (SpringColouring), so
-                    // nodes sp.i and sp.j are read and written by this task only.
-                    unsafe {
-                        let (xi, xj) = (shared.get(sp.i), shared.get(sp.j));
-                        let (dxi, dxj, r) = distance_correction(&xi, &xj, wi, wj, sp.rest_length, alpha(k), lambda, s);
-                        shared.set(sp.i, xi + dxi);
-                        shared.set(sp.j, xj - dxj);
-                        r.abs()
-                    }
-                })
-                .reduce(|| 0.0, f64::max);
+            let r = crate::cpu::parallel(|t| {
+                lambda
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(MIN_TASK_LEN)
+                    .map_init(
+                        || t.clock(),
+                        |_, (k, lambda)| {
+                            let sp = &springs[k];
+                            let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
+                            // SAFETY: the springs of one colour share no node (SpringColouring), so
+                            // nodes sp.i and sp.j are read and written by this task only.
+                            unsafe {
+                                let (xi, xj) = (shared.get(sp.i), shared.get(sp.j));
+                                let (dxi, dxj, r) =
+                                    distance_correction(&xi, &xj, wi, wj, sp.rest_length, alpha(k), lambda, s);
+                                shared.set(sp.i, xi + dxi);
+                                shared.set(sp.j, xj - dxj);
+                                r.abs()
+                            }
+                        },
+                    )
+                    .reduce(|| 0.0, f64::max)
+            });
             residual = residual.max(r);
         } else {
             for (k, (sp, lambda)) in springs.iter().zip(lambda.iter_mut()).enumerate() {
@@ -312,23 +318,28 @@ fn damped_colour<const D: usize>(
     };
     if springs.len() >= PARALLEL_COLOUR_MIN {
         let shared = Disjoint::new(x);
-        return lambda
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(MIN_TASK_LEN)
-            .map(|(k, lambda)| {
-                let sp = &springs[k];
-                // SAFETY: the springs of one colour share no node (SpringColouring), so
-                // nodes sp.i and sp.j are read and written by this task only.
-                unsafe {
-                    let (xi, xj) = (shared.get(sp.i), shared.get(sp.j));
-                    let (dxi, dxj, r) = update(k, sp, &xi, &xj, lambda);
-                    shared.set(sp.i, xi + dxi);
-                    shared.set(sp.j, xj - dxj);
-                    r.abs()
-                }
-            })
-            .reduce(|| 0.0, f64::max);
+        return crate::cpu::parallel(|t| {
+            lambda
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_TASK_LEN)
+                .map_init(
+                    || t.clock(),
+                    |_, (k, lambda)| {
+                        let sp = &springs[k];
+                        // SAFETY: the springs of one colour share no node (SpringColouring), so
+                        // nodes sp.i and sp.j are read and written by this task only.
+                        unsafe {
+                            let (xi, xj) = (shared.get(sp.i), shared.get(sp.j));
+                            let (dxi, dxj, r) = update(k, sp, &xi, &xj, lambda);
+                            shared.set(sp.i, xi + dxi);
+                            shared.set(sp.j, xj - dxj);
+                            r.abs()
+                        }
+                    },
+                )
+                .reduce(|| 0.0, f64::max)
+        });
     }
     let mut residual = 0.0f64;
     for (k, (sp, lambda)) in springs.iter().zip(lambda.iter_mut()).enumerate() {

@@ -257,12 +257,18 @@ impl<const D: usize> FastMassSpring<D> {
         if is_large(self.d.len()) {
             // Each spring writes only its own dₛ: the parallel loop gives the serial bits.
             let (springs, x) = (self.scene.springs(), &self.x);
-            self.d.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each(|(d, s)| {
-                let e = x[s.i] - x[s.j];
-                let l = e.norm();
-                if l > 0.0 {
-                    *d = e * (s.rest_length / l);
-                }
+            let d = &mut self.d;
+            crate::cpu::parallel(|t| {
+                d.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
+                    || t.clock(),
+                    |_, (d, s)| {
+                        let e = x[s.i] - x[s.j];
+                        let l = e.norm();
+                        if l > 0.0 {
+                            *d = e * (s.rest_length / l);
+                        }
+                    },
+                )
             });
             return;
         }

@@ -135,33 +135,43 @@ impl<const D: usize> GlobalStep<D> {
         let nf = scene.free_nodes().len();
         let (pinned_rhs, w) = (&self.pinned_rhs, &self.dt2_weight);
         let rhs = Disjoint::new(&mut self.rhs);
-        scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(f, &n)| {
-            let mut b = y[n] * scene.mass(n) + pinned_rhs[f];
-            for &(k, is_i) in springs.of(n) {
-                // Springs to a pinned node count at their free end only, as in the scatter.
-                let t = targets[k] * w[k];
-                if is_i {
-                    b += t;
-                } else {
-                    b -= t;
-                }
-            }
-            for a in 0..D {
-                // SAFETY: entry a·nf + f belongs to free node f alone.
-                unsafe { rhs.set(a * nf + f, b[a]) };
-            }
+        crate::cpu::parallel(|clock| {
+            scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || clock.clock(),
+                |_, (f, &n)| {
+                    let mut b = y[n] * scene.mass(n) + pinned_rhs[f];
+                    for &(k, is_i) in springs.of(n) {
+                        // Springs to a pinned node count at their free end only, as in the scatter.
+                        let t = targets[k] * w[k];
+                        if is_i {
+                            b += t;
+                        } else {
+                            b -= t;
+                        }
+                    }
+                    for a in 0..D {
+                        // SAFETY: entry a·nf + f belongs to free node f alone.
+                        unsafe { rhs.set(a * nf + f, b[a]) };
+                    }
+                },
+            )
         });
         self.system.solve_in_place(&mut self.rhs, D);
         let rhs = &self.rhs;
         let free = scene.free_nodes();
         let out = Disjoint::new(x);
-        free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(f, &n)| {
-            let mut v = Vector::<D>::zeros();
-            for a in 0..D {
-                v[a] = rhs[a * nf + f];
-            }
-            // SAFETY: free nodes are distinct, so node n is written by this task only.
-            unsafe { out.set(n, v) };
+        crate::cpu::parallel(|t| {
+            free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (f, &n)| {
+                    let mut v = Vector::<D>::zeros();
+                    for a in 0..D {
+                        v[a] = rhs[a * nf + f];
+                    }
+                    // SAFETY: free nodes are distinct, so node n is written by this task only.
+                    unsafe { out.set(n, v) };
+                },
+            )
         });
     }
 }
@@ -268,7 +278,14 @@ impl<const D: usize> GlobalDamping<D> {
         };
         if is_large(self.targets.len()) {
             // Each spring writes only its own target: the serial bits on any thread count.
-            self.targets.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(k, o)| *o = target(k));
+            let targets = &mut self.targets;
+            crate::cpu::parallel(|t| {
+                targets
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(MIN_TASK_LEN)
+                    .for_each_init(|| t.clock(), |_, (k, o)| *o = target(k))
+            });
             return;
         }
         for k in 0..self.targets.len() {

@@ -440,19 +440,24 @@ pub(crate) fn finish_step<const D: usize>(
     if crate::parallel::is_large(scene.len()) {
         // Per-node map: the same bits as the serial loop on any number of threads.
         use rayon::prelude::*;
-        (&mut next.positions, &mut next.velocities)
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(crate::parallel::MIN_TASK_LEN)
-            .for_each(|(n, (p, v))| {
-                if scene.is_pinned(n) {
-                    *p = current.positions[n];
-                    *v = crate::Vector::<D>::zeros();
-                } else {
-                    *p = x[n];
-                    *v = (x[n] - current.positions[n]) / dt;
-                }
-            });
+        crate::cpu::parallel(|t| {
+            (&mut next.positions, &mut next.velocities)
+                .into_par_iter()
+                .enumerate()
+                .with_min_len(crate::parallel::MIN_TASK_LEN)
+                .for_each_init(
+                    || t.clock(),
+                    |_, (n, (p, v))| {
+                        if scene.is_pinned(n) {
+                            *p = current.positions[n];
+                            *v = crate::Vector::<D>::zeros();
+                        } else {
+                            *p = x[n];
+                            *v = (x[n] - current.positions[n]) / dt;
+                        }
+                    },
+                )
+        });
         return;
     }
     write_state(scene, current, next, |n| (x[n], (x[n] - current.positions[n]) / dt));
@@ -490,7 +495,12 @@ pub(crate) fn inertial_prediction<const D: usize>(
     if crate::parallel::is_large(scene.len()) {
         // Per-node map: the same bits as the serial loop on any number of threads.
         use rayon::prelude::*;
-        y.par_iter_mut().enumerate().with_min_len(crate::parallel::MIN_TASK_LEN).for_each(|(n, yn)| *yn = predict(n));
+        crate::cpu::parallel(|t| {
+            y.par_iter_mut()
+                .enumerate()
+                .with_min_len(crate::parallel::MIN_TASK_LEN)
+                .for_each_init(|| t.clock(), |_, (n, yn)| *yn = predict(n))
+        });
         return;
     }
     for n in 0..scene.len() {

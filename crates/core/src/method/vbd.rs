@@ -325,27 +325,35 @@ impl<const D: usize> Vbd<D> {
             let (scene, start, adjacency, x, y) = (&self.scene, &self.start, &self.adjacency, &self.x, &self.y);
             let out = &mut self.updates[..colour.len()];
             if colour.len() >= self.config.parallel_threshold {
-                out.par_iter_mut()
-                    .zip(colour.par_iter())
-                    .with_min_len(MIN_TASK_LEN)
-                    .for_each(|(o, &i)| *o = vertex_update(scene, start, adjacency, x, y, inv_dt2, damping, i));
+                crate::cpu::parallel(|t| {
+                    out.par_iter_mut().zip(colour.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
+                        || t.clock(),
+                        |_, (o, &i)| *o = vertex_update(scene, start, adjacency, x, y, inv_dt2, damping, i),
+                    )
+                });
                 // The writes in parallel too (a serial write-back would cap the speed-up):
                 // a colour's vertices are distinct, and the move's maximum is order independent.
                 let shared = Disjoint::new(&mut self.x);
-                let moved = self.updates[..colour.len()]
-                    .par_iter()
-                    .zip(colour.par_iter())
-                    .with_min_len(MIN_TASK_LEN)
-                    .map(|(o, &i)| {
-                        // SAFETY: each vertex appears once in a colour, so element i is
-                        // read and written by this task only.
-                        unsafe {
-                            let d = (*o - shared.get(i)).norm();
-                            shared.set(i, *o);
-                            d
-                        }
-                    })
-                    .reduce(|| 0.0, f64::max);
+                let updates = &self.updates[..colour.len()];
+                let moved = crate::cpu::parallel(|t| {
+                    updates
+                        .par_iter()
+                        .zip(colour.par_iter())
+                        .with_min_len(MIN_TASK_LEN)
+                        .map_init(
+                            || t.clock(),
+                            |_, (o, &i)| {
+                                // SAFETY: each vertex appears once in a colour, so element i is
+                                // read and written by this task only.
+                                unsafe {
+                                    let d = (*o - shared.get(i)).norm();
+                                    shared.set(i, *o);
+                                    d
+                                }
+                            },
+                        )
+                        .reduce(|| 0.0, f64::max)
+                });
                 residual = residual.max(moved);
                 continue;
             } else {

@@ -69,12 +69,14 @@ fn plan_checksum(plan: &SweepPlan) -> String {
     checksum(serde_json::to_string(plan).expect("JSON of plain data").as_bytes())
 }
 
-/// The row without its wall-time columns, as JSON: what a re-timed row keeps.
+/// The row without its timing columns (wall and CPU), as JSON: what a re-timed row keeps.
 fn without_wall(row: &SweepRow) -> String {
     let mut row = row.clone();
     row.wall_s = 0.0;
     row.wall_per_step_s = 0.0;
     row.wall_per_simulated_s = 0.0;
+    row.cpu_s = None;
+    row.cpu_per_simulated_s = None;
     serde_json::to_string(&row).expect("JSON of plain data")
 }
 

@@ -1,13 +1,14 @@
-//! Accuracy against cost: error against wall time per simulated second, log-log, three
+//! Accuracy against cost: error against CPU or wall time per simulated second
+//! ([`CostMeasure`], `--cost`; CPU by default), log-log, three
 //! charts per stiffness — one per [`AccuracyMeasure`] (static bias, final error,
 //! trajectory error), each titled with its measure and never mixing them — every
 //! (method, iterations, dt) a point, the measure's Pareto front drawn and its points
 //! labelled.
 
 use plotters::style::RGBColor;
-use springbench_core::AccuracyMeasure;
 use springbench_core::analysis::accuracy_front;
 use springbench_core::sweep::SweepRow;
+use springbench_core::{AccuracyMeasure, CostMeasure};
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::static_error::FLOOR_M;
@@ -24,20 +25,26 @@ fn dt_sizes(rows: &[SweepRow]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The three charts of every stiffness, measure by measure ([`AccuracyMeasure::ALL`]).
-pub(crate) fn charts(rows: &[SweepRow], style: &Style) -> Vec<Built> {
+/// A row's cost per simulated second under `cost`, if it has a positive one.
+fn cost_of(cost: CostMeasure, r: &SweepRow) -> Option<f64> {
+    cost.per_simulated(r).filter(|c| c.is_finite() && *c > 0.0)
+}
+
+/// The three charts of every stiffness, measure by measure ([`AccuracyMeasure::ALL`]),
+/// against `cost`.
+pub(crate) fn charts(rows: &[SweepRow], style: &Style, cost: CostMeasure) -> Vec<Built> {
     let sizes = dt_sizes(rows);
     let mut out = Vec::new();
     for k in stiffnesses(rows) {
         for measure in AccuracyMeasure::ALL {
             let usable = |r: &&SweepRow| {
-                r.stiffness_n_per_m == k && measure.value(r).is_some_and(f64::is_finite) && r.wall_per_simulated_s > 0.0
+                r.stiffness_n_per_m == k && measure.value(r).is_some_and(f64::is_finite) && cost_of(cost, r).is_some()
             };
             let errors: Vec<f64> = rows.iter().filter(usable).filter_map(|r| measure.value(r)).collect();
-            let costs: Vec<f64> = rows.iter().filter(usable).map(|r| r.wall_per_simulated_s).collect();
+            let costs: Vec<f64> = rows.iter().filter(usable).filter_map(|r| cost_of(cost, r)).collect();
             let (floor, ymin, ymax) = log_range(&errors, FLOOR_M);
             let (_, xmin, xmax) = log_range(&costs, 0.0);
-            out.push(chart(rows, style, measure, k, floor, (xmin, xmax), (ymin, ymax), &sizes));
+            out.push(chart(rows, style, measure, cost, k, floor, (xmin, xmax), (ymin, ymax), &sizes));
         }
     }
     out
@@ -98,6 +105,7 @@ fn chart(
     rows: &[SweepRow],
     style: &Style,
     measure: AccuracyMeasure,
+    cost: CostMeasure,
     k: f64,
     floor: Option<f64>,
     x: (f64, f64),
@@ -115,21 +123,21 @@ fn chart(
         if r.outcome == springbench_core::OutcomeKind::Diverged {
             diverged.push(diverged_label(r));
         }
-        let (Some(e), true) = (measure.value(r).filter(|e| e.is_finite()), r.wall_per_simulated_s > 0.0) else {
+        let (Some(e), Some(c)) = (measure.value(r).filter(|e| e.is_finite()), cost_of(cost, r)) else {
             undrawn.push(format!("{} dt={}", series_label(&r.method, r.iterations), short(r.time_step_s)));
             continue;
         };
         if floor.is_some_and(|f| e < f) {
             clamped = true;
         }
-        let p = (r.wall_per_simulated_s, clamp(e));
+        let p = (c, clamp(e));
         items.push(Item::Markers {
             points: vec![p],
             marker: style.marker(&r.method, r.iterations, r.outcome, size_of(r.time_step_s)),
         });
     }
-    let point = |r: &SweepRow| (r.wall_per_simulated_s, measure.value(r).unwrap_or(f64::INFINITY));
-    let front = accuracy_front(&at_k, measure, |r| r.wall_per_simulated_s);
+    let point = |r: &SweepRow| (cost_of(cost, r).unwrap_or(f64::INFINITY), measure.value(r).unwrap_or(f64::INFINITY));
+    let front = accuracy_front(&at_k, measure, |r| cost_of(cost, r).unwrap_or(f64::NAN));
     let front_color = RGBColor(60, 60, 60);
     if !front.is_empty() {
         let mut stairs = Vec::new();
@@ -202,12 +210,19 @@ fn chart(
         Some(Marker { shape: Shape::Cross, color: grey, filled: true, size: 5.0 }),
     ));
     legend.push(LegendEntry::sample("Pareto front", front_color, Some((2, Some((7.0, 4.0)))), None));
+    let cost_note = match cost {
+        CostMeasure::Cpu => {
+            "CPU seconds per simulated second (cpu_per_simulated_s: the CPU time of the threads that ran the run, \
+             which the machine's load does not inflate; --cost wall for wall time), measured during this sweep on \
+             this machine (it differs between reruns)"
+        }
+        CostMeasure::Wall => {
+            "wall-clock seconds per simulated second (wall_per_simulated_s: load on the machine inflates it; --cost \
+             cpu for CPU time), measured during this sweep on this machine (it differs between reruns)"
+        }
+    };
     let mut notes = vec![
-        format!(
-            "{} Cost: wall-clock seconds per simulated second, measured during this sweep on this machine (it \
-             differs between reruns).",
-            error_note(measure, &at_k)
-        ),
+        format!("{} Cost: {cost_note}.", error_note(measure, &at_k)),
         format!(
             "Pareto front of the {} (dashed, labelled): of the {}, those no other beats on both {} and cost — {} of \
              {} runs here. The others are drawn but cannot be on it.",
@@ -240,14 +255,18 @@ fn chart(
     }
     let panel = Panel {
         title: String::new(),
-        x: Axis::log("cost: wall time per simulated second (s/s)", x.0, x.1),
+        x: Axis::log(
+            format!("cost: {} per simulated second ({})", cost.seconds(), cost.per_simulated_column()),
+            x.0,
+            x.1,
+        ),
         y: Axis::log(format!("{}: {} (m)", measure.name(), measure.column()), y.0, y.1),
         items,
         corner: vec!["better ↙".to_string()],
         corner_at: Corner::TopRight,
     };
     let figure = Figure {
-        title: format!("Accuracy vs cost, {} — k = {} N/m", measure.name(), short(k)),
+        title: format!("Accuracy vs cost ({}), {} — k = {} N/m", cost.seconds(), measure.name(), short(k)),
         subtitle: vec![format!(
             "{} run{}; each point one (method, iterations, dt)",
             at_k.len(),

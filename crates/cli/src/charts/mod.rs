@@ -93,6 +93,9 @@ pub struct ChartOptions {
     /// Re-run the reference for the dynamics charts' curve and the player's ghost (false
     /// after a sweep with reference window 0: no reference work at all).
     pub reference: bool,
+    /// The time the cost–accuracy charts draw and their fronts rank (`--cost`, CPU by
+    /// default).
+    pub cost: springbench_core::CostMeasure,
 }
 
 impl Default for ChartOptions {
@@ -104,6 +107,7 @@ impl Default for ChartOptions {
             scene: None,
             limits: springbench_core::Limits::default(),
             reference: true,
+            cost: springbench_core::CostMeasure::default(),
         }
     }
 }
@@ -441,7 +445,7 @@ pub fn render_all(
         let of_scene: Vec<SweepRow> = rows.iter().filter(|r| &scene_label(r) == scene).cloned().collect();
         let mut set: Vec<Built> = Vec::new();
         set.extend(static_error::charts(&of_scene, &style));
-        set.extend(cost::charts(&of_scene, &style));
+        set.extend(cost::charts(&of_scene, &style, options.cost));
         set.extend(damping::charts(&of_scene, &style));
         set.extend(dynamics::charts(&of_scene, &style, options)?);
         set.extend(shapes::charts(&of_scene, &style, options)?);

@@ -10,7 +10,7 @@ use std::time::Instant;
 use clap::{Args as ClapArgs, Parser};
 use serde::Serialize;
 use springbench_core::advise::{
-    AGREEMENT_OF_TARGET, Advice, Failure as Fails, LADDER, MethodClimb, Question, Stop, climb, methods, rank,
+    AGREEMENT_OF_TARGET, Advice, Failure as Fails, LADDER, MethodClimb, Question, Stop, climb, methods, rank_by,
 };
 use springbench_core::sweep::SweepRow;
 
@@ -66,6 +66,8 @@ pub struct Args {
     /// Print the answer as JSON on stdout (schema: docs/advise.md).
     #[arg(long)]
     json: bool,
+    #[arg(long, value_name = "cpu|wall", value_parser = crate::scene_args::parse_cost, help = crate::scene_args::COST_HELP)]
+    cost: Option<springbench_core::CostMeasure>,
 }
 
 /// The `springbench sweep` arguments that run the question (without the program name),
@@ -108,6 +110,9 @@ fn sweep_arguments(
     }
     if args.no_charts {
         v.push("--no-charts".into());
+    }
+    if let Some(c) = args.cost {
+        v.extend(["--cost".into(), c.key().into()]);
     }
     if let Some(j) = args.jobs {
         v.extend(["--jobs".into(), j.to_string()]);
@@ -189,20 +194,27 @@ fn answer_lines(q: &Question, advice: &Advice) -> Vec<String> {
                     None if advice.damping_measured => "numerical damping of mode 1 not fitted for this run".into(),
                     None => "numerical damping not measured (no modal analysis of this scene)".into(),
                 };
+                // The cost ranked, per simulated second, and the wall time per step beside it.
+                let per_simulated = |c: &springbench_core::advise::Candidate| match advice.cost {
+                    springbench_core::CostMeasure::Cpu => c.cpu_per_simulated_s.map_or("-".to_string(), ms),
+                    springbench_core::CostMeasure::Wall => ms(c.wall_per_simulated_s),
+                };
                 out.push(format!(
-                    "  answer: {} — {:.2e} m, {} per step, {} per simulated second (wall), {}",
+                    "  answer: {} — {:.2e} m, {} per step (wall), {} per simulated second ({}), {}",
                     label(&c.method, c.iterations),
                     c.value_m,
                     ms(c.wall_per_step_s),
-                    ms(c.wall_per_simulated_s),
+                    per_simulated(c),
+                    advice.cost.seconds().trim_end_matches(" s"),
                     damping
                 ));
                 for c in a.ranked.iter().skip(1) {
                     out.push(format!(
-                        "  then:   {} — {:.2e} m, {} per simulated second",
+                        "  then:   {} — {:.2e} m, {} per simulated second ({})",
                         label(&c.method, c.iterations),
                         c.value_m,
-                        ms(c.wall_per_simulated_s)
+                        per_simulated(c),
+                        advice.cost.seconds().trim_end_matches(" s")
                     ));
                 }
             }
@@ -267,7 +279,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let reduced = super::sweep::prepare(&sweep, "advise", false)?;
     let rows = in_plan_order(&reduced.plan, climbed.rows)?;
     super::sweep::keep_rows(&sweep, &reduced, &rows, climbing.elapsed().as_secs_f64())?;
-    let advice = rank(&rows, q.accuracy);
+    let advice = rank_by(&rows, q.accuracy, springbench_core::CostMeasure::resolve(args.cost, &rows)?);
     let wall_s = start.elapsed().as_secs_f64();
     if args.json {
         let doc = AdviseJson {

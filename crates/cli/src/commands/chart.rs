@@ -48,6 +48,8 @@ pub struct DynamicsArgs {
     /// the flags that shorten them. See docs/estimate.md.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub budget: Option<f64>,
+    #[arg(long, value_name = "cpu|wall", value_parser = crate::scene_args::parse_cost, help = crate::scene_args::COST_HELP)]
+    pub cost: Option<springbench_core::CostMeasure>,
 }
 
 /// The estimate of the charts of `rows` ([`crate::charts::estimate`]), printed, and
@@ -124,13 +126,22 @@ impl DynamicsArgs {
             scene,
             limits: crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?,
             reference: !self.no_reference,
+            cost: self.cost.unwrap_or_default(),
         })
+    }
+
+    /// [`Self::options`] for the rows of a table: `--cost`, or its default for them
+    /// ([`springbench_core::CostMeasure::resolve`]: wall for a table without `cpu_s`).
+    pub fn options_for(&self, rows: &[springbench_core::sweep::SweepRow]) -> Result<ChartOptions, Failure> {
+        let mut options = self.options()?;
+        options.cost = springbench_core::CostMeasure::resolve(self.cost, rows)?;
+        Ok(options)
     }
 }
 
 /// Draw the charts of a sweep table as PNG and SVG: static error against dt (against the
 /// study's base solution, the exact equilibrium, and the static bias), accuracy against
-/// cost with the Pareto front, one chart per stiffness; kinetic and total energy over
+/// cost (CPU or wall time, `--cost`) with the Pareto front, one chart per stiffness; kinetic and total energy over
 /// time against the reference, and rest shapes (these re-run a few short simulations).
 #[derive(ClapArgs, Debug)]
 #[command(after_help = "Examples:\n  \
@@ -149,8 +160,9 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
-    let options = args.dynamics.options()?;
+    args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
+    let options = args.dynamics.options_for(&rows)?;
     // Before any work: the estimate, and --budget.
     let e = preflight("chart", &rows, &options, args.dynamics.budget, None)?;
     let out = crate::output::OutputDir::open(&args.out, "chart")?;

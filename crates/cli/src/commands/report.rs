@@ -10,7 +10,7 @@ use springbench_core::conclusions::{
     SUPPORT_FRACTION, StaticMeasure, Verdict, check_all, check_all_with, damping_targets, default_measure, fmt_axis,
 };
 use springbench_core::sweep::SweepRow;
-use springbench_core::{AccuracyMeasure, OutcomeKind};
+use springbench_core::{AccuracyMeasure, CostMeasure, OutcomeKind};
 
 use super::chart::DynamicsArgs;
 use crate::Failure;
@@ -50,9 +50,15 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
-    let options = args.dynamics.options()?;
+    args.dynamics.options()?;
     let rows = read_sweep(&args.csv)?;
+    let mut options = args.dynamics.options_for(&rows)?;
     let peers = Peers::read(&args.csv, &rows)?;
+    // A peer may work outside the threads springbench measures (pyPBD in its own process):
+    // its CPU time would be too small, so a table with peers ranks by wall time unless asked.
+    if args.dynamics.cost.is_none() && !peers.0.is_empty() {
+        options.cost = CostMeasure::Wall;
+    }
     // The charts re-run methods by name, which the CLI cannot do for a peer: they draw ours.
     let ours = peers.ours(&rows);
     // Before any work: the estimate (of the charts: the rest is reading and writing), and
@@ -80,7 +86,8 @@ pub fn main(args: Args) -> Result<(), Failure> {
     };
     let dynamics = (!args.no_charts).then_some(&options);
     let source = args.csv.display().to_string();
-    write_report_with(&rows, &peers, charts.as_deref(), &out, &source, stability.as_ref(), dynamics)?;
+    let cost = options.cost;
+    write_report_with(&rows, &peers, charts.as_deref(), &out, &source, stability.as_ref(), dynamics, cost)?;
     eprintln!(
         "springbench: wrote {} and {}{}",
         args.out.join("report.html").display(),
@@ -100,12 +107,15 @@ pub fn write_report(
     source: &str,
     stability: Option<&super::stability_report::Section>,
     dynamics: Option<&crate::charts::ChartOptions>,
+    cost: CostMeasure,
 ) -> Result<(), Failure> {
-    write_report_with(rows, &Peers::default(), charts, out, source, stability, dynamics)
+    write_report_with(rows, &Peers::default(), charts, out, source, stability, dynamics, cost)
 }
 
 /// [`write_report`] for a table with peer rows: they are marked "(peer)" wherever a
-/// method is named, and the peers' package versions go in the header.
+/// method is named, and the peers' package versions go in the header. `cost` is the time
+/// the fastest-to-accuracy tables rank and the table of runs shows.
+#[allow(clippy::too_many_arguments)] // the report's independent inputs
 pub fn write_report_with(
     rows: &[SweepRow],
     peers: &Peers,
@@ -114,9 +124,10 @@ pub fn write_report_with(
     source: &str,
     stability: Option<&super::stability_report::Section>,
     dynamics: Option<&crate::charts::ChartOptions>,
+    cost: CostMeasure,
 ) -> Result<(), Failure> {
-    let fastest = fastest_section(rows, dynamics, peers);
-    let mut md = markdown(rows, charts, source, peers);
+    let fastest = fastest_section(rows, dynamics, peers, cost);
+    let mut md = markdown(rows, charts, source, peers, cost);
     // The fastest-to-accuracy answer goes before the charts (after the conclusions).
     let at = md.find("## Charts").or_else(|| md.find("## Diverged runs")).unwrap_or(md.len());
     md.insert_str(at, &fastest.0);
@@ -124,7 +135,7 @@ pub fn write_report_with(
     let title_end = md.find('\n').map_or(md.len(), |i| i + 1);
     md.insert_str(title_end, &format!("\n{}\n", crate::player::header_line()));
     let player = dynamics.map(|d| crate::player::player(&peers.ours(rows), d)).transpose()?;
-    let mut html = html(rows, charts, out.dir(), source, player.as_deref(), stability.is_some(), peers)?;
+    let mut html = html(rows, charts, out.dir(), source, player.as_deref(), stability.is_some(), peers, cost)?;
     let at = html.find("<h2 id=\"charts\">").or_else(|| html.find("<h2 id=\"diverged\">")).unwrap_or(html.len());
     html.insert_str(at, &fastest.1);
     if let Some(section) = stability {
@@ -155,6 +166,7 @@ fn fastest_section(
     rows: &[SweepRow],
     options: Option<&crate::charts::ChartOptions>,
     peers: &Peers,
+    cost: CostMeasure,
 ) -> (String, String) {
     let mut md = String::from(
         "## Fastest to a given accuracy\n\nOne table per accuracy measure, each reading that measure only. Per \
@@ -168,12 +180,12 @@ fn fastest_section(
     );
     let scenes = by_scene(rows);
     if scenes.len() == 1 {
-        let (m, h) = fastest_table(rows, options, peers);
+        let (m, h) = fastest_table(rows, options, peers, cost);
         md += &m;
         html += &h;
     } else {
         for (scene, of_scene) in &scenes {
-            let (m, h) = fastest_table(of_scene, options, peers);
+            let (m, h) = fastest_table(of_scene, options, peers, cost);
             let _ = write!(md, "### Scene `{scene}`\n\n{m}");
             let _ =
                 write!(html, "<h3 id=\"fastest-{}\">Scene <code>{}</code></h3>\n{h}", esc(&slug(scene)), esc(scene));
@@ -184,35 +196,55 @@ fn fastest_section(
 
 /// Which runs a measure's table ranks and what it costs them, in one sentence, and the
 /// cost column's header and value.
-fn fastest_rule(measure: AccuracyMeasure) -> (&'static str, &'static str, fn(&SweepRow) -> f64) {
+fn fastest_rule(measure: AccuracyMeasure, cost: CostMeasure) -> (String, String) {
+    let (time, total, per_simulated) = match cost {
+        CostMeasure::Wall => ("wall time", "wall_s", "wall_per_simulated_s"),
+        CostMeasure::Cpu => ("CPU time", "cpu_s", "cpu_per_simulated_s"),
+    };
+    let word = cost.seconds().trim_end_matches(" s");
     match measure {
         AccuracyMeasure::Static => (
-            "the runs that did not diverge, by their wall time to rest or to the horizon (`wall_s`, this machine, \
-             this sweep)",
-            "wall (s)",
-            |r| r.wall_s,
+            format!(
+                "the runs that did not diverge, by their {time} to rest or to the horizon (`{total}`, this machine, \
+                 this sweep)"
+            ),
+            format!("{word} (s)"),
         ),
-        AccuracyMeasure::Final => {
-            ("the runs that came to rest, by their wall time (`wall_s`, this machine, this sweep)", "wall (s)", |r| {
-                r.wall_s
-            })
-        }
+        AccuracyMeasure::Final => (
+            format!("the runs that came to rest, by their {time} (`{total}`, this machine, this sweep)"),
+            format!("{word} (s)"),
+        ),
         AccuracyMeasure::Trajectory => (
-            "the runs that did not diverge, the reference itself left out (0 by construction), by their wall time \
-             per simulated second (`wall_per_simulated_s`: the error is over the same window for all, so the cost \
-             of simulating it, not of reaching rest)",
-            "wall per simulated s (s/s)",
-            |r| r.wall_per_simulated_s,
+            format!(
+                "the runs that did not diverge, the reference itself left out (0 by construction), by their {time} \
+                 per simulated second (`{per_simulated}`: the error is over the same window for all, so the cost \
+                 of simulating it, not of reaching rest)"
+            ),
+            format!("{word} per simulated s (s/s)"),
         ),
     }
 }
 
+/// The cost [`fastest_rule`] ranks by (s or s/s; NaN when the row has none).
+fn fastest_cost(measure: AccuracyMeasure, cost: CostMeasure, r: &SweepRow) -> f64 {
+    match measure {
+        AccuracyMeasure::Static | AccuracyMeasure::Final => cost.total(r),
+        AccuracyMeasure::Trajectory => cost.per_simulated(r),
+    }
+    .unwrap_or(f64::NAN)
+}
+
 /// The tables of [`fastest_section`] for the rows of one scene (its sag is that scene's),
 /// one per accuracy measure.
-fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions>, peers: &Peers) -> (String, String) {
+fn fastest_table(
+    rows: &[SweepRow],
+    options: Option<&crate::charts::ChartOptions>,
+    peers: &Peers,
+    cost: CostMeasure,
+) -> (String, String) {
     let (mut md, mut html) = (String::new(), String::new());
     for measure in AccuracyMeasure::ALL {
-        let (rule, _, _) = fastest_rule(measure);
+        let (rule, _) = fastest_rule(measure, cost);
         let name = measure.name();
         let _ = write!(md, "**By {name}** (`{}`): {}; of {rule}.\n\n", measure.column(), measure.explain());
         let _ = writeln!(
@@ -221,9 +253,9 @@ fn fastest_table(rows: &[SweepRow], options: Option<&crate::charts::ChartOptions
             esc(name),
             measure.column(),
             esc(measure.explain()),
-            esc(rule)
+            esc(&rule)
         );
-        let (m, h) = fastest_measure_table(rows, options, measure, peers);
+        let (m, h) = fastest_measure_table(rows, options, measure, peers, cost);
         md += &m;
         html += &h;
     }
@@ -236,9 +268,11 @@ fn fastest_measure_table(
     options: Option<&crate::charts::ChartOptions>,
     measure: AccuracyMeasure,
     peers: &Peers,
+    cost_measure: CostMeasure,
 ) -> (String, String) {
     use springbench_core::analysis::fastest_within;
-    let (_, cost_header, cost) = fastest_rule(measure);
+    let (_, cost_header) = fastest_rule(measure, cost_measure);
+    let cost = |r: &SweepRow| fastest_cost(measure, cost_measure, r);
     let default = crate::charts::ChartOptions::default();
     let options = options.unwrap_or(&default);
     let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();
@@ -252,7 +286,7 @@ fn fastest_measure_table(
         "<table><tr><th>k (N/m)</th><th>dt (s)</th><th>target (m)</th><th>fastest</th><th>{} (m)</th><th>{}</th>\
          <th>runs within</th></tr>\n",
         esc(measure.name()),
-        esc(cost_header)
+        esc(&cost_header)
     );
     for k in crate::charts::stiffnesses(rows) {
         let sag = crate::charts::dynamics::scene_at(rows, options, k).ok().and_then(|scene| match scene {
@@ -412,6 +446,14 @@ fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| if x == 0.0 { "0".into() } else { format!("{x:.3e}") })
 }
 
+/// The header of the table of runs; its last column is the cost's per simulated second
+/// (`wall_per_simulated_s` or `cpu_per_simulated_s`).
+fn table_header(cost: CostMeasure) -> [&'static str; 13] {
+    let mut h = TABLE_HEADER;
+    h[12] = cost.per_simulated_column();
+    h
+}
+
 const TABLE_HEADER: [&str; 13] = [
     "method",
     "iterations",
@@ -428,7 +470,7 @@ const TABLE_HEADER: [&str; 13] = [
     "wall_per_simulated_s",
 ];
 
-fn table_row(r: &SweepRow, peers: &Peers) -> [String; 13] {
+fn table_row(r: &SweepRow, peers: &Peers, cost: CostMeasure) -> [String; 13] {
     [
         peers.mark(&r.method, r.method.clone()),
         r.iterations.map_or(String::new(), |n| n.to_string()),
@@ -445,7 +487,7 @@ fn table_row(r: &SweepRow, peers: &Peers) -> [String; 13] {
         opt(r.ek_first_peak_error),
         opt(r.energy_loss_per_oscillation),
         r.time_to_rest_s.map_or(String::new(), |t| format!("{t:.3}")),
-        format!("{:.2e}", r.wall_per_simulated_s),
+        cost.per_simulated(r).map_or(String::new(), |c| format!("{c:.2e}")),
     ]
 }
 
@@ -542,7 +584,7 @@ fn conclusions_markdown_of(rows: &[SweepRow], heading: &str) -> String {
     s
 }
 
-fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str, peers: &Peers) -> String {
+fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str, peers: &Peers, cost: CostMeasure) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# springbench report\n");
     let _ = writeln!(s, "From `{source}`. {}\n", summary(rows).join("; "));
@@ -573,14 +615,14 @@ fn markdown(rows: &[SweepRow], charts: Option<&[Chart]>, source: &str, peers: &P
     let _ = writeln!(s, "## Table\n");
     let _ = writeln!(s, "Selected columns; every column is in `sweep.csv`.\n");
     if scenes.len() == 1 {
-        s += &table_markdown(rows, peers);
+        s += &table_markdown(rows, peers, cost);
     } else {
         for (i, (scene, of_scene)) in scenes.iter().enumerate() {
             if i > 0 {
                 s.push('\n');
             }
             let _ = writeln!(s, "### Scene `{scene}`\n");
-            s += &table_markdown(of_scene, peers);
+            s += &table_markdown(of_scene, peers, cost);
         }
     }
     s
@@ -651,12 +693,12 @@ fn diverged_markdown(rows: &[SweepRow], peers: &Peers) -> String {
 }
 
 /// The table of `rows` (one scene), Markdown.
-fn table_markdown(rows: &[SweepRow], peers: &Peers) -> String {
+fn table_markdown(rows: &[SweepRow], peers: &Peers, cost: CostMeasure) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "| {} |", TABLE_HEADER.join(" | "));
+    let _ = writeln!(s, "| {} |", table_header(cost).join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(TABLE_HEADER.len()));
     for r in rows {
-        let _ = writeln!(s, "| {} |", table_row(r, peers).join(" | "));
+        let _ = writeln!(s, "| {} |", table_row(r, peers, cost).join(" | "));
     }
     s
 }
@@ -697,6 +739,7 @@ fn html(
     player: Option<&str>,
     stability: bool,
     peers: &Peers,
+    cost: CostMeasure,
 ) -> Result<String, Failure> {
     let scenes = by_scene(rows);
     let mut s = String::new();
@@ -783,12 +826,12 @@ fn html(
          Click a column's header to sort by it (again to reverse); type to keep the rows that contain every word.</p>\n"
     );
     if scenes.len() == 1 {
-        s += &table_html(rows, "", peers);
+        s += &table_html(rows, "", peers, cost);
     } else {
         for (scene, of_scene) in &scenes {
             let id = slug(scene);
             let _ = writeln!(s, "<h3 id=\"table-{}\">Scene <code>{}</code></h3>", esc(&id), esc(scene));
-            s += &table_html(of_scene, &format!("-{id}"), peers);
+            s += &table_html(of_scene, &format!("-{id}"), peers, cost);
         }
     }
     let _ = writeln!(s, "</body></html>");
@@ -877,14 +920,14 @@ fn diverged_html(rows: &[SweepRow], peers: &Peers) -> String {
 
 /// The sortable, filterable table of `rows` (one scene) with its filter box and script;
 /// `suffix` keeps the element ids of several tables apart (empty for one).
-fn table_html(rows: &[SweepRow], suffix: &str, peers: &Peers) -> String {
+fn table_html(rows: &[SweepRow], suffix: &str, peers: &Peers, cost: CostMeasure) -> String {
     let mut s = String::new();
     let _ = write!(
         s,
         "<p><input id=\"table-filter{suffix}\" type=\"search\" placeholder=\"filter rows, e.g. xpbd diverged\" size=\"40\"></p>\n\
          <div class=\"scroll\"><table id=\"sweep-table{suffix}\" class=\"sortable\"><thead><tr>"
     );
-    for h in TABLE_HEADER {
+    for h in table_header(cost) {
         let _ = write!(s, "<th>{}</th>", esc(h));
     }
     let _ = writeln!(s, "</tr></thead><tbody>");
@@ -898,7 +941,7 @@ fn table_html(rows: &[SweepRow], suffix: &str, peers: &Peers) -> String {
         let _ = writeln!(
             s,
             "<tr{class}>{}</tr>",
-            table_row(r, peers).iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>()
+            table_row(r, peers, cost).iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>()
         );
     }
     // The script finds its table and filter box by id: each table gets its own copy.

@@ -167,6 +167,8 @@ pub struct Args {
     /// drop. See docs/estimate.md.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub budget: Option<f64>,
+    #[arg(long, value_name = "cpu|wall", value_parser = crate::scene_args::parse_cost, help = crate::scene_args::COST_HELP)]
+    cost: Option<springbench_core::CostMeasure>,
 }
 
 #[derive(Serialize)]
@@ -403,6 +405,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         scene: scene.clone(),
         limits: grid.limits,
         reference: grid.reference_window > 0.0,
+        cost: args.cost.unwrap_or_default(),
     };
     // Before any work: the estimate, and --budget.
     let estimate = if estimated {
@@ -482,8 +485,11 @@ pub(crate) fn keep_rows(args: &Args, job: &Job, rows: &[SweepRow], seconds: f64)
 /// The files of a sweep's rows (in grid order): sweep.csv, sweep.json, the charts and
 /// the report; stale files of an earlier grid removed. `seconds`: how long the rows took.
 fn write_evidence(args: &Args, job: &Job, out: &OutputDir, rows: &[SweepRow], seconds: f64) -> Result<(), Failure> {
-    let (grid, options) = (&job.grid, &job.options);
+    let (grid, mut options) = (&job.grid, job.options.clone());
     let rows = rows.to_vec();
+    // A resumed sweep may hold rows of an older log without cpu_s.
+    options.cost = springbench_core::CostMeasure::resolve(args.cost, &rows)?;
+    let options = &options;
     out.write("sweep.csv", &csv_bytes(&rows)?)?;
     let json = SweepJson { grid, scene_file: args.scene.as_ref().map(|p| p.display().to_string()), rows: &rows };
     out.write("sweep.json", &json_bytes(&json))?;
@@ -508,7 +514,7 @@ fn write_evidence(args: &Args, job: &Job, out: &OutputDir, rows: &[SweepRow], se
     };
     let source = out.path("sweep.csv").display().to_string();
     let dynamics = (!args.no_charts).then_some(options);
-    super::report::write_report(&rows, charts.as_deref(), out, &source, None, dynamics)?;
+    super::report::write_report(&rows, charts.as_deref(), out, &source, None, dynamics, options.cost)?;
     eprintln!(
         "springbench: wrote {}report.html and report.md to {}",
         charts.as_ref().map_or(String::new(), |c| format!("{} charts (PNG and SVG), ", c.len())),

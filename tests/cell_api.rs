@@ -22,7 +22,14 @@ fn grid() -> SweepGrid {
 }
 
 fn without_wall(r: &SweepRow) -> SweepRow {
-    SweepRow { wall_s: 0.0, wall_per_step_s: 0.0, wall_per_simulated_s: 0.0, ..r.clone() }
+    SweepRow {
+        wall_s: 0.0,
+        wall_per_step_s: 0.0,
+        wall_per_simulated_s: 0.0,
+        cpu_s: None,
+        cpu_per_simulated_s: None,
+        ..r.clone()
+    }
 }
 
 #[test]

@@ -50,6 +50,8 @@ fn row(method: &str, iterations: Option<usize>, dt: f64, k: f64) -> SweepRow {
         wall_s: 1e-3,
         wall_per_step_s: 1e-6,
         wall_per_simulated_s: 1e-3,
+        cpu_s: Some(1e-3),
+        cpu_per_simulated_s: Some(1e-3),
         damping_ratio_mode1: None,
         damping_ratio_target_mode1: None,
         numerical_damping_mode1: None,

@@ -51,6 +51,7 @@ fn renamed(of: &'static str, name: &'static str, uses_stiffness: bool) -> Custom
 fn without_wall(mut r: SweepRow) -> SweepRow {
     r.method.clear();
     (r.wall_s, r.wall_per_step_s, r.wall_per_simulated_s) = (0.0, 0.0, 0.0);
+    (r.cpu_s, r.cpu_per_simulated_s) = (None, None);
     r
 }
 

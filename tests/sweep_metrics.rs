@@ -23,7 +23,7 @@ fn small_grid() -> SweepGrid {
     }
 }
 
-/// Rows as CSV-like text without the wall-time columns.
+/// Rows as CSV-like text without the timing columns (wall and CPU).
 fn without_wall(rows: &[SweepRow]) -> Vec<String> {
     rows.iter()
         .map(|r| {
@@ -31,6 +31,7 @@ fn without_wall(rows: &[SweepRow]) -> Vec<String> {
             r.wall_s = 0.0;
             r.wall_per_step_s = 0.0;
             r.wall_per_simulated_s = 0.0;
+            (r.cpu_s, r.cpu_per_simulated_s) = (None, None);
             format!("{r:?}")
         })
         .collect()

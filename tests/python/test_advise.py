@@ -37,7 +37,9 @@ def test_advise_ranks_rows_of_its_own_sweep():
         good = {(r["method"], r["iterations"]) for r in rows if reaches(r)}
         for c in answer["ranked"]:
             assert (c["method"], c["iterations"]) in good
-        costs = [c["wall_per_simulated_s"] for c in answer["ranked"]]
+        # Ranked by CPU time per simulated second, the default cost.
+        assert doc["advice"]["cost"] == "cpu"
+        costs = [c["cpu_per_simulated_s"] for c in answer["ranked"]]
         assert costs == sorted(costs)
         for f in answer["failures"]:
             assert not any(m == f["method"] for m, _ in good)

@@ -19,13 +19,13 @@ NAME = PySymplecticEuler.name
 
 def _same_rows(mine, builtin):
     """The rows of the Python method equal the built-in's but for the method, the
-    `custom` mark and the wall times."""
+    `custom` mark and the wall and CPU times."""
     assert len(mine) == len(builtin)
     for a, b in zip(mine, builtin):
         assert a["method"] == NAME and a["custom"] is True
         assert b["method"] == "symplectic-euler" and b["custom"] is False
         for key, value in a.items():
-            if key in ("method", "custom") or key.startswith("wall"):
+            if key in ("method", "custom") or key.startswith("wall") or key.startswith("cpu_"):
                 continue
             other = b[key]
             if isinstance(value, float) and math.isnan(value):
@@ -75,8 +75,9 @@ def test_parallel_sweep_with_python_and_builtin_methods_is_deterministic():
     two = sb.sweep(**grid, jobs=2)
     assert [r["method"] for r in one] == ["xpbd", "xpbd", NAME, "backward-euler"]
     for a, b in zip(one, two):
-        assert {k: v for k, v in a.items() if not k.startswith("wall")} == pytest.approx(
-            {k: v for k, v in b.items() if not k.startswith("wall")}, nan_ok=True)
+        timing = ("wall", "cpu_")
+        assert {k: v for k, v in a.items() if not k.startswith(timing)} == pytest.approx(
+            {k: v for k, v in b.items() if not k.startswith(timing)}, nan_ok=True)
 
 
 def test_stability_map_classes_equal_the_builtins():

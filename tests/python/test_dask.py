@@ -22,7 +22,8 @@ else:
 import springbench as sb
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-WALL = {"wall_s", "wall_per_step_s", "wall_per_simulated_s"}
+# The timing columns: wall and CPU time differ between any two runs.
+WALL = {"wall_s", "wall_per_step_s", "wall_per_simulated_s", "cpu_s", "cpu_per_simulated_s"}
 
 
 @pytest.fixture(scope="module")

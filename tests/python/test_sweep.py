@@ -34,7 +34,7 @@ def test_small_sweep_matches_the_cli(repo_root, tmp_path):
     for row, line in zip(rows, table):
         assert list(row.keys()) == list(line.keys())
         for key, value in row.items():
-            if key.startswith("wall"):
+            if key.startswith("wall") or key.startswith("cpu_"):
                 continue
             if value is None or (isinstance(value, float) and math.isnan(value)):
                 assert line[key] == "", key

@@ -114,7 +114,8 @@ fn row(method: &str, iterations: Option<usize>, outcome: OutcomeKind, error: f64
         "ek_period_window_s": null, "ek_period_reference_s": null, "period_error": null,
         "ek_first_peak_reference_j": null, "ek_first_peak_error": null, "energy_loss_per_oscillation": null,
         "energy_loss_per_oscillation_reference": null, "mean_iterations": 1.0, "wall_s": cost,
-        "wall_per_step_s": cost / 100.0, "wall_per_simulated_s": cost, "damping_ratio_mode1": null,
+        "wall_per_step_s": cost / 100.0, "wall_per_simulated_s": cost, "cpu_s": cost,
+        "cpu_per_simulated_s": cost, "damping_ratio_mode1": null,
         "damping_ratio_target_mode1": null, "numerical_damping_mode1": null, "period_mode1_s": null,
         "period_error_mode1": null, "damping_window_mode1": null
     });

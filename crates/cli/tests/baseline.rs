@@ -1,7 +1,9 @@
 //! The study's default sweep is the regression baseline: every non-wall column of
 //! `springbench sweep` (no flags) is byte-identical to `tests/baseline/sweep.csv`, which
 //! changed once on purpose (the shared reference; see the second test). Columns added
-//! since (the modal damping columns) are allowed; the baseline's are checked.
+//! since (the modal damping columns, `cpu_s` and `cpu_per_simulated_s`) are allowed; the
+//! baseline's are checked. The timing columns (wall and CPU time) differ between reruns
+//! and are blanked wherever they are.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -17,8 +19,9 @@ fn without_wall(text: &str, columns: &[&str]) -> Vec<String> {
         .iter()
         .map(|c| header.iter().position(|h| h == c).unwrap_or_else(|| panic!("column {c} missing from {header:?}")))
         .collect();
-    let wall: Vec<usize> = header.iter().enumerate().filter(|(_, h)| h.starts_with("wall")).map(|(i, _)| i).collect();
-    assert_eq!(wall.len(), 3, "wall-time columns of {header:?}");
+    let wall: Vec<usize> = header.iter().enumerate().filter(|(_, h)| is_timing(h)).map(|(i, _)| i).collect();
+    // The baseline has the three wall columns; a fresh table also the two CPU columns.
+    assert!([3, 5].contains(&wall.len()), "timing columns of {header:?}");
     std::iter::once(columns.join(","))
         .chain(lines.map(|line| {
             // Text cells hold no commas (method names, outcomes, divergence reasons, the
@@ -27,6 +30,11 @@ fn without_wall(text: &str, columns: &[&str]) -> Vec<String> {
             keep.iter().map(|&i| if wall.contains(&i) { "" } else { cells[i] }).collect::<Vec<_>>().join(",")
         }))
         .collect()
+}
+
+/// A column that differs between reruns: a wall or CPU time.
+fn is_timing(column: &str) -> bool {
+    column.starts_with("wall") || column == "cpu_s" || column == "cpu_per_simulated_s"
 }
 
 #[test]
@@ -53,6 +61,8 @@ fn default_sweep_matches_the_committed_baseline() {
         "period_mode1_s",
         "period_error_mode1",
         "damping_window_mode1",
+        "cpu_s",
+        "cpu_per_simulated_s",
     ] {
         assert!(fresh_header.split(',').any(|h| h == c), "{c} missing from {fresh_header}");
     }
@@ -129,7 +139,7 @@ fn sharing_the_reference_moved_only_reference_columns_within_their_accuracy() {
             continue;
         }
         for (i, name) in header.iter().enumerate() {
-            if name.starts_with("wall") {
+            if is_timing(name) {
                 continue;
             }
             if let Some(&(_, relative, floor)) = REFERENCE_COLUMNS.iter().find(|(c, _, _)| c == name) {

@@ -32,13 +32,18 @@ const SMALL: &[&str] = &[
     "2",
 ];
 
-/// The CSV with the wall-time columns blanked.
+/// The CSV with the timing columns (wall and CPU time) blanked.
 fn csv_without_wall(dir: &Path) -> String {
     let text = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let wall: Vec<usize> = header.iter().enumerate().filter(|(_, h)| h.starts_with("wall")).map(|(i, _)| i).collect();
-    assert_eq!(wall.len(), 3, "{header:?}");
+    let wall: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| h.starts_with("wall") || h.starts_with("cpu_"))
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(wall.len(), 5, "{header:?}");
     let mut out = header.join(",") + "\n";
     for line in lines {
         let cells: Vec<&str> =

@@ -26,7 +26,7 @@ def test_sweep_csv_is_the_clis_byte_for_byte_but_wall_time(repo_root, tmp_path):
                    cwd=repo_root, check=True, capture_output=True)
     ours, cli = table(tmp_path / "py" / "sweep.csv"), table(tmp_path / "cli" / "sweep.csv")
     assert ours[0] == cli[0] and len(ours) == len(cli) == 1 + 2 + 2 + 1  # backward Euler: the study's 1, 5
-    wall = [i for i, h in enumerate(cli[0]) if h.startswith("wall")]
+    wall = [i for i, h in enumerate(cli[0]) if h.startswith(("wall", "cpu_"))]
     for a, b in zip(ours[1:], cli[1:]):
         assert [x for i, x in enumerate(a) if i not in wall] == [x for i, x in enumerate(b) if i not in wall]
 

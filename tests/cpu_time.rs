@@ -1,0 +1,80 @@
+//! A run's CPU time (`RunResult::cpu_s`) counts its own work on every thread and only its
+//! own: checked against the process's CPU time from the kernel (`/proc/self/stat`, all
+//! threads), which springbench's per-thread clocks do not produce. A large rope (parallel
+//! steps on a 2-thread pool) run beside eight small serial runs on the same pool, as a
+//! sweep runs cells: the thread waiting for the large run's tasks may run a small run
+//! meanwhile, and that run must be charged to itself, not to the large one too (their sum
+//! may not exceed what the process spent).
+#![cfg(target_os = "linux")]
+
+use springbench::parallel::PARALLEL_MIN_ITEMS;
+use springbench::{MethodOptions, Rope, RunOptions, Scene, build_integrator, run};
+
+/// CPU time of the whole process (s): utime + stime of /proc/self/stat, in clock ticks.
+fn process_cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+    // Fields after the command name (which is in parentheses and may contain spaces).
+    let rest = &stat[stat.rfind(')').unwrap() + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the whole line, 12 and 13 after the name.
+    let ticks: f64 = fields[11].parse::<f64>().unwrap() + fields[12].parse::<f64>().unwrap();
+    // Linux reports them in USER_HZ, 100 on every architecture it supports.
+    ticks / 100.0
+}
+
+/// The CPU time of one run of `method` on `scene` for `horizon` s at `dt`, no early stop.
+fn cpu_of<const D: usize>(scene: &Scene<D>, method: &str, dt: f64, horizon: f64) -> f64 {
+    let mut integrator = build_integrator(method, scene, dt, &MethodOptions::new()).unwrap();
+    let options = RunOptions { horizon, stop_at_rest: false, ..RunOptions::default() };
+    let r = run(scene, integrator.as_mut(), None, &options).unwrap();
+    assert_eq!(r.steps, (horizon / dt).round() as usize);
+    r.cpu_s
+}
+
+#[test]
+fn a_runs_cpu_time_is_its_own_work_on_every_thread() {
+    let large: Scene<2> = Rope::with_nodes(2 * PARALLEL_MIN_ITEMS + 1).build().unwrap();
+    let small: Scene<2> = Rope::with_nodes(10).build().unwrap();
+    let big = || cpu_of(&large, "xpbd", 0.01, 0.3);
+    let little = || cpu_of(&small, "xpbd", 0.001, 40.0);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+
+    // Alone: never more than the process spent (one clock tick of slack each side).
+    let before = process_cpu_s();
+    let alone = pool.install(big);
+    let process_alone = process_cpu_s() - before;
+    eprintln!("large rope alone: cpu_s {alone:.3} s, process {process_alone:.2} s");
+    assert!(alone <= process_alone + 0.02, "cpu_s {alone} > the process's {process_alone}");
+    // Its parallel tasks on the other thread count too: far more than a trace of it.
+    assert!(alone > 0.5 * process_alone - 0.02, "cpu_s {alone} misses most of the process's {process_alone}");
+
+    // Beside eight small runs on the same pool.
+    let before = process_cpu_s();
+    let (together, smalls) = pool.install(|| {
+        let mut smalls = vec![0.0; 8];
+        let mut together = 0.0;
+        rayon::scope(|s| {
+            s.spawn(|_| together = big());
+            for c in smalls.iter_mut() {
+                s.spawn(move |_| *c = little());
+            }
+        });
+        (together, smalls)
+    });
+    let process_together = process_cpu_s() - before;
+    let small_sum: f64 = smalls.iter().sum();
+    eprintln!(
+        "large rope beside 8 small runs: cpu_s {together:.3} s, small runs {small_sum:.3} s in all, process \
+         {process_together:.2} s"
+    );
+    // Nothing counted twice: the runs' sum is at most what the process spent.
+    assert!(
+        together + small_sum <= process_together + 0.03,
+        "large {together} + small {small_sum} > the process's {process_together}: a run was charged another's work"
+    );
+    // The large run's cost did not absorb the small runs: it may vary by cache and
+    // scheduling effects (measured 1.5× at load 9), not by the small runs' seconds, which
+    // are several times the large run's whole cost.
+    assert!(small_sum > 3.0 * alone, "the small runs ({small_sum} s) are too short to tell");
+    assert!(together < alone * 2.0 + 0.05, "large run {together} s beside small runs, {alone} s alone");
+}

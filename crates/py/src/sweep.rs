@@ -234,7 +234,10 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 /// Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
 /// `reference_agreement` (m) ends the reference window where the reference and a looser
 /// twin of it differ by more than that (where it stops being trustworthy; None: the
-/// whole window), as `sweep --reference-agreement`.
+/// whole window), as `sweep --reference-agreement`. The cost of each run is in `wall_s`
+/// / `wall_per_step_s` / `wall_per_simulated_s` (wall time) and `cpu_s` /
+/// `cpu_per_simulated_s` (the CPU time of the threads that ran it, which the machine's
+/// load does not inflate; docs/sweep.md); both differ between reruns.
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
     rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, max_steps=None,

@@ -538,7 +538,10 @@ def sweep(
     Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
     `reference_agreement` (m) ends the reference window where the reference and a looser
     twin of it differ by more than that (where it stops being trustworthy; None: the
-    whole window), as `sweep --reference-agreement`."""
+    whole window), as `sweep --reference-agreement`. The cost of each run is in `wall_s`
+    / `wall_per_step_s` / `wall_per_simulated_s` (wall time) and `cpu_s` /
+    `cpu_per_simulated_s` (the CPU time of the threads that ran it, which the machine's
+    load does not inflate; docs/sweep.md); both differ between reruns."""
 
 def stability_map(
     methods: Optional[Sequence[_Method]] = None,

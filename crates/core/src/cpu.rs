@@ -221,7 +221,7 @@ mod tests {
     }
 
     #[test]
-    fn parallel_tasks_count_on_every_thread_and_stolen_work_does_not() {
+    fn parallel_tasks_count_on_every_thread() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         pool.install(|| {
             let meter = CpuMeter::start();

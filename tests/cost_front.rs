@@ -127,16 +127,17 @@ fn the_default_sweeps_cost_front_is_the_same_twice() {
 /// on 2 cores grows about 3× for whichever run happens to share a core, which is what
 /// could reorder a wall-time front.
 fn load_grid() -> SweepGrid {
-    let mut grid = SweepGrid::default();
-    grid.methods = vec!["pbd".into(), "xpbd".into(), "vbd".into()];
-    grid.iterations =
-        [("pbd".to_string(), vec![1]), ("xpbd".to_string(), vec![10, 100]), ("vbd".to_string(), vec![100])].into();
-    grid.time_steps = vec![0.01];
-    grid.stiffnesses = vec![1e3];
-    grid.reference_window = 0.0;
-    grid.static_bias = false;
-    grid.study_base = false;
-    grid
+    SweepGrid {
+        methods: vec!["pbd".into(), "xpbd".into(), "vbd".into()],
+        iterations: [("pbd".to_string(), vec![1]), ("xpbd".to_string(), vec![10, 100]), ("vbd".to_string(), vec![100])]
+            .into(),
+        time_steps: vec![0.01],
+        stiffnesses: vec![1e3],
+        reference_window: 0.0,
+        static_bias: false,
+        study_base: false,
+        ..SweepGrid::default()
+    }
 }
 
 /// (CPU, wall) time (s) of VBD (its default iterations) on the study's rope for 10 s at

@@ -122,10 +122,11 @@ fn the_default_sweeps_cost_front_is_the_same_twice() {
 /// XPBD 100 is beaten by XPBD 10 (less error, 9× cheaper). Every comparison the front
 /// hangs on is between costs at least 5.6× apart (PBD 1 vs XPBD 10; XPBD 10 vs XPBD 100
 /// 9×; vs VBD 100 32×): errors are deterministic, so only a cost that moved by more than
-/// that factor could change the front. Load adds none of its own to a thread's CPU time
-/// (cache and frequency effects are tens of percent, not factors); wall time under load 4
-/// on 2 cores grows about 3× for whichever run happens to share a core, which is what
-/// could reorder a wall-time front.
+/// that factor could change the front. Load moves a thread's CPU time only through its
+/// side effects (context switches, caches, the host's scheduling: at most 1.5× measured,
+/// see `fixed_work`), not by the other threads' work; wall time under load 4 on 2 cores
+/// grows about 3× for whichever run happens to share a core, which is what could reorder
+/// a wall-time front.
 fn load_grid() -> SweepGrid {
     SweepGrid {
         methods: vec!["pbd".into(), "xpbd".into(), "vbd".into()],

@@ -731,6 +731,7 @@ fn badge(v: Verdict) -> String {
     format!("<span class=\"v {}\">{}</span>", verdict_class(v), esc(verdict_mark(v)))
 }
 
+#[allow(clippy::too_many_arguments)] // the report's independent inputs, as write_report_with
 fn html(
     rows: &[SweepRow],
     charts: Option<&[Chart]>,

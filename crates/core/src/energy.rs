@@ -234,16 +234,22 @@ impl<const D: usize> SpringGather<D> {
     ) -> SpringSums {
         let springs = scene.springs();
         self.reserve_measured();
-        self.per_spring
-            .par_iter_mut()
-            .zip(self.measured.par_iter_mut())
-            .zip(springs.par_iter())
-            .with_min_len(MIN_TASK_LEN)
-            .for_each(|((g, m), s)| {
-                let t = spring_terms(s, &x[s.i], &x[s.j]);
-                *g = t.gradient;
-                *m = (t.energy, (t.length - s.rest_length).abs());
-            });
+        let (per_spring, measured) = (&mut self.per_spring, &mut self.measured);
+        crate::cpu::parallel(|t| {
+            per_spring
+                .par_iter_mut()
+                .zip(measured.par_iter_mut())
+                .zip(springs.par_iter())
+                .with_min_len(MIN_TASK_LEN)
+                .for_each_init(
+                    || t.clock(),
+                    |_, ((g, m), s)| {
+                        let terms = spring_terms(s, &x[s.i], &x[s.j]);
+                        *g = terms.gradient;
+                        *m = (terms.energy, (terms.length - s.rest_length).abs());
+                    },
+                )
+        });
         self.gather(|_| Vector::<D>::zeros(), out);
         let measured = &self.measured;
         SpringSums {
@@ -263,12 +269,18 @@ impl<const D: usize> SpringGather<D> {
         out: &mut [Vector<D>],
     ) {
         let springs = scene.springs();
-        self.per_spring.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each(|(g, s)| {
-            let gradient = spring_terms(s, &x[s.i], &x[s.j]).gradient;
-            *g = match scale {
-                Some(c) => gradient * c,
-                None => gradient,
-            };
+        let per_spring = &mut self.per_spring;
+        crate::cpu::parallel(|t| {
+            per_spring.par_iter_mut().zip(springs.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (g, s)| {
+                    let gradient = spring_terms(s, &x[s.i], &x[s.j]).gradient;
+                    *g = match scale {
+                        Some(c) => gradient * c,
+                        None => gradient,
+                    };
+                },
+            )
         });
         self.gather(init, out);
     }
@@ -276,16 +288,21 @@ impl<const D: usize> SpringGather<D> {
     /// `out[n] = init(n) ± Σₛ∋ₙ per_spring[s]`, each node's springs in ascending order.
     fn gather(&self, init: impl Fn(usize) -> Vector<D> + Sync, out: &mut [Vector<D>]) {
         let (springs, per_spring) = (&self.springs, &self.per_spring);
-        out.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each(|(n, o)| {
-            let mut sum = init(n);
-            for &(k, is_i) in springs.of(n) {
-                if is_i {
-                    sum += per_spring[k];
-                } else {
-                    sum -= per_spring[k];
-                }
-            }
-            *o = sum;
+        crate::cpu::parallel(|t| {
+            out.par_iter_mut().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (n, o)| {
+                    let mut sum = init(n);
+                    for &(k, is_i) in springs.of(n) {
+                        if is_i {
+                            sum += per_spring[k];
+                        } else {
+                            sum -= per_spring[k];
+                        }
+                    }
+                    *o = sum;
+                },
+            )
         });
     }
 }
@@ -460,20 +477,34 @@ pub fn node_sums<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], v: &[Vector<
     let nodes = scene.nodes();
     let part = |r: std::ops::Range<usize>| {
         let mut s = NodeSums::<D>::empty();
+        // c · 0 is ±0 for a finite c and NaN for NaN or ±inf: `bad` stays ±0 exactly when
+        // every coordinate is finite (a branch-free test).
+        let mut bad = 0.0;
         for ((n, xi), vi) in nodes[r.clone()].iter().zip(&x[r.clone()]).zip(&v[r]) {
-            s.finite &= xi.iter().chain(vi.iter()).all(|c| c.is_finite());
+            for d in 0..D {
+                bad += xi[d] * 0.0 + vi[d] * 0.0;
+                // Plain comparisons: the same extremes as min/max for finite values (a
+                // non-finite state is refused before its box is read).
+                if xi[d] < s.lo[d] {
+                    s.lo[d] = xi[d];
+                }
+                if xi[d] > s.hi[d] {
+                    s.hi[d] = xi[d];
+                }
+            }
             s.kinetic += 0.5 * n.mass * vi.norm_squared();
             s.gravity += -n.mass * g.dot(xi);
-            s.lo = s.lo.inf(xi);
-            s.hi = s.hi.sup(xi);
         }
+        s.finite = bad == 0.0;
         s
     };
     if !is_large(nodes.len()) {
         return part(0..nodes.len());
     }
     let mut partials = [NodeSums::<D>::empty(); SUM_CHUNKS];
-    partials.par_iter_mut().enumerate().for_each(|(c, p)| *p = part(chunk(nodes.len(), c)));
+    crate::cpu::parallel(|t| {
+        partials.par_iter_mut().enumerate().for_each_init(|| t.clock(), |_, (c, p)| *p = part(chunk(nodes.len(), c)))
+    });
     // As deterministic_sum: the chunks' partial sums added in order from −0.0.
     partials.iter().fold(NodeSums::<D>::empty(), |a, p| NodeSums {
         finite: a.finite && p.finite,

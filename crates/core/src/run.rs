@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::cpu::CpuMeter;
 use crate::energy::Energies;
 use crate::error::{Error, positive};
 use crate::method::{Integrator, StepReport};
@@ -539,8 +540,13 @@ pub struct RunResult<const D: usize> {
     pub max_residual: Option<f64>,
     /// Largest spring stretch |l − l₀| seen (m).
     pub max_violation_m: f64,
-    /// Wall-clock time of the step loop (s). The only non-deterministic field.
+    /// Wall-clock time of the step loop (s). Non-deterministic, like `cpu_s`.
     pub wall_s: f64,
+    /// CPU time of the step loop (s): of the thread that ran it and of the tasks of its
+    /// parallel loops on every other thread, over the same window as `wall_s` (the probe
+    /// left out too); see [`crate::cpu`] for exactly what it counts. Unlike `wall_s` it
+    /// does not grow with the machine's load. Non-deterministic.
+    pub cpu_s: f64,
 }
 
 /// The one checked step of springbench: validates states against the scene and classifies
@@ -927,7 +933,8 @@ pub fn run_observed<const D: usize>(
 /// [`run`], calling `probe(positions)` with the initial positions and after every accepted
 /// step (the samples of [`RunResult::time`]): what a metric that needs more than the
 /// energies records (e.g. a modal coordinate, [`crate::modal::Mode::coordinate`]) without
-/// keeping whole trajectories. The probe's time is left out of [`RunResult::wall_s`].
+/// keeping whole trajectories. The probe's time is left out of [`RunResult::wall_s`] and
+/// [`RunResult::cpu_s`].
 pub fn run_probed<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn Integrator<D>,
@@ -1002,6 +1009,7 @@ fn run_inner<const D: usize>(
         max_residual: None,
         max_violation_m: 0.0,
         wall_s: 0.0,
+        cpu_s: 0.0,
     };
     result.time.push(0.0);
     result.energies.push(Energies::of(scene, &current.positions, &current.velocities));
@@ -1011,7 +1019,8 @@ fn run_inner<const D: usize>(
     }
     let rest = RestClock::new(scene, &current, options, check.exact_potential);
     result.rest_threshold_j = rest.threshold;
-    let mut books = Books { options, probe, probe_s: 0.0, rest, record_every, max_steps, progress };
+    let mut books =
+        Books { options, probe, probe_s: 0.0, rest, record_every, max_steps, progress, cpu: CpuMeter::start() };
     // A method that measures its input in its force pass is judged one step late, with
     // those sums: the loop then never passes over the springs itself (docs/performance.md).
     let lagged = integrator.measure_input(true);
@@ -1027,6 +1036,7 @@ fn run_inner<const D: usize>(
     ended?;
     let probe_s = books.probe_s;
     result.wall_s = (start.elapsed().as_secs_f64() - probe_s).max(0.0);
+    result.cpu_s = books.cpu.stop();
     if result.outcome == Outcome::Horizon && result.time_to_rest.is_some() {
         result.outcome = Outcome::Rest;
     }
@@ -1049,6 +1059,8 @@ struct Books<'a, 'p, const D: usize> {
     record_every: usize,
     max_steps: usize,
     progress: &'a mut dyn FnMut(usize, usize),
+    /// The run's CPU time (the probe paused out of it, as out of the wall time).
+    cpu: CpuMeter,
 }
 
 impl<const D: usize> Books<'_, '_, D> {
@@ -1097,7 +1109,9 @@ impl<const D: usize> Books<'_, '_, D> {
         let mut go_on = true;
         if let Some(p) = self.probe.as_mut() {
             let probe_start = Instant::now();
+            self.cpu.pause();
             go_on = p(&state.positions);
+            self.cpu.resume();
             self.probe_s += probe_start.elapsed().as_secs_f64();
         }
         if options.record_frames && step.is_multiple_of(self.record_every) {

@@ -1,6 +1,6 @@
 //! The run loop judges a method that measures its own input (symplectic Euler's force pass
 //! gives V(xₙ) and the stretch of xₙ, `Integrator::measure_input`) one step late; every
-//! field of the result but the wall time must be the bits of the plain loop, which judges
+//! field of the result but the wall and CPU times must be the bits of the plain loop, which judges
 //! each step at once and measures the springs itself. The plain loop is forced by hiding
 //! the method behind a wrapper that does not measure (the trait's default).
 
@@ -28,8 +28,8 @@ fn both<const D: usize>(scene: &Scene<D>, dt: f64, o: &RunOptions) -> (RunResult
     let mut plain = Plain(integrator("symplectic-euler", scene, dt, &options(&[])));
     let mut a = run(scene, lagged.as_mut(), None, o).unwrap();
     let mut b = run(scene, &mut plain, None, o).unwrap();
-    a.wall_s = 0.0;
-    b.wall_s = 0.0;
+    // Timings are the only fields allowed to differ.
+    (a.wall_s, a.cpu_s, b.wall_s, b.cpu_s) = (0.0, 0.0, 0.0, 0.0);
     (a, b)
 }
 

@@ -1,8 +1,8 @@
 //! The cost–accuracy Pareto front (error_max_m against a cost per simulated second, rows
 //! at rest, per stiffness, as the cost chart draws it) ranked by CPU time
-//! (`cpu_per_simulated_s`, the default cost) is the same on a rerun, and the same on a
-//! machine made busy by four spinning threads (load ≈ 4 on top of whatever runs) as
-//! without them.
+//! (`cpu_per_simulated_s`, the default cost) is the same on a machine made busy by four
+//! spinning threads (load ≈ 4 on top of whatever runs) as without them, on cells whose
+//! costs are well apart (near-tied cells may swap by noise, on CPU time too).
 //!
 //! The default sweep's front was ranked by wall time before, and failed once under load:
 //! two methods doing nearly the same work in ~20 steps (PBD and XPBD at one iteration,
@@ -103,17 +103,11 @@ impl Drop for Load {
     }
 }
 
-#[test]
-fn the_default_sweeps_cost_front_is_the_same_twice() {
-    let mut grid = SweepGrid::default();
-    grid.methods.retain(|m| m != "reference");
-    grid.reference_window = 0.0;
-    let first = front(&sweep(&grid, None, None, &|_, _| {}).unwrap(), cpu);
-    let second = front(&sweep(&grid, None, None, &|_, _| {}).unwrap(), cpu);
-    eprintln!("front: {first:#?}");
-    assert!(!first.is_empty());
-    assert_eq!(first, second, "the cost-accuracy front (CPU time) changed between two identical sweeps");
-}
+// No test that the default sweep's whole front is the same twice: it holds near-tied
+// cells (PBD at 1 and 20 iterations, dt 0.1 s, k 1e6: both about 1e-4 CPU s per simulated
+// s) whose order timing noise flips, so it failed on CPU time as it did on wall time
+// (a local run in stop 26 by wall, one in stop 27 by CPU). Which cells the front keeps is tested where the
+// costs are well apart, below, under load.
 
 /// The cells of the load test, on the study's rope at k = 1e3, dt = 0.01 (CPU s per
 /// simulated s and final error measured at load 5–6 while this test was written): PBD at 1

@@ -95,7 +95,7 @@ fn the_extended_preset_keeps_the_study_rows_and_adds_the_new_methods() {
             .map(|l| {
                 l.split(',')
                     .zip(&header)
-                    .filter(|(_, h)| !h.starts_with("wall"))
+                    .filter(|(_, h)| !h.starts_with("wall") && !h.starts_with("cpu"))
                     .map(|(v, _)| v)
                     .collect::<Vec<_>>()
                     .join(",")

@@ -47,13 +47,18 @@ fn springbench() -> Command {
     Command::new(env!("CARGO_BIN_EXE_springbench"))
 }
 
-/// sweep.csv with the wall-time columns blanked.
+/// sweep.csv with the timing columns (wall and CPU) blanked.
 fn table(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let wall: Vec<usize> = header.iter().enumerate().filter(|(_, h)| h.starts_with("wall")).map(|(i, _)| i).collect();
-    assert_eq!(wall.len(), 3);
+    let wall: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| h.starts_with("wall") || h.starts_with("cpu"))
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(wall.len(), 5, "wall_s, wall_per_step_s, wall_per_simulated_s, cpu_s, cpu_per_simulated_s");
     lines
         .map(|l| {
             l.split(',').enumerate().map(|(i, c)| if wall.contains(&i) { "" } else { c }).collect::<Vec<_>>().join(",")

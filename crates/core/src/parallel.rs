@@ -14,8 +14,8 @@
 //! serial code they always took, bit for bit: below it the fork/join overhead (a few µs)
 //! exceeds the work, and the study's small scenes keep their published numbers.
 //!
-//! Every parallel loop of a step runs inside [`crate::cpu::parallel`] with a
-//! [`crate::cpu::Tasks`] clock per task, so that a run's CPU time counts its tasks on
+//! Every parallel loop of a step runs inside `crate::cpu::parallel` with a
+//! `crate::cpu::Tasks` clock per task, so that a run's CPU time counts its tasks on
 //! whichever thread ran them (`RunResult::cpu_s`).
 
 use std::marker::PhantomData;

@@ -47,7 +47,7 @@ pub trait Integrator<const D: usize>: Send {
     /// Asks the method to measure, in the force pass over the springs that its step does
     /// anyway, the [`SpringSums`] of each step's *input* positions ([`Integrator::input_sums`])
     /// and to leave [`StepReport::max_violation_m`] of its output unmeasured (NaN): the run
-    /// loop ([`crate::run`]) then judges each state one step late with those sums instead
+    /// loop ([`crate::run()`]) then judges each state one step late with those sums instead
     /// of passing over the springs again. `on = false` restores the plain behaviour.
     /// Returns whether the method measures (default: it does not; nothing changes).
     fn measure_input(&mut self, _on: bool) -> bool {

@@ -6,7 +6,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use springbench_core::method::reference;
-use springbench_core::{AnyScene, MethodOptions, OptionValue, RunOptions, Scene, build_integrator, methods, run};
+use springbench_core::{AnyScene, Footprint, MethodOptions, OptionValue, RunOptions, Scene, build_integrator, methods, run};
 
 /// Larger scenes are skipped so that each input stays fast (the work is per node).
 const MAX_ITEMS: usize = 200;
@@ -52,8 +52,10 @@ fn exercise<const D: usize>(scene: &Scene<D>) {
     for info in methods() {
         let mut options = &defaults;
         if info.name == reference::INFO.name {
-            match reference::build(scene, DT, &reference_options) {
-                Ok(r) if r.substeps() <= MAX_REFERENCE_SUBSTEPS => options = &reference_options,
+            // The reference's own work estimate (its internal steps a step, the scheme
+            // `auto` picks included): the fuzz run skips scenes it would spend minutes on.
+            match reference::resources(&Footprint::new(scene), DT, &reference_options) {
+                Ok(r) if r.work_per_step <= MAX_REFERENCE_SUBSTEPS as f64 => options = &reference_options,
                 _ => continue,
             }
         }

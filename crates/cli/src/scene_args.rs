@@ -264,7 +264,7 @@ pub fn parse_cost(text: &str) -> Result<springbench_core::CostMeasure, String> {
 /// The help of every `--cost` flag.
 pub const COST_HELP: &str = "Which time the cost-accuracy charts, their Pareto fronts and the \
     fastest-to-accuracy rankings use: cpu (cpu_s, cpu_per_simulated_s: the CPU time of the threads that ran \
-    each run, which the machine's load does not inflate) or wall (wall_s, wall_per_simulated_s: what you \
+    each run, which load inflates far less than wall time) or wall (wall_s, wall_per_simulated_s: what you \
     wait, load included) [default: cpu; wall for a table written before cpu_s existed, and in a report of a \
     table with peer rows, whose work may run outside the threads springbench measures]";
 

@@ -213,7 +213,7 @@ fn chart(
     let cost_note = match cost {
         CostMeasure::Cpu => {
             "CPU seconds per simulated second (cpu_per_simulated_s: the CPU time of the threads that ran the run, \
-             which the machine's load does not inflate; --cost wall for wall time), measured during this sweep on \
+             which load inflates far less than wall time; --cost wall for wall time), measured during this sweep on \
              this machine (it differs between reruns)"
         }
         CostMeasure::Wall => {

@@ -6,7 +6,9 @@
 
 use libfuzzer_sys::fuzz_target;
 use springbench_core::method::reference;
-use springbench_core::{AnyScene, Footprint, MethodOptions, OptionValue, RunOptions, Scene, build_integrator, methods, run};
+use springbench_core::{
+    AnyScene, Footprint, MethodOptions, OptionValue, RunOptions, Scene, build_integrator, methods, run,
+};
 
 /// Larger scenes are skipped so that each input stays fast (the work is per node).
 const MAX_ITEMS: usize = 200;

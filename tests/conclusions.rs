@@ -61,6 +61,7 @@ fn row(method: &str, iterations: Option<usize>, dt: f64, k: f64) -> SweepRow {
         trajectory_error_max_m: None,
         trajectory_error_rms_m: None,
         trajectory_error_window_s: None,
+        recorded: Default::default(),
     }
 }
 

@@ -186,7 +186,7 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
         ..AnimationOptions::default()
     };
     anim.validate()?;
-    let (tracks, reference) = animation::tracks(scene, &panels, &anim)?;
+    let (tracks, reference) = tracks_of(scene, rows, &panels, &anim, options)?;
     let frames = anim.frame_count() + 1;
     let times: Vec<f64> = (0..frames).map(|f| f as f64 / fps).collect();
     // One box for every track (the ones that did not diverge, and the reference).
@@ -256,6 +256,81 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
         "<script type=\"application/json\" id=\"player-data\">{data}</script>\n<script>{PLAYER_JS}</script>"
     );
     Ok(s)
+}
+
+/// A row's recorded motion as a player track (`None` without recorded positions or of
+/// another dimension).
+fn recorded_track<const D: usize>(
+    label: String,
+    method: &str,
+    t: &springbench_core::recording::Trace,
+) -> Option<Track<D>> {
+    if t.frames.is_empty() || t.dimension != D {
+        return None;
+    }
+    Some(Track {
+        label,
+        method: method.to_string(),
+        frame_time: t.frame_time_s.clone(),
+        frames: t.frames_as::<D>(),
+        energy_time: t.time_s.clone(),
+        kinetic: t.kinetic_j.clone(),
+        diverged_at: t.diverged_at_s,
+    })
+}
+
+/// The player's tracks: each panel's from its row's recorded positions, and the
+/// reference ghost from the context's recorded trajectory; only those not recorded (a
+/// table read back from disk) are run now.
+#[allow(clippy::type_complexity)]
+fn tracks_of<const D: usize>(
+    scene: &Scene<D>,
+    rows: &[SweepRow],
+    panels: &[animation::PanelSpec],
+    anim: &AnimationOptions,
+    options: &ChartOptions,
+) -> Result<(Vec<Track<D>>, Option<Track<D>>), Failure> {
+    use crate::charts::dynamics::{recorded_motion, recorded_reference};
+    let (k, dt) = (options.dynamics_stiffness, options.dynamics_dt);
+    let recorded: Vec<Option<Track<D>>> = panels
+        .iter()
+        .map(|p| {
+            let n = match p.options.get("iterations") {
+                Some(springbench_core::OptionValue::Int(n)) => usize::try_from(*n).ok(),
+                _ => None,
+            };
+            let label = match n {
+                Some(n) => format!("{} {n} it", p.method),
+                None => p.method.clone(),
+            };
+            recorded_motion(rows, &p.method, n, k, dt).and_then(|t| recorded_track(label, &p.method, t))
+        })
+        .collect();
+    let ghost = if anim.ghost {
+        recorded_reference(rows, k, dt).and_then(|t| recorded_track("reference".into(), "reference", t))
+    } else {
+        None
+    };
+    let missing: Vec<animation::PanelSpec> =
+        panels.iter().zip(&recorded).filter(|(_, r)| r.is_none()).map(|(p, _)| p.clone()).collect();
+    let need_ghost = anim.ghost && ghost.is_none();
+    let (mut made, made_ghost) = if missing.is_empty() && !need_ghost {
+        (Vec::new(), None)
+    } else if missing.is_empty() {
+        // Only the ghost: a reference panel alone, its run being the ghost.
+        let spec = animation::PanelSpec {
+            method: "reference".into(),
+            options: springbench_core::MethodOptions::new(),
+            time_step: panels.iter().map(|p| p.time_step).fold(f64::INFINITY, f64::min).min(0.01),
+        };
+        let (mut t, _) = animation::tracks(scene, &[spec], &AnimationOptions { ghost: false, ..anim.clone() })?;
+        (Vec::new(), t.pop())
+    } else {
+        animation::tracks(scene, &missing, &AnimationOptions { ghost: need_ghost, ..anim.clone() })?
+    };
+    made.reverse();
+    let tracks = recorded.into_iter().map(|r| r.or_else(|| made.pop()).expect("one made per missing panel")).collect();
+    Ok((tracks, ghost.or(made_ghost)))
 }
 
 /// The player's section of report.html for the dynamics runs of `options`.

@@ -30,6 +30,7 @@ pub mod method;
 pub mod metrics;
 pub mod modal;
 pub mod parallel;
+pub mod recording;
 pub mod run;
 pub mod scene;
 pub mod simulation;

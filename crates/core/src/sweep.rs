@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +25,7 @@ use crate::metrics::{
     shape_error,
 };
 use crate::modal::{Mode, Solver, modal_analysis};
+use crate::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
 use crate::run::{
     Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
 };
@@ -345,6 +346,9 @@ pub struct CellSettings {
     /// settings written before it existed).
     #[serde(default = "default_max_work")]
     pub max_work: f64,
+    /// What the rows keep for the charts ([`crate::recording`]); `None`: nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingSpec>,
     /// Stops every run of a context or cell once set (e.g. Python's Ctrl-C); not
     /// serialised, never part of what a cell computes.
     #[serde(skip)]
@@ -525,6 +529,7 @@ impl SweepGrid {
             max_steps: self.limits.max_steps,
             max_memory: self.limits.max_memory,
             max_work: self.limits.max_work,
+            recording: None,
             cancel: crate::Cancel::never(),
         }
     }
@@ -723,6 +728,10 @@ pub struct SweepRow {
     /// error is then over this shorter time and not comparable with full-window rows.
     #[serde(default)]
     pub trajectory_error_window_s: Option<f64>,
+    /// What the row's runs recorded for the charts ([`crate::recording`]): not a column,
+    /// and not part of the row's value (rows compare equal whatever they carry).
+    #[serde(skip)]
+    pub recorded: Recorded,
 }
 
 /// What one context is computed from: a scene and the grid's settings.
@@ -764,6 +773,14 @@ pub struct ReferenceData {
     /// existed (their trajectory columns are then empty).
     #[serde(default)]
     pub positions: Vec<f64>,
+    /// Its kinetic energy at every sample (J), kept only at the time step and stiffness
+    /// of [`CellSettings::recording`] (the dynamics charts' reference curve); else empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kinetic_j: Vec<f64>,
+    /// Its total energy minus the exact equilibrium's potential at every sample (J), kept
+    /// as [`ReferenceData::kinetic_j`] is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub excess_j: Vec<f64>,
 }
 
 /// A computed context: what every row of one (stiffness, scene) is compared with.
@@ -824,6 +841,9 @@ struct Context<const D: usize> {
     reference_rows: Vec<SweepRow>,
     /// The lowest mode and its target damping ratio.
     mode1: Option<(Mode<D>, f64)>,
+    /// The reference trajectory recorded for the charts ([`CellSettings::recording`]),
+    /// shared by the rows that record their motion.
+    reference_trace: Option<Arc<Trace>>,
 }
 
 impl<const D: usize> Context<D> {
@@ -860,6 +880,42 @@ fn to_vectors<const D: usize>(field: &str, x: &[Vec<f64>], nodes: usize) -> Resu
     Ok(x.iter().map(|p| Vector::<D>::from_column_slice(p)).collect())
 }
 
+/// The reference trajectory of `references` recorded for the charts: at the recording's
+/// time step, in a context at its stiffness, over its window, with frames every ~10 ms of
+/// simulated time (as `run` records them); `None` when the context records none.
+fn reference_trace<const D: usize>(
+    spec: &ContextSpec,
+    references: &[ReferenceData],
+    nodes: usize,
+) -> Option<Arc<Trace>> {
+    let rec = spec.settings.recording.as_ref()?;
+    if spec.stiffness != rec.stiffness {
+        return None;
+    }
+    let data = references.iter().find(|r| r.time_step == rec.time_step && !r.kinetic_j.is_empty())?;
+    let dt = data.time_step;
+    let per_sample = nodes * D;
+    let end = rec.seconds * (1.0 + 1e-12);
+    let every = ((0.01 / dt).round() as usize).max(1);
+    let mut trace = Trace::new(D);
+    for (k, (kinetic, excess)) in data.kinetic_j.iter().zip(&data.excess_j).enumerate() {
+        let time = k as f64 * dt;
+        if time > end {
+            break;
+        }
+        trace.time_s.push(time);
+        trace.kinetic_j.push(*kinetic);
+        trace.excess_j.push(*excess);
+        if k % every == 0
+            && let Some(x) = data.positions.get(k * per_sample..(k + 1) * per_sample)
+        {
+            trace.frame_time_s.push(time);
+            trace.frames.push(x.to_vec());
+        }
+    }
+    Some(Arc::new(trace))
+}
+
 impl SweepContext {
     /// Parses the scene and checks the positions against it.
     pub fn prepare(&self) -> Result<PreparedContext, Error> {
@@ -873,6 +929,7 @@ impl SweepContext {
                 exact_potential: c.exact_potential,
                 references: c.references.clone(),
                 reference_rows: c.reference_rows.clone(),
+                reference_trace: reference_trace::<D>(&c.spec, &c.references, n),
                 mode1: c
                     .mode1
                     .as_ref()
@@ -957,6 +1014,31 @@ impl SweepPlan {
             }
         }
         Ok(Self { contexts, cells: grid.cells(&axis) })
+    }
+
+    /// Makes the rows record what `spec` asks for the charts (in every context's settings;
+    /// [`crate::recording`]). Recording changes no row's numbers.
+    pub fn record(&mut self, spec: RecordingSpec) -> Result<(), Error> {
+        spec.validate()?;
+        for c in &mut self.contexts {
+            c.settings.recording = Some(spec.clone());
+        }
+        Ok(())
+    }
+
+    /// The (method, iterations) pairs the dynamics charts and the player show for this
+    /// plan's cells: every method but the reference, in grid order, at its middle count
+    /// ([`crate::recording::middle_iterations`]).
+    pub fn shown_counts(&self) -> Vec<(String, Option<usize>)> {
+        let mut out: Vec<(String, Option<usize>)> = Vec::new();
+        for c in &self.cells {
+            if c.method == REFERENCE || out.iter().any(|(m, _)| *m == c.method) {
+                continue;
+            }
+            let counts = self.cells.iter().filter(|d| d.method == c.method).filter_map(|d| d.iterations);
+            out.push((c.method.clone(), crate::recording::middle_iterations(&c.method, counts)));
+        }
+        out
     }
 
     /// Cell indices costliest first (a rough estimate, [`expected_cost`]): started first,
@@ -1288,12 +1370,20 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
             let runs = reference_runs(scene, settings, mode1.as_ref().map(|(m, _)| (m, &exact[..])))?;
             for (&dt, (r, _, x)) in settings.time_steps.iter().zip(&runs) {
                 let p = ek_peaks(r, r.time.len());
+                // The dynamics charts' reference curve, where the rows record their motion.
+                let kept =
+                    settings.recording.as_ref().is_some_and(|s| s.stiffness == spec.stiffness && s.time_step == dt);
+                let energies = |f: &dyn Fn(&crate::energy::Energies) -> f64| -> Vec<f64> {
+                    if kept { r.energies.iter().map(f).collect() } else { Vec::new() }
+                };
                 references.push(ReferenceData {
                     time_step: dt,
                     first_peak: p.first().copied(),
                     period: mean_period(&p),
                     loss: loss(r, exact_potential, &p),
                     positions: x.clone(),
+                    kinetic_j: energies(&|e| e.kinetic),
+                    excess_j: energies(&|e| e.total() - exact_potential),
                 });
             }
             if settings.reference_rows {
@@ -1307,6 +1397,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                     references: references.clone(),
                     reference_rows: Vec::new(),
                     mode1: mode1.clone(),
+                    reference_trace: None,
                 };
                 let registry = MethodSet::registry();
                 for (&dt, (r, q, _)) in settings.time_steps.iter().zip(&runs) {
@@ -1436,36 +1527,64 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let modal = ctx.mode1.as_ref().map(|(m, _)| (m, &ctx.exact[..]));
     let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
     let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
-    let (r, q) = run_recording(scene, integrator.as_mut(), &settings.run_options(), modal, &mut |k, x| {
+    let recording = settings.recording.as_ref();
+    let (keeps_motion, keeps_frames) =
+        (recording.is_some_and(|s| s.keeps_motion(cell)), recording.is_some_and(|s| s.keeps_frames(cell)));
+    // Frames are copies of the state the step made: recording them changes no number.
+    let run_options = RunOptions { record_frames: keeps_frames, ..settings.run_options() };
+    let (r, q) = run_recording(scene, integrator.as_mut(), &run_options, modal, &mut |k, x| {
         compare.sample(k, x);
         true
     })?;
+    // Within the window: a divergence after it is not part of the recorded motion.
+    let window_end = recording.map_or(0.0, |s| s.seconds) * (1.0 + 1e-12);
+    let mut motion = keeps_motion.then(|| {
+        let mut t = Trace::new(D);
+        t.extend(&r, 0.0, ctx.exact_potential, window_end, keeps_frames);
+        t.diverged_at_s = r.outcome.divergence().0.filter(|&at| at <= window_end);
+        t
+    });
     // A run at rest before the end of the reference window keeps stepping, for the
     // trajectory error only: holding its last state would compare a frozen shape with a
     // reference that may still move, and its own leftover motion is part of its error.
     // The same integrator continues from its final state (what it would have done had
     // the rest rule not stopped it); the row's other columns are the run's to rest.
+    // The recorded motion continues the same way, to the end of the charts' window.
     let compared_until = compare.reference_samples().saturating_sub(1);
-    if r.outcome == Outcome::Rest && r.steps < compared_until {
-        let more = RunOptions {
-            horizon: (compared_until - r.steps) as f64 * cell.time_step,
-            stop_at_rest: false,
-            ..settings.run_options()
-        };
+    let recorded_until = match (recording, &motion) {
+        (Some(s), Some(_)) => (s.seconds / cell.time_step * (1.0 + 1e-12)).floor() as usize,
+        _ => 0,
+    };
+    let until = compared_until.max(recorded_until);
+    if r.outcome == Outcome::Rest && r.steps < until {
+        let more =
+            RunOptions { horizon: (until - r.steps) as f64 * cell.time_step, stop_at_rest: false, ..run_options };
         // The continuation's sample j is the run's sample steps + j; j = 0, the run's last
         // state, is already compared.
         let mut k = r.steps;
-        run_probed(scene, integrator.as_mut(), Some(&r.final_state), &more, &mut |x| {
+        let more = run_probed(scene, integrator.as_mut(), Some(&r.final_state), &more, &mut |x| {
             if k > r.steps {
                 compare.sample(k, x);
             }
             k += 1;
         })?;
+        if let (Some(t), Some(s)) = (&mut motion, recording) {
+            t.extend(&more, r.simulated, ctx.exact_potential, s.seconds, keeps_frames);
+            t.diverged_at_s = more.outcome.divergence().0.map(|at| at + r.simulated).filter(|&at| at <= window_end);
+        }
     }
     let trajectory = compare.finish(cell.time_step);
     let first = Timing { wall_s: r.wall_s, cpu_s: r.cpu_s };
     let timing = if repeat { timed_wall(scene, cell, &options, settings, methods, first)? } else { first };
-    row_from_run(ctx, cell, methods, &options, &r, &q, timing, trajectory)
+    let mut row = row_from_run(ctx, cell, methods, &options, &r, &q, timing, trajectory)?;
+    if let Some(motion) = motion {
+        let reference = ctx.reference_trace.clone().filter(|t| t.dimension == D);
+        let mut recording = row.recorded.0.take().map(|r| (*r).clone()).unwrap_or_default();
+        recording.motion = Some(motion);
+        recording.reference = reference;
+        row.recorded = Recorded(Some(Arc::new(recording)));
+    }
+    Ok(row)
 }
 
 /// The row of `cell` from its run `r` (its wall and CPU time `timing`), its lowest mode's
@@ -1504,6 +1623,10 @@ fn row_from_run<const D: usize>(
     };
     let static_bias =
         fixed_point.as_ref().filter(|f| f.status.converged()).map(|f| shape_error(&f.positions, &ctx.exact).0);
+    // The rest-shape charts draw this fixed point instead of solving it again (a recording
+    // without a shape: the solve did not converge, as `static_status` says).
+    let keeps_shape = fixed_point.is_some() && settings.recording.as_ref().is_some_and(|s| s.keeps_shape(cell));
+    let rest_shape = fixed_point.as_ref().filter(|f| f.status.converged()).map(|f| flatten(&f.positions));
     let all = ek_peaks(r, r.time.len());
     let before_rest: Vec<Peak> = match r.time_to_rest {
         Some(t) => all.iter().copied().filter(|p| p.time <= t).collect(),
@@ -1573,6 +1696,7 @@ fn row_from_run<const D: usize>(
         trajectory_error_max_m: trajectory.and_then(|t| finite(t.0)),
         trajectory_error_rms_m: trajectory.and_then(|t| finite(t.1)),
         trajectory_error_window_s: trajectory.map(|t| t.2),
+        recorded: Recorded(keeps_shape.then(|| Arc::new(Recording { rest_shape, ..Recording::default() }))),
     };
     row.set_timing(timing);
     Ok(row)

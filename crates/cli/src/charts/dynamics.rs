@@ -1,6 +1,7 @@
 //! Dynamics: kinetic energy over the first seconds for each method with the reference
-//! trajectory on the same axes, and the energy above the rest state over time. These
-//! need trajectories, so the runs are redone through core (few, short runs).
+//! trajectory on the same axes, and the energy above the rest state over time. The
+//! traces are the ones the sweep's rows recorded ([`springbench_core::recording`]); only a
+//! table read back from disk (no recordings) has its runs made again through core.
 
 use plotters::style::RGBColor;
 use springbench_core::energy::{elastic_energy, gravity_energy};
@@ -86,45 +87,98 @@ fn trace<const D: usize>(
     })
 }
 
-/// The reference (if `with_reference`: none is run otherwise) and each method's trace;
-/// methods that could not run are returned as (label, reason).
-#[allow(clippy::type_complexity)]
+/// A row's recorded motion as a chart trace.
+fn recorded_trace(method: &str, iterations: Option<usize>, t: &springbench_core::recording::Trace) -> Trace {
+    Trace {
+        method: method.to_string(),
+        iterations,
+        time: t.time_s.clone(),
+        kinetic: t.kinetic_j.clone(),
+        excess: t.excess_j.clone(),
+        diverged_at: t.diverged_at_s,
+    }
+}
+
+/// The motion `rows` recorded for (`method`, `iterations`) at the dynamics stiffness `k`
+/// and step `dt`, if one did.
+pub(crate) fn recorded_motion<'a>(
+    rows: &'a [SweepRow],
+    method: &str,
+    iterations: Option<usize>,
+    k: f64,
+    dt: f64,
+) -> Option<&'a springbench_core::recording::Trace> {
+    rows.iter()
+        .filter(|r| r.method == method && r.iterations == iterations)
+        .filter(|r| r.stiffness_n_per_m == k && r.time_step_s == dt)
+        .find_map(|r| r.recorded.motion())
+}
+
+/// The reference trajectory `rows` recorded at `k` and `dt`, if they did.
+pub(crate) fn recorded_reference(rows: &[SweepRow], k: f64, dt: f64) -> Option<&springbench_core::recording::Trace> {
+    rows.iter().filter(|r| r.stiffness_n_per_m == k && r.time_step_s == dt).find_map(|r| r.recorded.reference())
+}
+
+/// The traces of the dynamics charts and how many were made again.
+struct Traces {
+    reference: Option<Trace>,
+    methods: Vec<Trace>,
+    /// Methods that could not run: (label, reason).
+    failed: Vec<(String, String)>,
+    /// Runs made again because no row recorded them (the reference included).
+    rerun: usize,
+}
+
+/// The reference (if `with_reference`: none is run otherwise) and each method's trace:
+/// what `rows` recorded, else a run made now.
 fn traces<const D: usize>(
     scene: &Scene<D>,
+    rows: &[SweepRow],
     methods: &[(String, Option<usize>)],
-    dt: f64,
-    seconds: f64,
+    (k, dt, seconds): (f64, f64, f64),
     limits: &springbench_core::Limits,
     with_reference: bool,
-) -> Result<(Option<Trace>, Vec<Trace>, Vec<(String, String)>), Failure> {
+) -> Result<Traces, Failure> {
+    let reference_recorded = recorded_reference(rows, k, dt);
+    let rerun_reference = with_reference && reference_recorded.is_none();
+    let missing: Vec<&(String, Option<usize>)> =
+        methods.iter().filter(|(m, it)| recorded_motion(rows, m, *it, k, dt).is_none()).collect();
     // Every run is checked against the limits before any starts: over a limit is an
     // error of the command, not a chart gap.
-    let footprint = springbench_core::Footprint::new(scene);
-    let opts = RunOptions { horizon: seconds, record_frames: false, limits: *limits, ..RunOptions::default() };
-    springbench_core::simulation::check_equilibrium_memory(&footprint, limits)?;
-    if with_reference {
-        opts.check_method_on(&footprint, "reference", dt, &MethodOptions::new())?;
-    }
-    for (m, it) in methods {
-        opts.check_method_on(&footprint, m, dt, &options_for(*it))?;
-    }
-    let exact = equilibrium(scene)?.positions;
-    let rest = elastic_energy(scene, &exact) + gravity_energy(scene, &exact);
-    let reference = if with_reference {
-        Some(trace(scene, "reference", None, dt, seconds, rest).map_err(Failure::input)?)
+    let rest = if rerun_reference || !missing.is_empty() {
+        let footprint = springbench_core::Footprint::new(scene);
+        let opts = RunOptions { horizon: seconds, record_frames: false, limits: *limits, ..RunOptions::default() };
+        springbench_core::simulation::check_equilibrium_memory(&footprint, limits)?;
+        if rerun_reference {
+            opts.check_method_on(&footprint, "reference", dt, &MethodOptions::new())?;
+        }
+        for (m, it) in &missing {
+            opts.check_method_on(&footprint, m, dt, &options_for(*it))?;
+        }
+        let exact = equilibrium(scene)?.positions;
+        elastic_energy(scene, &exact) + gravity_energy(scene, &exact)
     } else {
-        None
+        0.0
+    };
+    let reference = match (with_reference, reference_recorded) {
+        (false, _) => None,
+        (true, Some(t)) => Some(recorded_trace("reference", None, t)),
+        (true, None) => Some(trace(scene, "reference", None, dt, seconds, rest).map_err(Failure::input)?),
     };
     let mut out = Vec::new();
     let mut failed = Vec::new();
     for (m, it) in methods {
         let it = *it;
+        if let Some(t) = recorded_motion(rows, m, it, k, dt) {
+            out.push(recorded_trace(m, it, t));
+            continue;
+        }
         match trace(scene, m, it, dt, seconds, rest) {
             Ok(t) => out.push(t),
             Err(e) => failed.push((series_label(m, it), e)),
         }
     }
-    Ok((reference, out, failed))
+    Ok(Traces { reference, methods: out, failed, rerun: missing.len() + usize::from(rerun_reference) })
 }
 
 pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -> Result<Vec<Built>, Failure> {
@@ -142,14 +196,16 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     let scene = scene_at(rows, options, k)?;
     let methods = rerun_methods(rows, style);
     let with_reference = options.reference;
-    let (nodes, scheme, (reference, traces, failed)) = match &scene {
+    let window = (k, dt, seconds);
+    let (nodes, scheme, made) = match &scene {
         AnyScene::Planar(s) => {
-            (s.len(), reference_scheme(s, dt), traces(s, &methods, dt, seconds, &options.limits, with_reference)?)
+            (s.len(), reference_scheme(s, dt), traces(s, rows, &methods, window, &options.limits, with_reference)?)
         }
         AnyScene::Spatial(s) => {
-            (s.len(), reference_scheme(s, dt), traces(s, &methods, dt, seconds, &options.limits, with_reference)?)
+            (s.len(), reference_scheme(s, dt), traces(s, rows, &methods, window, &options.limits, with_reference)?)
         }
     };
+    let Traces { reference, methods: traces, failed, rerun } = made;
     let setting = format!("k = {} N/m, dt = {} s, {} nodes", short(k), short(dt), nodes);
     let about_reference = match (&reference, scheme) {
         (None, _) => "No reference curve: the sweep's reference window is 0 (no reference run).",
@@ -162,11 +218,23 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
              the same dt."
         }
     };
+    let source = if rerun == 0 {
+        "Recorded by the sweep's own runs (none made again)".to_string()
+    } else {
+        format!("{rerun} of these runs made again for the charts (the table holds no recording of them)")
+    };
     let mut common_notes = vec![format!(
-        "Re-run for these charts, not read from the table: {setting}, from the straight start, over {seconds} s. \
-         Iterations per step are the study's middle counts (xpbd 20, fast-mass-spring 30, admm-pd 20, pbd 20, \
-         backward-euler 5). {about_reference}"
+        "{source}: {setting}, from the straight start, over {seconds} s; a run at rest before that goes on as one that \
+         does not stop at rest. Iterations per step: each method's middle count in the table. {about_reference}"
     )];
+    if let Some(r) = &reference
+        && r.time.last().is_some_and(|&end| end < seconds * (1.0 - 1e-9))
+    {
+        common_notes.push(format!(
+            "The reference is drawn over the sweep's reference window, {} s (where it is trusted).",
+            short(r.time.last().copied().unwrap_or(0.0))
+        ));
+    }
     let diverged: Vec<String> = traces
         .iter()
         .filter_map(|t| {

@@ -18,7 +18,7 @@ use std::sync::Once;
 
 use plotters::style::{FontStyle, RGBColor};
 use springbench_core::sweep::SweepRow;
-use springbench_core::{AnyScene, OutcomeKind, method_info};
+use springbench_core::{AnyScene, OutcomeKind};
 
 use crate::Failure;
 use plot::{Figure, Marker, Shape};
@@ -155,13 +155,11 @@ impl Built {
 /// study's middle count from the registry (xpbd 20, fast mass-spring 30, ADMM 20, PBD 20,
 /// backward Euler 5) or the method's default; `None` for methods without iterations.
 pub fn dynamics_iterations(rows: &[SweepRow], method: &str) -> Option<usize> {
-    let info = method_info(method).ok()?;
-    info.default_iterations()?;
-    let mut counts: Vec<usize> = rows.iter().filter(|r| r.method == method).filter_map(|r| r.iterations).collect();
-    counts.sort_unstable();
-    counts.dedup();
-    // The same "middle" as the registry's study_middle_iterations: the upper of two.
-    counts.get(counts.len() / 2).copied().or_else(|| info.study_middle_iterations())
+    // The rule the sweep's recordings were made with (SweepPlan::shown_counts).
+    springbench_core::recording::middle_iterations(
+        method,
+        rows.iter().filter(|r| r.method == method).filter_map(|r| r.iterations),
+    )
 }
 
 /// Colours and markers shared by every chart of one sweep.

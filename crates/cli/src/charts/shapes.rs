@@ -77,27 +77,86 @@ fn xy<const D: usize>(p: &springbench_core::Vector<D>) -> (f64, f64) {
     (p[0], if D > 1 { p[1] } else { 0.0 })
 }
 
-fn shapes<const D: usize>(
-    scene: &Scene<D>,
-    methods: &[(String, Option<usize>)],
+/// The row of (`method`, `iterations`) at `k` and `dt` that recorded its rest shape
+/// question (a shape, or a solve that did not converge), if one did.
+fn recorded_row<'a>(
+    rows: &'a [SweepRow],
+    method: &str,
+    iterations: Option<usize>,
+    k: f64,
     dt: f64,
+) -> Option<&'a SweepRow> {
+    rows.iter().find(|r| {
+        r.method == method
+            && r.iterations == iterations
+            && r.stiffness_n_per_m == k
+            && r.time_step_s == dt
+            && r.recorded.get().is_some()
+            && r.static_status.is_some()
+    })
+}
+
+/// The exact equilibrium and every method's rest shape: the one its row recorded (the
+/// sweep's own fixed point), else solved now; methods without one as "label: reason".
+#[allow(clippy::type_complexity)]
+fn rest_shapes<const D: usize>(
+    scene: &Scene<D>,
+    rows: &[SweepRow],
+    methods: &[(String, Option<usize>)],
+    (k, dt): (f64, f64),
     limits: &springbench_core::Limits,
-) -> Result<Shapes, Failure> {
-    check_fixed_points(scene, methods, dt, limits)?;
+) -> Result<
+    (Vec<springbench_core::Vector<D>>, Vec<(String, Option<usize>, Vec<springbench_core::Vector<D>>)>, Vec<String>),
+    Failure,
+> {
+    let missing: Vec<(String, Option<usize>)> =
+        methods.iter().filter(|(m, it)| recorded_row(rows, m, *it, k, dt).is_none()).cloned().collect();
+    check_fixed_points(scene, &missing, dt, limits)?;
     let exact = equilibrium(scene)?.positions;
     let mut out = Vec::new();
     let mut failed = Vec::new();
     for (m, it) in methods {
         let it = *it;
-        let label = series_label(m, it);
-        let result = build_integrator(m, scene, dt, &options_for(it))
-            .map_err(|e| e.to_string())
-            .and_then(|mut integrator| rest_shape(scene, integrator.as_mut(), &exact));
+        let result = match recorded_row(rows, m, it, k, dt) {
+            Some(r) => match r.recorded.rest_shape() {
+                Some(x) if x.len() == scene.len() * D => Ok(springbench_core::recording::unflatten::<D>(x)),
+                Some(x) => Err(format!("recorded rest shape of {} numbers, not {}", x.len(), scene.len() * D)),
+                None => Err(format!(
+                    "{} (residual {} m after {} applications)",
+                    r.static_status.map_or("-", |s| s.label()),
+                    r.static_residual_m.map_or("-".to_string(), |v| format!("{v:e}")),
+                    r.static_applications.unwrap_or(0)
+                )),
+            },
+            None => build_integrator(m, scene, dt, &options_for(it))
+                .map_err(|e| e.to_string())
+                .and_then(|mut integrator| rest_shape(scene, integrator.as_mut(), &exact)),
+        };
         match result {
-            Ok(x) => out.push(Shape2 { label, method: m.clone(), iterations: it, nodes: x.iter().map(xy).collect() }),
-            Err(e) => failed.push(format!("{label}: {e}")),
+            Ok(x) => out.push((m.clone(), it, x)),
+            Err(e) => failed.push(format!("{}: {e}", series_label(m, it))),
         }
     }
+    Ok((exact, out, failed))
+}
+
+fn shapes<const D: usize>(
+    scene: &Scene<D>,
+    rows: &[SweepRow],
+    methods: &[(String, Option<usize>)],
+    at: (f64, f64),
+    limits: &springbench_core::Limits,
+) -> Result<Shapes, Failure> {
+    let (exact, found, failed) = rest_shapes(scene, rows, methods, at, limits)?;
+    let out = found
+        .into_iter()
+        .map(|(m, it, x)| Shape2 {
+            label: series_label(&m, it),
+            method: m,
+            iterations: it,
+            nodes: x.iter().map(xy).collect(),
+        })
+        .collect();
     Ok(Shapes {
         exact: exact.iter().map(xy).collect(),
         start: scene.initial_positions().iter().map(xy).collect(),
@@ -129,8 +188,12 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     let mut out = Vec::new();
     for k in stiffnesses(rows) {
         match scene_at(rows, options, k)? {
-            AnyScene::Planar(s) => out.push(chart(&shapes(&s, &methods, dt, &options.limits)?, style, k, dt)),
-            AnyScene::Spatial(s) => out.push(chart3(&shapes3(&s, &methods, dt, &options.limits)?, style, k, dt)),
+            AnyScene::Planar(s) => {
+                out.push(chart(&shapes(&s, rows, &methods, (k, dt), &options.limits)?, style, k, dt))
+            }
+            AnyScene::Spatial(s) => {
+                out.push(chart3(&shapes3(&s, rows, &methods, (k, dt), &options.limits)?, style, k, dt))
+            }
         }
     }
     Ok(out)
@@ -299,24 +362,13 @@ fn xyz(p: &springbench_core::Vector<3>) -> [f64; 3] {
 
 fn shapes3(
     scene: &Scene<3>,
+    rows: &[SweepRow],
     methods: &[(String, Option<usize>)],
-    dt: f64,
+    at: (f64, f64),
     limits: &springbench_core::Limits,
 ) -> Result<Shapes3, Failure> {
-    check_fixed_points(scene, methods, dt, limits)?;
-    let exact = equilibrium(scene)?.positions;
-    let mut out = Vec::new();
-    let mut failed = Vec::new();
-    for (m, it) in methods {
-        let label = series_label(m, *it);
-        let result = build_integrator(m, scene, dt, &options_for(*it))
-            .map_err(|e| e.to_string())
-            .and_then(|mut integrator| rest_shape(scene, integrator.as_mut(), &exact));
-        match result {
-            Ok(x) => out.push((label, m.clone(), *it, x.iter().map(xyz).collect())),
-            Err(e) => failed.push(format!("{label}: {e}")),
-        }
-    }
+    let (exact, found, failed) = rest_shapes(scene, rows, methods, at, limits)?;
+    let out = found.into_iter().map(|(m, it, x)| (series_label(&m, it), m, it, x.iter().map(xyz).collect())).collect();
     Ok(Shapes3 {
         exact: exact.iter().map(xyz).collect(),
         start: scene.initial_positions().iter().map(xyz).collect(),

@@ -320,9 +320,11 @@ pub fn main(args: Args) -> Result<(), Failure> {
 }
 
 /// The estimate of a plan: its contexts and cells ([`springbench_core::estimate::probe`])
-/// and the charts' runs (each scene's dynamics traces — the reference and every method of
-/// the grid at the dynamics step and stiffness — and its rest shapes, the same methods'
-/// static fixed points).
+/// and the charts' runs that the rows will not have recorded (each scene's dynamics traces
+/// — the reference and every shown method at the dynamics step and stiffness — and its
+/// rest shapes, the same methods' static fixed points): none when the grid has the
+/// dynamics step and stiffness, its reference window covers the dynamics seconds and it
+/// computes the static bias.
 fn estimate(
     args: &Args,
     plan: &SweepPlan,
@@ -333,19 +335,32 @@ fn estimate(
     let methods = springbench_core::MethodSet::registry();
     let mut e = probe(plan, &methods, threads)?;
     let Some(options) = options else { return Ok(e) };
-    let dt = options.dynamics_dt;
+    let (k, dt) = (options.dynamics_stiffness, options.dynamics_dt);
     let steps = (options.dynamics_seconds / dt).floor().max(1.0);
-    for spec in plan.contexts.iter().filter(|c| c.stiffness == options.dynamics_stiffness) {
-        let mut runs = vec![PlannedRun { method: "reference".into(), iterations: None, dt, steps: Some(steps) }];
-        for cell in plan.cells.iter().filter(|c| c.context == spec.index && c.method != "reference") {
-            if runs.iter().any(|r| r.method == cell.method && r.iterations == cell.iterations) {
-                continue;
-            }
-            runs.push(PlannedRun { method: cell.method.clone(), iterations: cell.iterations, dt, steps: Some(steps) });
-            runs.push(PlannedRun { method: cell.method.clone(), iterations: cell.iterations, dt, steps: None });
+    let shown = plan.shown_counts();
+    let has_cell = |context: usize, m: &str, n: Option<usize>| {
+        plan.cells.iter().any(|c| c.context == context && c.method == m && c.iterations == n && c.time_step == dt)
+    };
+    for spec in &plan.contexts {
+        let recorded_reference =
+            spec.settings.reference_window >= options.dynamics_seconds && spec.settings.time_steps.contains(&dt);
+        let mut runs = Vec::new();
+        if spec.stiffness == k && options.reference && !recorded_reference {
+            runs.push(PlannedRun { method: "reference".into(), iterations: None, dt, steps: Some(steps) });
         }
-        let scene = springbench_core::AnyScene::from_toml_str(&spec.scene)?;
-        probe_runs(&mut e, StageKind::Charts, &scene, &runs, &methods)?;
+        for (m, n) in &shown {
+            let recorded = has_cell(spec.index, m, *n);
+            if spec.stiffness == k && !recorded {
+                runs.push(PlannedRun { method: m.clone(), iterations: *n, dt, steps: Some(steps) });
+            }
+            if !(recorded && spec.settings.static_bias) {
+                runs.push(PlannedRun { method: m.clone(), iterations: *n, dt, steps: None });
+            }
+        }
+        if !runs.is_empty() {
+            let scene = springbench_core::AnyScene::from_toml_str(&spec.scene)?;
+            probe_runs(&mut e, StageKind::Charts, &scene, &runs, &methods)?;
+        }
     }
     Ok(e)
 }
@@ -380,7 +395,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         }
     }
     let scenes = resolve_scenes(&grid)?;
-    let plan = SweepPlan::with_scenes(&grid, &scenes)?;
+    let mut plan = SweepPlan::with_scenes(&grid, &scenes)?;
     // The charts re-run a file's scene as given; specs and ropes are rebuilt from the rows.
     let scene = match scenes.as_slice() {
         [given @ SweepScene::Given { .. }] => Some(given.clone()),
@@ -407,6 +422,16 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         reference: grid.reference_window > 0.0,
         cost: args.cost.unwrap_or_default(),
     };
+    // The rows record what the charts, the report and its player draw, so that these
+    // draw the sweep's own runs instead of making them again.
+    if !args.no_charts {
+        plan.record(springbench_core::recording::RecordingSpec {
+            stiffness: options.dynamics_stiffness,
+            time_step: options.dynamics_dt,
+            seconds: options.dynamics_seconds,
+            frames_of: plan.shown_counts(),
+        })?;
+    }
     // Before any work: the estimate, and --budget.
     let estimate = if estimated {
         let estimate = estimate(args, &plan, (!args.no_charts).then_some(&options))?;

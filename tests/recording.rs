@@ -34,8 +34,8 @@ fn grid() -> SweepGrid {
 fn rows(record: bool) -> Vec<SweepRow> {
     let mut plan = SweepPlan::new(&grid(), None).unwrap();
     if record {
-        let frames_of = plan.shown_counts();
-        plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: SECONDS, frames_of }).unwrap();
+        let shown = plan.shown_counts();
+        plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: SECONDS, shown }).unwrap();
     }
     let local = LocalRun {
         jobs: Some(2),
@@ -71,8 +71,13 @@ fn recorded_motions_shapes_and_reference_are_the_runs_made_anew() {
     let rest = elastic_energy(&scene, &exact) + gravity_energy(&scene, &exact);
     let fresh = RunOptions { horizon: SECONDS, stop_at_rest: false, record_frames: true, ..RunOptions::default() };
     let mut motions = 0;
-    let mut with_frames = 0;
+    // The shown rows (each method's middle count) keep their motion; the others none.
+    let shown = [("backward-euler", Some(5)), ("xpbd", Some(20)), ("symplectic-euler", None)];
     for r in rows.iter().filter(|r| r.stiffness_n_per_m == K && r.time_step_s == DT) {
+        if !shown.contains(&(r.method.as_str(), r.iterations)) {
+            assert!(r.recorded.motion().is_none(), "{} {:?}: not shown, no motion", r.method, r.iterations);
+            continue;
+        }
         let t = r.recorded.motion().unwrap_or_else(|| panic!("{} {:?}: no motion recorded", r.method, r.iterations));
         let mut it = build_integrator(&r.method, &scene, DT, &options(r.iterations)).unwrap();
         let f = run(&scene, it.as_mut(), None, &fresh).unwrap();
@@ -81,17 +86,10 @@ fn recorded_motions_shapes_and_reference_are_the_runs_made_anew() {
         assert_eq!(t.kinetic_j, f.energies.iter().map(|e| e.kinetic).collect::<Vec<_>>(), "{what}: kinetic energy");
         let excess: Vec<f64> = f.energies.iter().map(|e| e.total() - rest).collect();
         assert_eq!(t.excess_j, excess, "{what}: energy above the rest state");
+        assert_eq!(t.frame_time_s, f.frame_time, "{what}: frame times");
+        let frames: Vec<Vec<f64>> = f.frames.iter().map(|x| flatten(x)).collect();
+        assert_eq!(t.frames, frames, "{what}: frames");
         motions += 1;
-        // The player's rows (the middle counts) keep their positions too.
-        let shown = [("backward-euler", Some(5)), ("xpbd", Some(20)), ("symplectic-euler", None)];
-        if shown.contains(&(r.method.as_str(), r.iterations)) {
-            assert_eq!(t.frame_time_s, f.frame_time, "{what}: frame times");
-            let frames: Vec<Vec<f64>> = f.frames.iter().map(|x| flatten(x)).collect();
-            assert_eq!(t.frames, frames, "{what}: frames");
-            with_frames += 1;
-        } else {
-            assert!(t.frames.is_empty(), "{what}: only the shown count keeps frames");
-        }
         // The continuation past rest is in the recording: rows that rested early still
         // cover the whole window.
         assert!((t.end_s() - SECONDS).abs() < 1e-9, "{what}: ends at {}", t.end_s());
@@ -103,7 +101,7 @@ fn recorded_motions_shapes_and_reference_are_the_runs_made_anew() {
             assert!((a - b.kinetic).abs() <= 1e-12 * (1.0 + b.kinetic.abs()), "reference Ek {a} vs {}", b.kinetic);
         }
     }
-    assert_eq!((motions, with_frames), (5, 3));
+    assert_eq!(motions, 3);
     // Rest shapes at the recorded time step, any stiffness: the fixed point solved anew.
     let mut shapes = 0;
     for r in rows.iter().filter(|r| r.time_step_s == DT && r.static_status.is_some_and(|s| s.converged())) {
@@ -132,6 +130,6 @@ fn recording_changes_no_row() {
 #[test]
 fn a_recording_spec_is_validated() {
     let mut plan = SweepPlan::new(&grid(), None).unwrap();
-    let e = plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: 0.0, frames_of: vec![] }).unwrap_err();
+    let e = plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: 0.0, shown: vec![] }).unwrap_err();
     assert!(e.to_string().contains("recording.seconds"), "{e}");
 }

@@ -173,7 +173,7 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
     };
     let mut iterations = BTreeMap::new();
     for m in &methods {
-        if let Some(n) = crate::charts::dynamics_iterations(rows, m) {
+        if let Some(n) = crate::charts::shown_iterations(rows, options, m) {
             iterations.insert(m.clone(), vec![n]);
         }
     }

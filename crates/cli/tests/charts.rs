@@ -154,6 +154,9 @@ fn the_sweep_writes_table_charts_and_report_and_chart_redraws_them() {
     let (html, md) = assert_report(&dir, &["1e3"]);
     assert!(["SUPPORTED —", "MIXED —", "NOT SUPPORTED —"].iter().any(|v| md.contains(v)), "no verdict in report.md");
     assert!(html.contains("class=\"v "), "verdict badges");
+    // The dynamics charts and the player draw the sweep's own recorded runs.
+    let ek = std::fs::read_to_string(dir.join("dynamics-ek.svg")).unwrap();
+    assert!(ek.contains("Recorded by the sweep's own runs (none made again)"), "recorded dynamics");
 
     // `chart` from the table alone, into another folder, at another (k, dt).
     let again = temp_dir("small-chart");
@@ -175,6 +178,8 @@ fn the_sweep_writes_table_charts_and_report_and_chart_redraws_them() {
     let ek = std::fs::read_to_string(again.join("dynamics-ek.svg")).unwrap();
     // (the text of every outlined string is kept in its group's aria-label)
     assert!(ek.contains("k = 1e4 N/m, dt = 0.005 s"), "dynamics re-run at the flags' (k, dt)");
+    // A table read back holds no recordings: every shown run and the reference made again.
+    assert!(ek.contains("5 of these runs made again for the charts"), "re-made runs counted");
     // `report --no-charts`: conclusions and table, no images.
     let bare = temp_dir("small-bare");
     springbench(&["report", csv.to_str().unwrap(), "--no-charts"], &bare);

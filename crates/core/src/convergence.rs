@@ -39,6 +39,11 @@ pub fn default_labels() -> Vec<String> {
 pub(crate) const EXACT_ITERATIONS: usize = 100;
 /// Each point's step is timed until this much time has passed (s) or [`MAX_REPEATS`] times.
 pub(crate) const TIMING_BUDGET_S: f64 = 1e-3;
+/// A point's step is timed at least 3 times (the least of them kept) unless its timings
+/// already add up to this (s): a step that long is not at the mercy of a timer tick or one
+/// interruption, and repeating a 300-iteration Newton step on a large scene cost more than
+/// the rest of the study (the error step itself is its first timing).
+pub(crate) const LONG_STEP_S: f64 = 0.05;
 /// See [`TIMING_BUDGET_S`].
 pub(crate) const MAX_REPEATS: usize = 50;
 
@@ -217,14 +222,16 @@ pub fn convergence_study_within<const D: usize>(
         let phi_exact = incremental_potential(scene, &y, dt, &exact.positions);
         for n in ladder(max_iterations) {
             let mut integrator = build_integrator(label, scene, dt, &with_iterations(label, n)?)?;
+            let t = Instant::now();
             integrator.step(&state, &mut next)?;
+            let first = t.elapsed().as_secs_f64();
             let error_m = max_distance(&next.positions, &exact.positions);
             // Φ* = 0 only when x* = y with springs at rest (free fall): the gap is then absolute.
             let potential_gap = (incremental_potential(scene, &y, dt, &next.positions) - phi_exact)
                 / phi_exact.abs().max(f64::MIN_POSITIVE);
             let mut scratch = next.clone();
-            let (mut best, mut spent, mut repeats) = (f64::INFINITY, 0.0, 0);
-            while repeats < MAX_REPEATS && (repeats < 3 || spent < TIMING_BUDGET_S) {
+            let (mut best, mut spent, mut repeats) = (first, first, 1);
+            while repeats < MAX_REPEATS && ((repeats < 3 && spent < LONG_STEP_S) || spent < TIMING_BUDGET_S) {
                 let t = Instant::now();
                 integrator.step(&state, &mut scratch)?;
                 let s = t.elapsed().as_secs_f64();

@@ -416,12 +416,17 @@ pub fn probe_runs(
 }
 
 /// The rung cost of a convergence study: a step of `n` iterations taking `step_s`, timed
-/// as [`crate::convergence`] times it — once for the point, then repeated until
-/// its timing budget is spent, at least 3 and at most its cap of repeats.
+/// as [`crate::convergence`] times it — the point's own step is the first timing, then
+/// repeated until its timing budget is spent, 3 times in all unless they reach
+/// its long-step mark first, at most its cap of repeats.
 pub fn convergence_rung_s(step_s: f64) -> f64 {
-    use crate::convergence::{MAX_REPEATS, TIMING_BUDGET_S};
-    let repeats = if step_s > 0.0 { (TIMING_BUDGET_S / step_s).ceil().clamp(3.0, MAX_REPEATS as f64) } else { 3.0 };
-    step_s * (1.0 + repeats)
+    use crate::convergence::{LONG_STEP_S, MAX_REPEATS, TIMING_BUDGET_S};
+    if step_s <= 0.0 {
+        return 0.0;
+    }
+    let at_least = (LONG_STEP_S / step_s).ceil().clamp(1.0, 3.0);
+    let steps = (TIMING_BUDGET_S / step_s).ceil().max(at_least).min(MAX_REPEATS as f64);
+    step_s * steps
 }
 
 /// Probes a convergence study ([`crate::convergence::convergence_study_within`]) of
@@ -556,12 +561,15 @@ mod tests {
 
     #[test]
     fn convergence_rungs_repeat_their_step_within_the_timing_budget() {
-        // 1 µs: 1e-3 / 1e-6 = 1000 repeats, capped at 50: 51 steps.
-        assert!((convergence_rung_s(1e-6) - 51e-6).abs() < 1e-15);
-        // 1 ms: the budget is one step, but at least 3 repeats: 4 steps.
-        assert!((convergence_rung_s(1e-3) - 4e-3).abs() < 1e-15);
-        // 0.3 ms: ⌈3.3⌉ = 4 repeats, 5 steps.
-        assert!((convergence_rung_s(3e-4) - 15e-4).abs() < 1e-15);
+        // 1 µs: 1e-3 / 1e-6 = 1000 steps, capped at 50 (the point's own step the first).
+        assert!((convergence_rung_s(1e-6) - 50e-6).abs() < 1e-15);
+        // 1 ms: the budget is one step, but at least 3 timings: 3 steps.
+        assert!((convergence_rung_s(1e-3) - 3e-3).abs() < 1e-15);
+        // 0.3 ms: ⌈3.3⌉ = 4 steps.
+        assert!((convergence_rung_s(3e-4) - 12e-4).abs() < 1e-15);
+        // 30 ms: two timings reach the 50 ms long-step mark; 0.1 s: one.
+        assert!((convergence_rung_s(0.03) - 0.06).abs() < 1e-15);
+        assert!((convergence_rung_s(0.1) - 0.1).abs() < 1e-15);
     }
 
     #[test]

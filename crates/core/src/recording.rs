@@ -1,8 +1,8 @@
 //! What a sweep's runs leave for the charts, the report and its player, so that they draw
-//! what the sweep computed instead of simulating it again (docs/charts.md): the energies
-//! of every row at the dynamics stiffness and time step over the dynamics window, the
-//! positions of the rows the player shows, each row's own rest shape (its static fixed
-//! point) at the dynamics time step, and the reference trajectory of the row's context.
+//! what the sweep computed instead of simulating it again (docs/charts.md): the motion
+//! (energies and positions) over the dynamics window of the rows the dynamics charts and
+//! the player show, each row's own rest shape (its static fixed point) at the dynamics
+//! time step, and the reference trajectory of the row's context.
 //!
 //! A recording rides on its [`crate::sweep::SweepRow`] in memory ([`Recorded`]); it is not
 //! a column of `sweep.csv` and rows compare equal whatever they carry. Rows read back from
@@ -23,16 +23,17 @@ use crate::sweep::Cell;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecordingSpec {
-    /// Stiffness of the dynamics charts (N/m): rows at it (and at `time_step`) keep their
-    /// energies over `seconds`.
+    /// Stiffness of the dynamics charts (N/m).
     pub stiffness: f64,
     /// Time step of the dynamics and rest-shape charts (s): rows at it keep their rest shape.
     pub time_step: f64,
     /// Simulated time the dynamics charts and the player show (s).
     pub seconds: f64,
-    /// The (method, iterations) whose rows at (`stiffness`, `time_step`) also keep their
-    /// positions for the player (every ~10 ms of simulated time, as `run` records frames).
-    pub frames_of: Vec<(String, Option<usize>)>,
+    /// The (method, iterations) the dynamics charts and the player show: their rows at
+    /// (`stiffness`, `time_step`) keep their motion over `seconds` — energies at every step,
+    /// positions every ~10 ms of simulated time (as `run` records frames), and past rest
+    /// the same integrator goes on, as a run that does not stop at rest would.
+    pub shown: Vec<(String, Option<usize>)>,
 }
 
 impl RecordingSpec {
@@ -54,21 +55,18 @@ impl RecordingSpec {
         cell.time_step == self.time_step
     }
 
-    /// Whether `cell` keeps its energies over the window.
+    /// Whether `cell` keeps its motion over the window.
     pub fn keeps_motion(&self, cell: &Cell) -> bool {
-        self.keeps_shape(cell) && cell.stiffness == self.stiffness
-    }
-
-    /// Whether `cell` keeps its positions too.
-    pub fn keeps_frames(&self, cell: &Cell) -> bool {
-        self.keeps_motion(cell) && self.frames_of.iter().any(|(m, n)| *m == cell.method && *n == cell.iterations)
+        self.keeps_shape(cell)
+            && cell.stiffness == self.stiffness
+            && self.shown.iter().any(|(m, n)| *m == cell.method && *n == cell.iterations)
     }
 }
 
 /// The iteration count a chart shows for `method` among the counts a sweep ran: the
 /// middle one (the upper of two), else the method's study middle count; `None` for a
-/// method without iterations. The charts, the player and [`RecordingSpec::frames_of`] use
-/// this one rule.
+/// method without iterations. The charts, the player and [`RecordingSpec::shown`] use
+/// this one rule unless told which counts to show.
 pub fn middle_iterations(method: &str, counts: impl IntoIterator<Item = usize>) -> Option<usize> {
     let info = crate::method_info(method).ok()?;
     info.default_iterations()?;
@@ -103,17 +101,10 @@ impl Trace {
         Self { dimension, ..Self::default() }
     }
 
-    /// Appends `r`'s samples from time `offset` (s) on, up to `seconds` (s), its first
-    /// sample skipped when the trace already ends where `r` starts (a continuation);
-    /// frames only if `frames`.
-    pub fn extend<const D: usize>(
-        &mut self,
-        r: &RunResult<D>,
-        offset: f64,
-        exact_potential: f64,
-        seconds: f64,
-        frames: bool,
-    ) {
+    /// Appends `r`'s samples and frames from time `offset` (s) on, up to `seconds` (s),
+    /// the first of each skipped when the trace already ends where `r` starts (a
+    /// continuation).
+    pub fn extend<const D: usize>(&mut self, r: &RunResult<D>, offset: f64, exact_potential: f64, seconds: f64) {
         let end = seconds * (1.0 + 1e-12);
         let skip = usize::from(!self.time_s.is_empty());
         for (t, e) in r.time.iter().zip(&r.energies).skip(skip) {
@@ -125,16 +116,14 @@ impl Trace {
             self.kinetic_j.push(e.kinetic);
             self.excess_j.push(e.total() - exact_potential);
         }
-        if frames {
-            let skip = usize::from(!self.frame_time_s.is_empty());
-            for (t, x) in r.frame_time.iter().zip(&r.frames).skip(skip) {
-                let t = offset + t;
-                if t > end {
-                    break;
-                }
-                self.frame_time_s.push(t);
-                self.frames.push(flatten(x));
+        let skip = usize::from(!self.frame_time_s.is_empty());
+        for (t, x) in r.frame_time.iter().zip(&r.frames).skip(skip) {
+            let t = offset + t;
+            if t > end {
+                break;
             }
+            self.frame_time_s.push(t);
+            self.frames.push(flatten(x));
         }
     }
 

@@ -1528,10 +1528,9 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
     let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
     let recording = settings.recording.as_ref();
-    let (keeps_motion, keeps_frames) =
-        (recording.is_some_and(|s| s.keeps_motion(cell)), recording.is_some_and(|s| s.keeps_frames(cell)));
+    let keeps_motion = recording.is_some_and(|s| s.keeps_motion(cell));
     // Frames are copies of the state the step made: recording them changes no number.
-    let run_options = RunOptions { record_frames: keeps_frames, ..settings.run_options() };
+    let run_options = RunOptions { record_frames: keeps_motion, ..settings.run_options() };
     let (r, q) = run_recording(scene, integrator.as_mut(), &run_options, modal, &mut |k, x| {
         compare.sample(k, x);
         true
@@ -1540,7 +1539,7 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let window_end = recording.map_or(0.0, |s| s.seconds) * (1.0 + 1e-12);
     let mut motion = keeps_motion.then(|| {
         let mut t = Trace::new(D);
-        t.extend(&r, 0.0, ctx.exact_potential, window_end, keeps_frames);
+        t.extend(&r, 0.0, ctx.exact_potential, window_end);
         t.diverged_at_s = r.outcome.divergence().0.filter(|&at| at <= window_end);
         t
     });
@@ -1569,7 +1568,7 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
             k += 1;
         })?;
         if let (Some(t), Some(s)) = (&mut motion, recording) {
-            t.extend(&more, r.simulated, ctx.exact_potential, s.seconds, keeps_frames);
+            t.extend(&more, r.simulated, ctx.exact_potential, s.seconds);
             t.diverged_at_s = more.outcome.divergence().0.map(|at| at + r.simulated).filter(|&at| at <= window_end);
         }
     }

@@ -12,7 +12,7 @@ use springbench_core::{
 };
 
 use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Panel};
-use super::{Built, ChartOptions, Style, dynamics_iterations, log_range, series_label, short};
+use super::{Built, ChartOptions, Style, log_range, series_label, short};
 use crate::Failure;
 
 /// The registry options for `iterations` (none if the method has no such option).
@@ -41,13 +41,13 @@ pub(crate) fn scene_at(rows: &[SweepRow], options: &ChartOptions, k: f64) -> Res
 
 /// The methods re-run for the dynamics and rest-shape charts (the sweep's, minus the
 /// reference, which is drawn on its own), with their iteration counts
-/// ([`dynamics_iterations`]).
-pub(crate) fn rerun_methods(rows: &[SweepRow], style: &Style) -> Vec<(String, Option<usize>)> {
+/// ([`super::shown_iterations`]).
+pub(crate) fn rerun_methods(rows: &[SweepRow], style: &Style, options: &ChartOptions) -> Vec<(String, Option<usize>)> {
     style
         .methods()
         .iter()
         .filter(|m| m.as_str() != "reference")
-        .map(|m| (m.clone(), dynamics_iterations(rows, m)))
+        .map(|m| (m.clone(), super::shown_iterations(rows, options, m)))
         .collect()
 }
 
@@ -194,7 +194,7 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
         return Err(Failure::input(format!("dynamics charts: {seconds} s at dt {dt} s is more than 2e6 steps")));
     }
     let scene = scene_at(rows, options, k)?;
-    let methods = rerun_methods(rows, style);
+    let methods = rerun_methods(rows, style, options);
     let with_reference = options.reference;
     let window = (k, dt, seconds);
     let (nodes, scheme, made) = match &scene {

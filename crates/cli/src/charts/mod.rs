@@ -96,6 +96,10 @@ pub struct ChartOptions {
     /// The time the cost–accuracy charts draw and their fronts rank (`--cost`, CPU by
     /// default).
     pub cost: springbench_core::CostMeasure,
+    /// The iteration count the dynamics charts, rest shapes and player show per method
+    /// (the ones the sweep recorded); a method not listed shows its middle count
+    /// ([`dynamics_iterations`]).
+    pub shown: Vec<(String, Option<usize>)>,
 }
 
 impl Default for ChartOptions {
@@ -108,6 +112,7 @@ impl Default for ChartOptions {
             limits: springbench_core::Limits::default(),
             reference: true,
             cost: springbench_core::CostMeasure::default(),
+            shown: Vec::new(),
         }
     }
 }
@@ -160,6 +165,15 @@ pub fn dynamics_iterations(rows: &[SweepRow], method: &str) -> Option<usize> {
         method,
         rows.iter().filter(|r| r.method == method).filter_map(|r| r.iterations),
     )
+}
+
+/// The iteration count the dynamics charts, rest shapes and player show for `method`:
+/// the one `options` names, else its middle count among `rows`.
+pub fn shown_iterations(rows: &[SweepRow], options: &ChartOptions, method: &str) -> Option<usize> {
+    match options.shown.iter().find(|(m, _)| m == method) {
+        Some((_, n)) => *n,
+        None => dynamics_iterations(rows, method),
+    }
 }
 
 /// Colours and markers shared by every chart of one sweep.
@@ -500,7 +514,7 @@ pub fn estimate(
     let labels: Vec<String> = default_labels();
     for scene in &scenes {
         let of_scene: Vec<SweepRow> = rows.iter().filter(|r| &scene_label(r) == scene).cloned().collect();
-        let methods = dynamics::rerun_methods(&of_scene, &style);
+        let methods = dynamics::rerun_methods(&of_scene, &style, options);
         let dt = options.dynamics_dt;
         let steps = (options.dynamics_seconds / dt).floor().max(1.0);
         let mut traces = Vec::new();

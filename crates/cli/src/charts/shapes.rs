@@ -121,12 +121,17 @@ fn rest_shapes<const D: usize>(
             Some(r) => match r.recorded.rest_shape() {
                 Some(x) if x.len() == scene.len() * D => Ok(springbench_core::recording::unflatten::<D>(x)),
                 Some(x) => Err(format!("recorded rest shape of {} numbers, not {}", x.len(), scene.len() * D)),
-                None => Err(format!(
-                    "{} (residual {} m after {} applications)",
-                    r.static_status.map_or("-", |s| s.label()),
-                    r.static_residual_m.map_or("-".to_string(), |v| format!("{v:e}")),
-                    r.static_applications.unwrap_or(0)
-                )),
+                None => Err(match r.static_status {
+                    Some(springbench_core::fixed_point::FixedPointStatus::Diverged) => {
+                        format!("diverged (application {})", r.static_applications.unwrap_or(0))
+                    }
+                    status => format!(
+                        "{} (residual {} m after {} applications)",
+                        status.map_or("-", |s| s.label()),
+                        r.static_residual_m.map_or("-".to_string(), |v| format!("{v:.2e}")),
+                        r.static_applications.unwrap_or(0)
+                    ),
+                }),
             },
             None => build_integrator(m, scene, dt, &options_for(it))
                 .map_err(|e| e.to_string())
@@ -184,7 +189,7 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     if !(dt.is_finite() && dt > 0.0) {
         return Err(Failure::input(format!("rest-shape charts: dt {dt} must be finite and > 0")));
     }
-    let methods = rerun_methods(rows, style);
+    let methods = rerun_methods(rows, style, options);
     let mut out = Vec::new();
     for k in stiffnesses(rows) {
         match scene_at(rows, options, k)? {

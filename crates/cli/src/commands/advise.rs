@@ -276,8 +276,9 @@ pub fn main(args: Args) -> Result<(), Failure> {
     let argv = sweep_arguments(&args, &q, &out, Some(&counts));
     let line = format!("springbench {}", argv.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "));
     let sweep = parse_sweep(&argv)?;
-    let reduced = super::sweep::prepare(&sweep, "advise", false)?;
+    let mut reduced = super::sweep::prepare(&sweep, "advise", false)?;
     let rows = in_plan_order(&reduced.plan, climbed.rows)?;
+    reduced.options.shown = shown_after_climb(&job.options.shown, &rows);
     super::sweep::keep_rows(&sweep, &reduced, &rows, climbing.elapsed().as_secs_f64())?;
     let advice = rank_by(&rows, q.accuracy, springbench_core::CostMeasure::resolve(args.cost, &rows)?);
     let wall_s = start.elapsed().as_secs_f64();
@@ -302,6 +303,22 @@ pub fn main(args: Args) -> Result<(), Failure> {
         outln!("advise took {:.1} s", wall_s);
     }
     Ok(())
+}
+
+/// The counts the charts show: the ones the ladder recorded (its middle rung), where the
+/// climb reached them; else the method's highest rung run (made again for the charts).
+fn shown_after_climb(recorded: &[(String, Option<usize>)], rows: &[SweepRow]) -> Vec<(String, Option<usize>)> {
+    recorded
+        .iter()
+        .map(|(m, n)| {
+            let of = || rows.iter().filter(|r| r.method == *m);
+            if of().any(|r| r.iterations == *n) {
+                (m.clone(), *n)
+            } else {
+                (m.clone(), of().filter_map(|r| r.iterations).max().or(*n))
+            }
+        })
+        .collect()
 }
 
 /// The `sweep` arguments parsed as `springbench sweep` parses them.

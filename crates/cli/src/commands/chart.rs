@@ -127,6 +127,7 @@ impl DynamicsArgs {
             limits: crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?,
             reference: !self.no_reference,
             cost: self.cost.unwrap_or_default(),
+            shown: Vec::new(),
         })
     }
 

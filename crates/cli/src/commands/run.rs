@@ -208,7 +208,7 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
         crate::output::print(&format!(
             "{} dt={} s iterations={}: {} after {} steps ({} s simulated), time to rest {} s, error vs exact equilibrium max {} m rms {} m, {:.3} s wall\n",
             summary.method,
-            summary.time_step_s,
+            crate::charts::short(summary.time_step_s),
             summary.iterations.map_or("-".into(), |i| i.to_string()),
             match summary.diverged_at_s {
                 Some(t) => format!(

@@ -373,7 +373,8 @@ pub(crate) struct Job {
     /// Its plan.
     pub plan: SweepPlan,
     dir: PathBuf,
-    options: crate::charts::ChartOptions,
+    /// The charts' options (advise sets the counts they show: the ones its climb recorded).
+    pub options: crate::charts::ChartOptions,
     estimate: Option<springbench_core::estimate::Estimate>,
 }
 
@@ -421,6 +422,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         limits: grid.limits,
         reference: grid.reference_window > 0.0,
         cost: args.cost.unwrap_or_default(),
+        shown: plan.shown_counts(),
     };
     // The rows record what the charts, the report and its player draw, so that these
     // draw the sweep's own runs instead of making them again.
@@ -429,7 +431,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
             stiffness: options.dynamics_stiffness,
             time_step: options.dynamics_dt,
             seconds: options.dynamics_seconds,
-            frames_of: plan.shown_counts(),
+            shown: options.shown.clone(),
         })?;
     }
     // Before any work: the estimate, and --budget.

@@ -5,11 +5,17 @@
 
 mod common;
 use common::*;
-use springbench::fixed_point::{FixedPointOptions, FixedPointStatus, solve};
-use springbench::{AnyScene, Limits, Rope, Scene, equilibrium};
+use springbench::fixed_point::{FLOOR_RATIO, FixedPointOptions, FixedPointStatus, solve};
+use springbench::{AnyScene, Error, Integrator, Limits, Rope, Scene, State, StepReport, Vector, equilibrium};
 
-const PLAIN: FixedPointOptions =
-    FixedPointOptions { tolerance: 1e-14, max_applications: 200_000, window: 32, plain_budget: f64::INFINITY };
+/// The absolute tolerance only (no relative one), plain iteration throughout.
+const PLAIN: FixedPointOptions = FixedPointOptions {
+    tolerance: 1e-14,
+    relative_tolerance: 0.0,
+    max_applications: 200_000,
+    window: 32,
+    plain_budget: f64::INFINITY,
+};
 const ANDERSON: FixedPointOptions = FixedPointOptions { plain_budget: 0.0, ..PLAIN };
 
 fn rope(k: f64) -> Scene<2> {
@@ -129,6 +135,8 @@ fn bad_options_are_refused_naming_the_field() {
         (FixedPointOptions { tolerance: 0.0, ..Default::default() }, "tolerance"),
         (FixedPointOptions { max_applications: 0, ..Default::default() }, "max_applications"),
         (FixedPointOptions { window: 0, ..Default::default() }, "window"),
+        (FixedPointOptions { relative_tolerance: -1e-9, ..Default::default() }, "relative_tolerance"),
+        (FixedPointOptions { relative_tolerance: f64::NAN, ..Default::default() }, "relative_tolerance"),
         (FixedPointOptions { plain_budget: f64::NAN, ..Default::default() }, "plain_budget"),
     ] {
         let mut it = integrator("pbd", &scene, 0.01, &iterations(1, &[]));
@@ -166,5 +174,163 @@ fn anderson_matches_plain_iteration_on_a_small_cloth_in_fewer_applications() {
         );
         assert!(d <= bound, "{method} {n}: {d} m apart, bound {bound}");
         assert!(a.applications < p.applications, "{method} {n}: {} vs {}", a.applications, p.applications);
+    }
+}
+
+fn small_cloth() -> Scene<3> {
+    let AnyScene::Spatial(scene) =
+        springbench::spec::build_spec("cloth:nx=6,ny=6", Some(1e4), &Limits::default()).unwrap()
+    else {
+        panic!("the cloth is 3-D")
+    };
+    scene
+}
+
+#[test]
+fn the_relative_tolerance_stops_early_within_its_bound() {
+    // The default relative tolerance ends Anderson once residual/(1 − ρ̂) is within that
+    // fraction of the bias: the point must be that close to the fixed point found by plain
+    // iteration to 1e-14 m (within the plain stopping bound too), in fewer applications.
+    let scene = small_cloth();
+    let exact = equilibrium(&scene).unwrap().positions;
+    let rtol = FixedPointOptions::default().relative_tolerance;
+    assert!(rtol > 0.0);
+    for (method, n) in [("fast-mass-spring", 1), ("fast-mass-spring", 10), ("pbd", 5), ("admm-pd", 2)] {
+        let run = |o: &FixedPointOptions| {
+            let mut it = integrator(method, &scene, 1.0 / 60.0, &iterations(n, &[]));
+            solve(&scene, it.as_mut(), &exact, o).unwrap()
+        };
+        let (p, strict) = (run(&PLAIN), run(&ANDERSON));
+        let relative = run(&FixedPointOptions { relative_tolerance: rtol, ..ANDERSON });
+        assert_eq!(relative.status, FixedPointStatus::Anderson, "{method} {n}: {relative:?}");
+        let rho = p.contraction.unwrap_or(0.0);
+        let plain_bound = 4.0 * 1e-14 / (1.0 - rho).max(1e-6) + 1e-13;
+        let bias = max_distance(&p.positions, &exact);
+        let bound = relative.error_bound_m.expect("a bound");
+        let d = max_distance(&relative.positions, &p.positions);
+        eprintln!(
+            "cloth 6x6 {method} {n}: strict {} applications, relative {} (residual {:.1e} m, bound {bound:.1e} m), \
+             {d:.1e} m from plain, bias {bias:.3e} m",
+            strict.applications, relative.applications, relative.residual_m
+        );
+        assert!(bound <= rtol * bias * (1.0 + 1e-9), "{method} {n}: bound {bound} above {rtol} × {bias}");
+        assert!(d <= bound + plain_bound, "{method} {n}: {d} m from plain, bound {bound} + {plain_bound}");
+        assert!(relative.applications <= strict.applications, "{method} {n}");
+    }
+}
+
+#[test]
+fn the_floor_bound_holds_against_a_long_plain_iteration_on_a_small_cloth() {
+    // An unreachable tolerance (1e-20 m, below any step's round-off) makes every accelerated
+    // solve stagnate at its round-off floor: it must end there, at once, as `floor`, and the
+    // point it returns must be within its stated error bound of the fixed point that plain
+    // iteration to 1e-14 m finds (plus that iteration's own stopping bound).
+    let scene = small_cloth();
+    let exact = equilibrium(&scene).unwrap().positions;
+    let unreachable = FixedPointOptions { tolerance: 1e-20, ..ANDERSON };
+    for (method, n) in [("fast-mass-spring", 1), ("fast-mass-spring", 10), ("pbd", 5), ("admm-pd", 2)] {
+        let run = |o: &FixedPointOptions| {
+            let mut it = integrator(method, &scene, 1.0 / 60.0, &iterations(n, &[]));
+            solve(&scene, it.as_mut(), &exact, o).unwrap()
+        };
+        let (p, strict, floor) = (run(&PLAIN), run(&ANDERSON), run(&unreachable));
+        assert_eq!(floor.status, FixedPointStatus::Floor, "{method} {n}: {floor:?}");
+        assert!(floor.status.converged());
+        let bound = floor.error_bound_m.expect("a floor states its bound");
+        let rho = p.contraction.unwrap_or(0.0);
+        let plain_bound = 4.0 * 1e-14 / (1.0 - rho).max(1e-6) + 1e-13;
+        let bias = max_distance(&p.positions, &exact);
+        let d = max_distance(&floor.positions, &p.positions);
+        eprintln!(
+            "cloth 6x6 {method} {n}: floor after {} applications (strict tolerance: {}), residual {:.1e} m, \
+             bound {bound:.1e} m, {d:.1e} m from plain, bias {bias:.3e} m",
+            floor.applications, strict.applications, floor.residual_m
+        );
+        assert!(floor.residual_m > 1e-20 && floor.residual_m < 1e-12, "{method} {n}: {}", floor.residual_m);
+        assert!(bound <= FLOOR_RATIO * bias, "{method} {n}: bound {bound}, bias {bias}");
+        assert!(d <= bound + plain_bound, "{method} {n}: {d} m from plain, bound {bound} + {plain_bound}");
+        // Detected quickly: at most a few stagnation windows past the strict solve.
+        assert!(floor.applications <= strict.applications + 64, "{method} {n}: {}", floor.applications);
+    }
+}
+
+/// Φ(x) = x* + ρ (x − x*) + noise: a contraction with a known fixed point x* whose every
+/// application adds a deterministic pseudo-random error of `noise` m per coordinate — a
+/// step with a round-off floor at a chosen level.
+struct Noisy<const D: usize> {
+    target: Vec<Vector<D>>,
+    pinned: Vec<bool>,
+    rho: f64,
+    noise: f64,
+    seed: u64,
+}
+
+impl<const D: usize> Integrator<D> for Noisy<D> {
+    fn name(&self) -> &str {
+        "noisy-contraction"
+    }
+    fn time_step(&self) -> f64 {
+        0.01
+    }
+    fn uses_stiffness(&self) -> bool {
+        false
+    }
+    fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
+        for (i, (x, y)) in current.positions.iter().zip(next.positions.iter_mut()).enumerate() {
+            if self.pinned[i] {
+                *y = *x;
+                continue;
+            }
+            let t = self.target[i];
+            *y = t + (x - t) * self.rho;
+            for c in y.iter_mut() {
+                self.seed = self.seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                *c += self.noise * ((self.seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0);
+            }
+        }
+        next.velocities.iter_mut().for_each(|v| *v = Vector::zeros());
+        Ok(StepReport { iterations: 1, residual: f64::NAN, max_violation_m: f64::NAN })
+    }
+}
+
+#[test]
+fn a_floor_is_accepted_only_when_its_error_bound_is_small_against_the_bias() {
+    // The fixed point x* is 1e-3 m from the start on every free node. At ρ = 0.9, a floor at
+    // noise 1e-13 m gives an error bound ~1e-12 m ≤ 1e-6 × 1e-3 m: accepted as `floor`, and
+    // the point is within the bound (plus the noise's own share ε/(1 − ρ), which a noisy
+    // map's apparent fixed points differ by) of x*. At 1e-8 m the bound ~1e-7 m is far
+    // above 1e-9 m: not converged, reported with its residual, and given up quickly rather
+    // than after hundreds of fallback applications.
+    let scene = rope(1e3);
+    let start = scene.initial_positions();
+    let pinned: Vec<bool> = (0..scene.len()).map(|n| scene.is_pinned(n)).collect();
+    let target: Vec<Vector<2>> =
+        start.iter().zip(&pinned).map(|(x, &p)| if p { *x } else { x + Vector::<2>::new(6e-4, -8e-4) }).collect();
+    let rho = 0.9;
+    for noise in [1e-13, 1e-8] {
+        let mut it = Noisy { target: target.clone(), pinned: pinned.clone(), rho, noise, seed: 3 };
+        let options = FixedPointOptions { relative_tolerance: 0.0, ..ANDERSON };
+        let fp = solve(&scene, &mut it, &start, &options).unwrap();
+        let d = max_distance(&fp.positions, &target);
+        eprintln!(
+            "noise {noise:e}: {} after {} applications, residual {:.2e} m, bound {:?}, {d:.2e} m from x*",
+            fp.status.label(),
+            fp.applications,
+            fp.residual_m,
+            fp.error_bound_m
+        );
+        if noise < 1e-10 {
+            assert_eq!(fp.status, FixedPointStatus::Floor, "{fp:?}");
+            let bound = fp.error_bound_m.unwrap();
+            assert!(bound <= FLOOR_RATIO * 1e-3, "{bound}");
+            assert!(d <= bound + 2.0 * noise / (1.0 - rho), "{d} m from x*, bound {bound}");
+        } else {
+            assert_eq!(fp.status, FixedPointStatus::NotConverged, "{fp:?}");
+            assert!(!fp.status.converged());
+            assert!(fp.error_bound_m.is_none());
+            assert!(fp.residual_m > noise * 0.1, "{}", fp.residual_m);
+            assert!(fp.failure.as_deref().unwrap_or("").contains("stagnated"), "{fp:?}");
+            assert!(fp.applications < 400, "gave up after {} applications", fp.applications);
+        }
     }
 }

@@ -45,20 +45,37 @@
 //! dependent on the newer ones (the diagonal of R below [`DROP_TOLERANCE`] × the column's
 //! norm, Walker & Ni §4's condition control); the history restarts (cleared, next iterate
 //! the plain image of the best iterate so far) when ‖fₖ‖₂ grows beyond [`GROWTH`] × the
-//! best, when no new best has been seen for [`STAGNATION`] × [`PATIENCE_UNIT`] applications, or when an
-//! extrapolated point fails the checked step; after [`MAX_RESTARTS`] restarts in a row
-//! without a new best the solver falls back to plain iteration from the best iterate,
-//! resumes Anderson once plain iteration has halved that residual (past a non-monotone
-//! stretch, e.g. the shape passing a fold), and stops, not converged, after
-//! [`FALLBACK_PATIENCE`] × [`PATIENCE_UNIT`] plain applications without a new best. A failed step at a plain image is
-//! a divergence. Everything is allocated once, before the first application.
+//! best, when no new best has been seen for [`STAGNATION`] × [`PATIENCE_UNIT`]
+//! applications, or when an extrapolated point fails the checked step; after
+//! [`MAX_RESTARTS`] stagnation restarts in a row without a [`PROGRESS`]-fold reduction the
+//! solver falls back to plain iteration from the best iterate, resumes Anderson once plain
+//! iteration has halved that residual (past a non-monotone stretch, e.g. the shape passing
+//! a fold), and stops, not converged, when it has not within four times the applications
+//! that halving takes at the estimated rate 1 − σ̂ (below; at least [`STAGNATION`], at
+//! most [`FALLBACK_PATIENCE`] × [`PATIENCE_UNIT`]). A failed step at a plain image is a divergence. Everything is
+//! allocated once, before the first application.
+//!
+//! Stopping in the Anderson phase, with the error bound e = [`BOUND_SAFETY`] ·
+//! ‖Φ(x) − x‖/σ̂ (the contraction-mapping bound ‖x − x*‖ ≤ ‖Φ(x) − x‖/(1 − L), with σ̂,
+//! an estimate of the smallest singular value of I − Φ', for 1 − L: the smaller of 1 − ρ̂
+//! and every secant ‖Δf‖₂/‖Δx‖₂ of the Anderson phase) and the bias b = ‖Φ(x) − start‖
+//! (the distance from the exact equilibrium, the sweep's start):
+//! **converged** when ‖Φ(x) − x‖ ≤ tol or e ≤ [`FixedPointOptions::relative_tolerance`] ·
+//! b (the last decades of an absolute 1e-14 m cost applications and add no digit anyone
+//! reads of a bias); **at its floor** ([`FixedPointStatus::Floor`]) when the residual has
+//! not reached a new best for [`FLOOR_WINDOW`] applications — a step computed in floating
+//! point has a residual floor of its own, above 1e-14 m for inner solvers with their own
+//! stopping tests and accelerations — and the best point's e ≤ [`FLOOR_RATIO`] · b: it is
+//! returned with its residual and bound. A floor with a larger bound is not accepted: the
+//! restarts and the fallback above try to get below it, then the solve stops, not
+//! converged, with the residual and the bound in its failure message.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::method::Integrator;
+use crate::method::{Integrator, StepReport};
 use crate::metrics::shape_error;
-use crate::run::{RunOptions, StepCheck};
+use crate::run::{Divergence, RunOptions, StepCheck};
 use crate::scene::{Scene, State, Vector};
 
 /// Applications of plain iteration before its contraction rate is first estimated.
@@ -71,11 +88,32 @@ pub const GROWTH: f64 = 10.0;
 pub const PATIENCE_UNIT: usize = 8;
 /// A restart after this many × [`PATIENCE_UNIT`] applications without a new best ‖f‖₂.
 pub const STAGNATION: usize = 4;
-/// Stagnation restarts in a row without a new best before the fallback to plain iteration.
-pub const MAX_RESTARTS: usize = 4;
+/// Stagnation restarts in a row without [`PROGRESS`] before the fallback to plain iteration.
+pub const MAX_RESTARTS: usize = 2;
+/// What counts as progress between stagnation restarts: the best ‖f‖₂ reduced this many
+/// times since the streak of restarts began. A step with a noisy round-off floor keeps
+/// producing slightly lower residuals by chance (seen: 3× within a few windows), which a
+/// plain "new best" would count as progress, restarting forever.
+pub const PROGRESS: f64 = 10.0;
 /// The plain fallback stops (not converged) after this many × [`PATIENCE_UNIT`]
 /// applications without a new best ‖f‖₂.
 pub const FALLBACK_PATIENCE: usize = 100;
+/// Applications without a new best ‖f‖₂ after which the solve checks for its round-off
+/// floor ([`FixedPointStatus::Floor`]): short, because accepting there costs nothing in
+/// accuracy — a floor is accepted only when its error bound is within [`FLOOR_RATIO`] of the
+/// bias anyway.
+pub const FLOOR_WINDOW: usize = 2 * PATIENCE_UNIT;
+/// A stagnated solve is accepted at its round-off floor when the error bound of the
+/// returned point ([`FixedPoint::error_bound_m`]) is at most this fraction of its
+/// displacement from the start (the bias, when started at the exact equilibrium).
+pub const FLOOR_RATIO: f64 = 1e-6;
+/// The error bound's safety factor: [`FixedPoint::error_bound_m`] is this × residual/σ̂
+/// (σ̂ the estimated smallest singular value of I − Φ', see [`solve`]'s notes). σ̂ is
+/// estimated from above, so the bare ratio is low: on the 6 × 6 cloth it fell short of
+/// the distance to the plain iteration's fixed point by up to 2.3× (fast-mass-spring 10).
+pub const BOUND_SAFETY: f64 = 4.0;
+/// The default [`FixedPointOptions::relative_tolerance`].
+pub const RELATIVE_TOLERANCE: f64 = 1e-8;
 /// A difference column whose orthogonal part is below this fraction of its norm is
 /// (with every older one) left out of the least-squares problem.
 pub const DROP_TOLERANCE: f64 = 1e-10;
@@ -91,6 +129,11 @@ pub const PLAIN_BUDGET: f64 = 5e7;
 pub struct FixedPointOptions {
     /// Convergence: max over nodes of |Φ(x) − x| at most this (m, default 1e-14, the sweep's).
     pub tolerance: f64,
+    /// Convergence in the Anderson phase only (plain iteration keeps the absolute
+    /// tolerance, so the study's numbers do not move): also converged when the error bound
+    /// ([`FixedPoint::error_bound_m`]) is at most this fraction of the displacement
+    /// ‖Φ(x) − start‖ (default [`RELATIVE_TOLERANCE`]; 0: the absolute tolerance only).
+    pub relative_tolerance: f64,
     /// Applications of the step at most, over all phases (default 100 000, the sweep's).
     pub max_applications: usize,
     /// Anderson window m: differences kept (default 32).
@@ -104,7 +147,13 @@ pub struct FixedPointOptions {
 
 impl Default for FixedPointOptions {
     fn default() -> Self {
-        Self { tolerance: 1e-14, max_applications: 100_000, window: 32, plain_budget: PLAIN_BUDGET }
+        Self {
+            tolerance: 1e-14,
+            relative_tolerance: RELATIVE_TOLERANCE,
+            max_applications: 100_000,
+            window: 32,
+            plain_budget: PLAIN_BUDGET,
+        }
     }
 }
 
@@ -113,6 +162,13 @@ impl FixedPointOptions {
     pub fn validate(&self) -> Result<(), Error> {
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
             return Err(Error::parameter("fixed point tolerance", self.tolerance, "must be a finite number > 0"));
+        }
+        if !(self.relative_tolerance.is_finite() && self.relative_tolerance >= 0.0) {
+            return Err(Error::parameter(
+                "fixed point relative_tolerance",
+                self.relative_tolerance,
+                "must be a finite number >= 0",
+            ));
         }
         if self.max_applications == 0 {
             return Err(Error::parameter("fixed point max_applications", 0, "must be at least 1"));
@@ -137,8 +193,13 @@ impl FixedPointOptions {
 pub enum FixedPointStatus {
     /// Converged by plain iteration.
     Plain,
-    /// Converged after switching to Anderson acceleration (or its plain fallback).
+    /// Converged after switching to Anderson acceleration (or its plain fallback): the
+    /// residual is within the tolerance, or its error bound within the relative tolerance.
     Anderson,
+    /// Accepted at the step's own round-off floor: the Anderson phase stagnated above the
+    /// tolerance, but the returned point's error bound ([`FixedPoint::error_bound_m`]) is
+    /// at most [`FLOOR_RATIO`] of its bias.
+    Floor,
     /// Not converged within the application budget.
     NotConverged,
     /// The plain iteration left the size bound, went non-finite or its solver failed.
@@ -146,19 +207,21 @@ pub enum FixedPointStatus {
 }
 
 impl FixedPointStatus {
-    /// `plain`, `anderson`, `not-converged` or `diverged`.
+    /// `plain`, `anderson`, `floor`, `not-converged` or `diverged`.
     pub fn label(self) -> &'static str {
         match self {
             FixedPointStatus::Plain => "plain",
             FixedPointStatus::Anderson => "anderson",
+            FixedPointStatus::Floor => "floor",
             FixedPointStatus::NotConverged => "not-converged",
             FixedPointStatus::Diverged => "diverged",
         }
     }
 
-    /// Whether the fixed point was found.
+    /// Whether the fixed point was found (converged, or accepted at its floor with a small
+    /// error bound).
     pub fn converged(self) -> bool {
-        matches!(self, FixedPointStatus::Plain | FixedPointStatus::Anderson)
+        matches!(self, FixedPointStatus::Plain | FixedPointStatus::Anderson | FixedPointStatus::Floor)
     }
 }
 
@@ -183,6 +246,12 @@ pub struct FixedPoint<const D: usize> {
     pub restarts: usize,
     /// The last measured contraction rate ρ̂ of the plain phase, if measured.
     pub contraction: Option<f64>,
+    /// The estimated distance of the returned point to the fixed point (m):
+    /// [`BOUND_SAFETY`] × residual/σ̂, the contraction-mapping bound with σ̂ for 1 − L (in
+    /// the plain phase σ̂ = 1 − ρ̂; in the Anderson phase also the smallest secant, see the
+    /// module docs) — an estimate, not a proof. `None` without a measured ρ̂ < 1 or when
+    /// not converged.
+    pub error_bound_m: Option<f64>,
     /// Why it did not converge (diverged or out of budget), if it did not.
     pub failure: Option<String>,
 }
@@ -215,6 +284,7 @@ pub fn solve<const D: usize>(
         work: 0,
         restarts: 0,
         contraction: None,
+        error_bound_m: None,
         failure: None,
     };
     // The change at every power-of-two application (1, 2, 4, …), for ρ̂.
@@ -222,8 +292,8 @@ pub fn solve<const D: usize>(
     let mut cost = 0.0;
     // Phase 1: plain iteration, exactly the sweep's historical loop.
     while out.applications < options.max_applications {
-        let report = match check.step(scene, integrator, &current, &mut next) {
-            Ok((report, _)) => report,
+        let report = match apply(scene, integrator, &check, &current, &mut next) {
+            Ok(report) => report,
             Err(reason) => {
                 out.applications += 1;
                 out.status = FixedPointStatus::Diverged;
@@ -241,6 +311,7 @@ pub fn solve<const D: usize>(
         if change <= tol {
             out.status = FixedPointStatus::Plain;
             out.residual_m = change;
+            out.error_bound_m = out.contraction.filter(|&r| r < 1.0).map(|r| BOUND_SAFETY * change / (1.0 - r));
             out.plain_applications = out.applications;
             out.positions = current.positions;
             return Ok(out);
@@ -271,7 +342,33 @@ pub fn solve<const D: usize>(
         out.positions = current.positions;
         return Ok(out);
     }
-    anderson(scene, integrator, &check, current, next, options, out)
+    anderson(scene, integrator, &check, start, current, next, options, out)
+}
+
+/// One application of Φ: the method's step from `current` into `next`, judged by `check`
+/// (non-finite or outside the size bound is a divergence). `check` is [`solve`]'s
+/// [`StepCheck::size_only`], whose verdict ignores the elastic energy, so it is given as 0
+/// instead of computed by the pass over the springs [`StepCheck::judge`] would make (the
+/// verdict is the same; the pass is ~1 % of a cloth step's time).
+fn apply<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    check: &StepCheck,
+    current: &State<D>,
+    next: &mut State<D>,
+) -> Result<StepReport, Divergence> {
+    let report = integrator.step(current, next).map_err(|e| Divergence::Solver(e.to_string()))?;
+    check.judge(scene, next, Some(0.0))?;
+    Ok(report)
+}
+
+/// Max over nodes of the Euclidean distance between two packed free-node vectors (the
+/// norm of [`shape_error`], pinned nodes contributing 0).
+fn node_max<const D: usize>(a: &[f64], b: &[f64]) -> f64 {
+    a.chunks_exact(D)
+        .zip(b.chunks_exact(D))
+        .map(|(p, q)| p.iter().zip(q).map(|(u, v)| (u - v) * (u - v)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max)
 }
 
 fn not_converged(options: &FixedPointOptions, residual: f64) -> String {
@@ -281,13 +378,15 @@ fn not_converged(options: &FixedPointOptions, residual: f64) -> String {
     )
 }
 
-/// Phase 2: Anderson acceleration from `current` (a plain image), with its safeguards and
-/// the plain fallback. `next` is scratch.
+/// Phase 2: Anderson acceleration from `current` (a plain image), with its safeguards, the
+/// plain fallback and the floor. `next` is scratch; `start` is where the solve began (the
+/// bias is measured from it).
 #[allow(clippy::too_many_arguments)]
 fn anderson<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn Integrator<D>,
     check: &StepCheck,
+    start: &[Vector<D>],
     mut current: State<D>,
     mut next: State<D>,
     options: &FixedPointOptions,
@@ -296,13 +395,42 @@ fn anderson<const D: usize>(
     let n = scene.free_nodes().len() * D;
     let m = options.window;
     let tol = options.tolerance;
+    // The error of a point x is at most ‖Φ(x) − x‖/σ with σ the smallest singular value of
+    // I − Φ' (1 − L for a contraction with Lipschitz constant L). σ is estimated from above
+    // — so the bound from below — by the smaller of 1 − ρ̂ (the plain phase's rate, often
+    // measured over 16 applications only, before the slowest mode dominates) and every
+    // secant ‖Δf‖₂/‖Δx‖₂ between two applications of the Anderson phase, whose directions
+    // concentrate on the slowest modes as in GMRES. Without a measured ρ̂ < 1 (not reached:
+    // the switch needs one) neither the relative tolerance nor the floor applies.
+    let rho = out.contraction.filter(|&r| r < 1.0);
+    let mut gap = rho.map_or(0.0, |r| 1.0 - r);
+    let lift = |gap: f64| if gap > 0.0 { BOUND_SAFETY / gap } else { f64::INFINITY };
+    let (mut x_last, mut f_last) = (vec![0.0; n], vec![0.0; n]);
+    let mut has_last = false;
+    // The plain fallback gives up after this many applications without a new best: four
+    // times what plain iteration at the estimated rate 1 − σ̂ needs to halve the residual,
+    // within [STAGNATION, FALLBACK_PATIENCE] × PATIENCE_UNIT (re-evaluated as σ̂ improves).
+    let patience = |gap: f64| {
+        let halving = match gap {
+            g if g >= 1.0 => 1.0,
+            g if g > 0.0 => (0.5f64.ln() / (1.0 - g).ln()).ceil(),
+            _ => f64::INFINITY,
+        };
+        (4.0 * halving).clamp((STAGNATION * PATIENCE_UNIT) as f64, (FALLBACK_PATIENCE * PATIENCE_UNIT) as f64) as usize
+    };
     let mut ls = LeastSquares::new(m, n);
     let (mut x, mut g, mut f) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut origin = vec![0.0; n];
+    pack(scene, start, &mut origin);
     // The image of the last accepted iterate, and of the best one.
     let (mut g_prev, mut g_best) = (vec![0.0; n], vec![0.0; n]);
     let (mut prev, mut best) = (f64::INFINITY, f64::INFINITY);
     let mut best_residual = out.residual_m;
+    // ‖Φ(x) − start‖ of the best iterate: its bias when started at the exact equilibrium.
+    let mut best_bias = 0.0;
     let (mut since_best, mut restarts_since_best) = (0usize, 0usize);
+    // ‖f‖₂² of the best iterate when the current streak of stagnation restarts began.
+    let mut streak_best = f64::INFINITY;
     let mut plain_fallback = false;
     // ‖f‖₂² of the best iterate when the plain fallback began: Anderson resumes once the
     // plain iteration has halved its residual (a mere round-off "improvement" near the floor
@@ -313,13 +441,25 @@ fn anderson<const D: usize>(
     pack(scene, &current.positions, &mut x);
     out.status = FixedPointStatus::NotConverged;
     while out.applications < options.max_applications {
+        // The round-off floor: no new best for FLOOR_WINDOW applications, and the best
+        // point's error bound is small against its bias — accepted as it is (its residual
+        // reported as it is), rather than waiting for restarts and the fallback to fail.
+        if since_best >= FLOOR_WINDOW && best_residual * lift(gap) <= FLOOR_RATIO * best_bias {
+            out.status = FixedPointStatus::Floor;
+            out.residual_m = best_residual;
+            out.error_bound_m = Some(best_residual * lift(gap));
+            unpack(scene, &g_best, &mut current.positions);
+            out.positions = current.positions;
+            return Ok(out);
+        }
         unpack(scene, &x, &mut current.positions);
         out.applications += 1;
-        let stepped = check.step(scene, integrator, &current, &mut next);
+        let stepped = apply(scene, integrator, check, &current, &mut next);
         let mut norm2 = f64::INFINITY;
         let mut residual = f64::INFINITY;
+        let mut bias = 0.0;
         match &stepped {
-            Ok((report, _)) => {
+            Ok(report) => {
                 out.work += report.iterations;
                 pack(scene, &next.positions, &mut g);
                 norm2 = 0.0;
@@ -327,10 +467,25 @@ fn anderson<const D: usize>(
                     f[i] = g[i] - x[i];
                     norm2 += f[i] * f[i];
                 }
+                if has_last {
+                    let (mut dx, mut df) = (0.0, 0.0);
+                    for i in 0..n {
+                        dx += (x[i] - x_last[i]) * (x[i] - x_last[i]);
+                        df += (f[i] - f_last[i]) * (f[i] - f_last[i]);
+                    }
+                    if dx > 0.0 && df.is_finite() {
+                        gap = gap.min((df / dx).sqrt());
+                    }
+                }
+                x_last.copy_from_slice(&x);
+                f_last.copy_from_slice(&f);
+                has_last = true;
                 residual = shape_error(&current.positions, &next.positions).0;
-                if residual <= tol {
+                bias = node_max::<D>(&g, &origin);
+                if residual <= tol || residual * lift(gap) <= options.relative_tolerance * bias {
                     out.status = FixedPointStatus::Anderson;
                     out.residual_m = residual;
+                    out.error_bound_m = rho.map(|_| residual * lift(gap));
                     out.positions = next.positions;
                     return Ok(out);
                 }
@@ -361,23 +516,30 @@ fn anderson<const D: usize>(
         if norm2 < best {
             best = norm2;
             best_residual = residual;
+            best_bias = bias;
             g_best.copy_from_slice(&g);
             since_best = 0;
-            restarts_since_best = 0;
+            if norm2 * PROGRESS * PROGRESS < streak_best {
+                restarts_since_best = 0;
+            }
             if plain_fallback && norm2 < 0.25 * fallback_best {
                 // The plain iteration is past what stalled Anderson (a non-monotone stretch of
                 // the residual, e.g. the shape passing a fold) and improving again: Anderson
                 // resumes from here with a fresh history.
                 plain_fallback = false;
+                restarts_since_best = 0;
                 ls.clear();
             }
         } else {
             since_best += 1;
         }
         if plain_fallback {
-            if since_best > FALLBACK_PATIENCE * PATIENCE_UNIT {
+            // The rate is re-estimated as the fallback goes: its plain steps' secants show
+            // the slow mode Anderson may not have revealed, so a slow but steady plain
+            // iteration gets a long patience and one hovering at a floor a short one.
+            if since_best > patience(gap) {
                 // The plain iteration no longer improves on the best iterate: it is not
-                // converging (it hovers or cycles near the fixed point).
+                // converging (it hovers at the step's floor or cycles near the fixed point).
                 break;
             }
             x.copy_from_slice(&g);
@@ -385,6 +547,9 @@ fn anderson<const D: usize>(
         }
         if since_best > STAGNATION * PATIENCE_UNIT {
             out.restarts += 1;
+            if restarts_since_best == 0 {
+                streak_best = best;
+            }
             restarts_since_best += 1;
             plain_fallback = restarts_since_best >= MAX_RESTARTS;
             fallback_best = best;
@@ -399,8 +564,11 @@ fn anderson<const D: usize>(
     out.residual_m = best_residual;
     out.failure = Some(if out.applications < options.max_applications {
         format!(
-            "not converged to {:e} m: stagnated at residual {best_residual:e} m after {} applications",
-            options.tolerance, out.applications
+            "not converged to {:e} m: stagnated at residual {best_residual:e} m after {} applications \
+             (estimated error {:e} m, above {FLOOR_RATIO:e} of the bias {best_bias:e} m)",
+            options.tolerance,
+            out.applications,
+            best_residual * lift(gap)
         )
     } else {
         not_converged(options, best_residual)

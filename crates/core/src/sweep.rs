@@ -616,12 +616,15 @@ pub struct SweepRow {
     /// empty when the fixed point was not found (see `static_status`).
     pub static_bias_max_m: Option<f64>,
     /// How the fixed point solve ended ([`crate::fixed_point::FixedPointStatus`]): `plain` or
-    /// `anderson` (converged by that solver), `not-converged` (not within the budget) or
-    /// `diverged` (the repeated step ran away); empty without static bias.
+    /// `anderson` (converged by that solver), `floor` (accepted at the step's round-off
+    /// floor, its estimated error ≤ 1e-6 of the bias; docs/fixed-points.md), `not-converged`
+    /// (not within the budget, or stagnated above that) or `diverged` (the repeated step ran
+    /// away); empty without static bias.
     #[serde(default)]
     pub static_status: Option<FixedPointStatus>,
-    /// Its residual max over nodes |Φ(x) − x| (m): ≤ 1e-14 when converged, the best
-    /// reached when not; empty without static bias or when the first application diverged.
+    /// Its residual max over nodes |Φ(x) − x| (m): ≤ 1e-14 when `plain`, ≤ 1e-14 or within
+    /// the relative tolerance when `anderson`, the floor's when `floor`, the best reached
+    /// when not converged; empty without static bias or when the first application diverged.
     #[serde(default)]
     pub static_residual_m: Option<f64>,
     /// Applications of the method's step the fixed point took.

@@ -33,12 +33,27 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
     // FIXED_POINT_WINDOW overrides the Anderson window m (for measuring its effect).
     let window =
         std::env::var("FIXED_POINT_WINDOW").ok().map_or(FixedPointOptions::default().window, |w| w.parse().unwrap());
-    let options = FixedPointOptions { plain_budget: budget, window, ..Default::default() };
+    // FIXED_POINT_RTOL overrides the relative tolerance (0: the absolute 1e-14 m only).
+    let relative_tolerance = std::env::var("FIXED_POINT_RTOL")
+        .ok()
+        .map_or(FixedPointOptions::default().relative_tolerance, |w| w.parse().unwrap());
+    let options = FixedPointOptions { plain_budget: budget, window, relative_tolerance, ..Default::default() };
     let size = (scene.len() + scene.springs().len()) as f64;
     let (mut total, mut total_cpu) = (0.0, 0.0);
     println!(
-        "{:28} {:>8} {:>8} {:>8} {:>7} {:>7} {:>9} {:>10} {:>14} {:>9} {:>22}",
-        "method", "wall_s", "cpu_s", "status", "apps", "plain", "restarts", "rho", "cost", "residual", "bias_m"
+        "{:28} {:>8} {:>8} {:>8} {:>7} {:>7} {:>9} {:>10} {:>14} {:>9} {:>11} {:>22}",
+        "method",
+        "wall_s",
+        "cpu_s",
+        "status",
+        "apps",
+        "plain",
+        "restarts",
+        "rho",
+        "cost",
+        "residual",
+        "error_bound",
+        "bias_m"
     );
     for m in &grid.methods {
         if !only.is_empty() && !only.contains(m) {
@@ -61,7 +76,7 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
             let label = format!("{m} {}", n.map_or(String::new(), |n| n.to_string()));
             let bias = springbench::metrics::shape_error(&r.positions, &exact).0;
             println!(
-                "{label:28} {s:8.3} {cpu:8.3} {:>8} {:7} {:7} {:9} {:>10} {:14.4e} {:9.2e} {:>22}",
+                "{label:28} {s:8.3} {cpu:8.3} {:>8} {:7} {:7} {:9} {:>10} {:14.4e} {:9.2e} {:>11} {:>22}",
                 r.status.label(),
                 r.applications,
                 r.plain_applications,
@@ -69,6 +84,7 @@ fn measure<const D: usize>(scene: &Scene<D>, dt: f64, grid: &SweepGrid, budget: 
                 r.contraction.map_or("-".into(), |c| format!("{c:.6}")),
                 r.work as f64 * size,
                 r.residual_m,
+                r.error_bound_m.map_or("-".into(), |b| format!("{b:.2e}")),
                 if r.status.converged() { format!("{bias:e}") } else { r.failure.unwrap_or_default() }
             );
         }

@@ -18,6 +18,10 @@
 //! gravity increment, so that no per-node branch is needed (a pinned node then moves by
 //! exactly 0.0).
 
+// Index loops are the kernels' form (as in core, which allows the same lint): each index
+// is read from several arrays. The sparse variants are one per solver, built once.
+#![allow(clippy::needless_range_loop, clippy::large_enum_variant)]
+
 use springbench::linsys::{BlockSlots, SparseCholesky};
 use springbench::parallel::PARALLEL_MIN_ITEMS;
 use springbench::{Scene, State};
@@ -138,15 +142,8 @@ impl SweepSprings {
         } else {
             (0..scene.springs().len()).collect()
         };
-        let mut out = SweepSprings {
-            i: vec![],
-            j: vec![],
-            l0: vec![],
-            ai: vec![],
-            aj: vec![],
-            alpha: vec![],
-            inv_den: vec![],
-        };
+        let mut out =
+            SweepSprings { i: vec![], j: vec![], l0: vec![], ai: vec![], aj: vec![], alpha: vec![], inv_den: vec![] };
         for &k in &order {
             let sp = &scene.springs()[k];
             let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
@@ -825,8 +822,19 @@ pub struct BackwardEulerLimit<const D: usize> {
 enum NewtonSolver<const D: usize> {
     /// Per free node: diagonal factor block and its reciprocal diagonal, the
     /// sub-diagonal factor block L(f, f − 1), and the forward-substituted vector.
-    Band { l: Vec<[[f64; D]; D]>, inv: Vec<P<D>>, off: Vec<[[f64; D]; D]>, z: Vec<P<D>> },
-    Sparse { system: SparseCholesky, slots: BlockSlots, free_index: Vec<u32>, r: Vec<P<D>>, dx: Vec<f64> },
+    Band {
+        l: Vec<[[f64; D]; D]>,
+        inv: Vec<P<D>>,
+        off: Vec<[[f64; D]; D]>,
+        z: Vec<P<D>>,
+    },
+    Sparse {
+        system: SparseCholesky,
+        slots: BlockSlots,
+        free_index: Vec<u32>,
+        r: Vec<P<D>>,
+        dx: Vec<f64>,
+    },
 }
 
 impl<const D: usize> BackwardEulerLimit<D> {

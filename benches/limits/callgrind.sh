@@ -4,8 +4,11 @@
 # thread: Ir(2S steps) − Ir(S steps), divided by S, so that the setup (scene, integrator,
 # factorisation, the run's initial checks) cancels. docs/performance.md, "Limits".
 #
-#     benches/limits/callgrind.sh [SCENE...]     default: rope-1000 rope-100000 cloth-100x100
+#     benches/limits/callgrind.sh [SCENE...]     default: rope-1000 (≈ 1 min)
 #
+# Larger scenes are slow under valgrind: each `core` count repeats the run's start-up
+# (the exact equilibrium of the divergence rule), ≈ 10 min for one method at
+# rope-100000 and > 15 min for one run at cloth-100x100 on the loaded 2-core machine.
 # Needs valgrind and `cargo build --release --example limits`.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -13,7 +16,7 @@ bin=target/release/examples/limits
 [ -x "$bin" ] || { echo "callgrind.sh: build first: cargo build --release --example limits" >&2; exit 1; }
 command -v valgrind >/dev/null || { echo "callgrind.sh: needs valgrind" >&2; exit 1; }
 scenes=("$@")
-[ ${#scenes[@]} -gt 0 ] || scenes=(rope-1000 rope-100000 cloth-100x100)
+[ ${#scenes[@]} -gt 0 ] || scenes=(rope-1000)
 methods=(pbd xpbd fast-mass-spring admm-pd vbd symplectic-euler backward-euler)
 
 # Instructions of `limits count LABEL SCENE WHO N`.

@@ -88,13 +88,18 @@ fn core_run<const D: usize>(label: &str, scene: &Scene<D>, steps: usize) -> (f64
     (result.cpu_s / n, result.wall_s / n, format!("{:?}/{}", result.outcome, result.steps))
 }
 
-/// Per-step (CPU s, wall s) of `steps` calls of springbench's `Integrator::step` from the
-/// scene's initial state: what `run` calls each step, without the run loop's checks.
+/// Per-step (CPU s, wall s) of `steps` calls of springbench's `Integrator::step` after one
+/// untimed step from the scene's initial state: what `run` calls each step, without the
+/// run loop's checks.
 fn core_steps<const D: usize>(label: &str, scene: &Scene<D>, steps: usize) -> (f64, f64) {
     let dt = time_step(label, scene);
     let mut integrator = build_integrator(label, scene, dt, &options(label)).unwrap();
     let mut state = State::initial(scene);
     let mut next = state.clone();
+    // One untimed step first, as for the kernel: its buffers' first touch (page faults)
+    // is not a step's cost.
+    integrator.step(&state, &mut next).unwrap();
+    std::mem::swap(&mut state, &mut next);
     let (cpu, wall) = (thread_cpu_s(), Instant::now());
     for _ in 0..steps {
         integrator.step(&state, &mut next).unwrap();
@@ -111,11 +116,13 @@ fn through_run(scene: &str) -> bool {
     !matches!(scene, "rope-1000000" | "cloth-300x300")
 }
 
-/// Per-step (CPU s, wall s) of `steps` kernel steps from the scene's initial state.
+/// Per-step (CPU s, wall s) of `steps` kernel steps after one untimed step from the
+/// scene's initial state.
 fn limit_run<const D: usize>(label: &str, scene: &Scene<D>, steps: usize) -> (f64, f64) {
     let dt = time_step(label, scene);
     let mut kernel = kernels::build(label, scene, dt, iterations(label));
     let (mut x, mut v) = kernels::pack(&State::initial(scene));
+    kernel.step(&mut x, &mut v);
     let (cpu, wall) = (thread_cpu_s(), Instant::now());
     for _ in 0..steps {
         kernel.step(&mut x, &mut v);

@@ -259,6 +259,12 @@ pub(crate) fn charts(rows: &[SweepRow], style: &Style, options: &ChartOptions) -
     ])
 }
 
+/// The time axis' end: the longest trace (a reference cut at its trusted window ends
+/// before the methods' runs).
+fn shown_seconds(reference: Option<&Trace>, traces: &[Trace]) -> f64 {
+    reference.into_iter().chain(traces).filter_map(|t| t.time.last().copied()).fold(0.0, f64::max).max(1e-9)
+}
+
 /// The scheme the reference runs on `scene` at `dt` with its default options.
 fn reference_scheme<const D: usize>(scene: &Scene<D>, dt: f64) -> Scheme {
     scheme_in_effect(scene, dt, &MethodOptions::new()).unwrap_or(Scheme::Rk4)
@@ -305,7 +311,7 @@ fn ek_chart(
     notes: &[String],
     diverged: &[String],
 ) -> Built {
-    let seconds = reference.or(traces.first()).and_then(|r| r.time.last().copied()).unwrap_or(1.0).max(1e-9);
+    let seconds = shown_seconds(reference, traces);
     let ref_max = reference.map_or(0.0, |r| r.kinetic.iter().copied().fold(0.0, f64::max));
     let cap = if ref_max > 0.0 { 2.0 * ref_max } else { f64::INFINITY };
     let mut top = ref_max;
@@ -395,7 +401,7 @@ fn energy_chart(
     diverged: &[String],
 ) -> Built {
     let first = reference.or(traces.first());
-    let seconds = first.and_then(|r| r.time.last().copied()).unwrap_or(1.0).max(1e-9);
+    let seconds = shown_seconds(reference, traces);
     let start = first.and_then(|r| r.excess.first().copied()).unwrap_or(1.0).abs().max(1e-300);
     let floor_limit = start * 1e-7;
     let cap = start * 100.0;

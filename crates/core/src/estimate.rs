@@ -184,6 +184,26 @@ pub fn fixed_point_steps(changes: &[f64], tolerance: f64, max_steps: usize) -> f
     (changes.len() as f64 + more).min(max)
 }
 
+/// Applications of Anderson acceleration per √(plain iteration's) in
+/// [`fixed_point_applications`]: an upper model of docs/fixed-points.md's measured table
+/// (the 30 × 30 cloth's rows took 0.3–2 × √ of their plain prediction, plus their plain
+/// phase).
+pub const ANDERSON_PER_SQRT: f64 = 16.0;
+
+/// The applications [`crate::fixed_point::solve`] is expected to make for a fixed point
+/// whose plain iteration needs `plain` applications of `cost` element visits each:
+/// `plain` while that stays within its plain budget (it keeps plain iteration there, so
+/// the study's rows are exact), else its warm-up and Anderson's, modelled as
+/// [`ANDERSON_PER_SQRT`] × √`plain` (Anderson on a nearly linear contraction is GMRES,
+/// whose iterations grow like the square root of the condition number where plain
+/// iteration's grow like the condition number itself), never more than `plain`.
+pub fn fixed_point_applications(plain: f64, cost: f64) -> f64 {
+    if plain * cost <= crate::fixed_point::PLAIN_BUDGET {
+        return plain;
+    }
+    (crate::fixed_point::WARM_UP as f64 + ANDERSON_PER_SQRT * plain.sqrt()).min(plain)
+}
+
 /// Probes `method` (with `iterations`) on `scene` at `dt`: times its build, [`PROBE_STEPS`]
 /// steps from the initial state and, if `exact` is given, [`PROBE_STEPS`] steps of its
 /// static fixed point from there (whose position changes give [`fixed_point_steps`]). A
@@ -237,9 +257,14 @@ pub fn probe_method_with<const D: usize>(
         let mut next = current.clone();
         let mut changes = Vec::with_capacity(PROBE_STEPS);
         let mut times = Vec::with_capacity(PROBE_STEPS);
+        let mut inner = 1usize;
         for _ in 0..PROBE_STEPS {
             let t = Instant::now();
-            let ok = fresh.step(&current, &mut next).is_ok() && next.is_finite();
+            let stepped = fresh.step(&current, &mut next);
+            if let Ok(report) = &stepped {
+                inner = inner.max(report.iterations);
+            }
+            let ok = stepped.is_ok() && next.is_finite();
             times.push(t.elapsed().as_secs_f64());
             if !ok {
                 changes.push(f64::INFINITY);
@@ -254,7 +279,8 @@ pub fn probe_method_with<const D: usize>(
         let steps = if changes.last() == Some(&f64::INFINITY) {
             changes.len() as f64
         } else {
-            fixed_point_steps(&changes, FIXED_POINT_TOLERANCE, FIXED_POINT_MAX_STEPS)
+            let plain = fixed_point_steps(&changes, FIXED_POINT_TOLERANCE, FIXED_POINT_MAX_STEPS);
+            fixed_point_applications(plain, (inner * (scene.len() + scene.springs().len())) as f64)
         };
         fixed_point_steps_ = Some(steps);
         fixed_point_step_s = Some(per);
@@ -557,6 +583,16 @@ mod tests {
         assert_eq!(steps.load(Ordering::Relaxed), 2 * 96);
         // Counting is not cancelling.
         assert!(!options.cancel.is_cancelled());
+    }
+
+    #[test]
+    fn a_fixed_point_within_the_plain_budget_stays_plain_and_one_beyond_it_is_andersons() {
+        // 1000 applications of 100 element visits: 1e5 ≤ the plain budget, plain.
+        assert_eq!(fixed_point_applications(1000.0, 100.0), 1000.0);
+        // 1e4 applications of 1e5: 1e9 > 5e7, Anderson: 16 + 16·√1e4 = 1616.
+        assert_eq!(fixed_point_applications(1e4, 1e5), 1616.0);
+        // Never more than plain iteration itself: 100 applications of 1e6.
+        assert_eq!(fixed_point_applications(100.0, 1e6), 100.0);
     }
 
     #[test]

@@ -33,7 +33,7 @@ use crate::Failure;
 #[command(after_help = "Examples:\n  \
     springbench advise --scene cloth:nx=15,ny=15 --dt 1/60 --stiffness 1e4\n  \
     springbench advise --scene rope --dt 0.01 --stiffness 1e3 --accuracy 1e-4 --json\n  \
-    springbench advise --scene cloth:nx=30,ny=30 --dt 60fps --stiffness 1e4 --budget 180 --out out/cloth")]
+    springbench advise --scene cloth:nx=30,ny=30 --dt 60fps --stiffness 1e4 --budget 900 --out out/cloth")]
 pub struct Args {
     /// The scene: a builder spec (`cloth:nx=30,ny=30`, `rope`, `block:n=3`) or a scene file.
     #[arg(long, value_name = "FILE|SPEC")]

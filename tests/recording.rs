@@ -35,7 +35,7 @@ fn rows(record: bool) -> Vec<SweepRow> {
     let mut plan = SweepPlan::new(&grid(), None).unwrap();
     if record {
         let shown = plan.shown_counts();
-        plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: SECONDS, shown }).unwrap();
+        plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: SECONDS, shown, frames: true }).unwrap();
     }
     let local = LocalRun {
         jobs: Some(2),
@@ -130,6 +130,28 @@ fn recording_changes_no_row() {
 #[test]
 fn a_recording_spec_is_validated() {
     let mut plan = SweepPlan::new(&grid(), None).unwrap();
-    let e = plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: 0.0, shown: vec![] }).unwrap_err();
+    let e = plan
+        .record(RecordingSpec { stiffness: K, time_step: DT, seconds: 0.0, shown: vec![], frames: true })
+        .unwrap_err();
     assert!(e.to_string().contains("recording.seconds"), "{e}");
+}
+
+#[test]
+fn positions_are_kept_only_where_they_fit_in_a_quarter_of_the_memory_limit() {
+    let spec = |plan: &SweepPlan| RecordingSpec {
+        stiffness: K,
+        time_step: DT,
+        seconds: SECONDS,
+        shown: plan.shown_counts(),
+        frames: true,
+    };
+    // 3 shown rows × 302 frames × 10 nodes × 3 coordinates × 8 B ≈ 217 kB.
+    let mut plan = SweepPlan::new(&grid(), None).unwrap();
+    plan.record(spec(&plan)).unwrap();
+    assert!(plan.contexts.iter().all(|c| c.settings.recording.as_ref().is_some_and(|r| r.frames)));
+    let mut small = grid();
+    small.limits.max_memory = 800e3;
+    let mut plan = SweepPlan::new(&small, None).unwrap();
+    plan.record(spec(&plan)).unwrap();
+    assert!(plan.contexts.iter().all(|c| c.settings.recording.as_ref().is_some_and(|r| !r.frames)));
 }

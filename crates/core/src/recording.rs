@@ -34,6 +34,14 @@ pub struct RecordingSpec {
     /// positions every ~10 ms of simulated time (as `run` records frames), and past rest
     /// the same integrator goes on, as a run that does not stop at rest would.
     pub shown: Vec<(String, Option<usize>)>,
+    /// Whether the shown rows keep their positions too (the player's); off where they
+    /// would not fit in memory ([`crate::sweep::SweepPlan::record`] decides).
+    #[serde(default = "keep_frames")]
+    pub frames: bool,
+}
+
+fn keep_frames() -> bool {
+    true
 }
 
 impl RecordingSpec {
@@ -101,9 +109,8 @@ impl Trace {
         Self { dimension, ..Self::default() }
     }
 
-    /// Appends `r`'s samples and frames from time `offset` (s) on, up to `seconds` (s),
-    /// the first of each skipped when the trace already ends where `r` starts (a
-    /// continuation).
+    /// Appends `r`'s energy samples from time `offset` (s) on, up to `seconds` (s), the
+    /// first skipped when the trace already ends where `r` starts (a continuation).
     pub fn extend<const D: usize>(&mut self, r: &RunResult<D>, offset: f64, exact_potential: f64, seconds: f64) {
         let end = seconds * (1.0 + 1e-12);
         let skip = usize::from(!self.time_s.is_empty());
@@ -115,15 +122,6 @@ impl Trace {
             self.time_s.push(t);
             self.kinetic_j.push(e.kinetic);
             self.excess_j.push(e.total() - exact_potential);
-        }
-        let skip = usize::from(!self.frame_time_s.is_empty());
-        for (t, x) in r.frame_time.iter().zip(&r.frames).skip(skip) {
-            let t = offset + t;
-            if t > end {
-                break;
-            }
-            self.frame_time_s.push(t);
-            self.frames.push(flatten(x));
         }
     }
 

@@ -1023,6 +1023,19 @@ impl SweepPlan {
     /// [`crate::recording`]). Recording changes no row's numbers.
     pub fn record(&mut self, spec: RecordingSpec) -> Result<(), Error> {
         spec.validate()?;
+        let mut spec = spec;
+        // The player's positions only where they fit in a quarter of the memory limit (3
+        // coordinates taken for every node); otherwise the player makes its runs (each
+        // checked against the limit on its own).
+        let frames = (spec.seconds / spec.time_step.max(0.01)).floor() + 2.0;
+        let bytes: f64 = self
+            .contexts
+            .iter()
+            .filter(|c| c.stiffness == spec.stiffness)
+            .map(|c| spec.shown.len() as f64 * frames * (c.nodes * 3 * 8) as f64)
+            .sum();
+        let limit = self.contexts.first().map_or(f64::INFINITY, |c| c.settings.max_memory);
+        spec.frames = spec.frames && bytes <= limit / 4.0;
         for c in &mut self.contexts {
             c.settings.recording = Some(spec.clone());
         }
@@ -1532,10 +1545,24 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let mut compare = TrajectoryError::new(reference.unwrap_or(&[]), scene.len(), D, scene.free_nodes());
     let recording = settings.recording.as_ref();
     let keeps_motion = recording.is_some_and(|s| s.keeps_motion(cell));
-    // Frames are copies of the state the step made: recording them changes no number.
-    let run_options = RunOptions { record_frames: keeps_motion, ..settings.run_options() };
+    // The shown rows' positions for the player, every ~10 ms of the window as `run` records
+    // frames, copied in the probe: outside the run's timing, bounded by the window (not the
+    // horizon), and changing no number.
+    let dt = cell.time_step;
+    let frame_every = ((0.01 / dt).round() as usize).max(1);
+    let frame_until = recording
+        .filter(|s| keeps_motion && s.frames)
+        .map_or(0, |s| (s.seconds / dt * (1.0 + 1e-12)).floor() as usize + 1);
+    let mut frames: Vec<(f64, Vec<f64>)> = Vec::new();
+    let keep = |k: usize, x: &[Vector<D>], frames: &mut Vec<(f64, Vec<f64>)>| {
+        if k < frame_until && k.is_multiple_of(frame_every) {
+            frames.push((k as f64 * dt, flatten(x)));
+        }
+    };
+    let run_options = settings.run_options();
     let (r, q) = run_recording(scene, integrator.as_mut(), &run_options, modal, &mut |k, x| {
         compare.sample(k, x);
+        keep(k, x, &mut frames);
         true
     })?;
     // Within the window: a divergence after it is not part of the recorded motion.
@@ -1567,6 +1594,7 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
         let more = run_probed(scene, integrator.as_mut(), Some(&r.final_state), &more, &mut |x| {
             if k > r.steps {
                 compare.sample(k, x);
+                keep(k, x, &mut frames);
             }
             k += 1;
         })?;
@@ -1579,7 +1607,8 @@ fn row<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet, repea
     let first = Timing { wall_s: r.wall_s, cpu_s: r.cpu_s };
     let timing = if repeat { timed_wall(scene, cell, &options, settings, methods, first)? } else { first };
     let mut row = row_from_run(ctx, cell, methods, &options, &r, &q, timing, trajectory)?;
-    if let Some(motion) = motion {
+    if let Some(mut motion) = motion {
+        (motion.frame_time_s, motion.frames) = frames.into_iter().unzip();
         let reference = ctx.reference_trace.clone().filter(|t| t.dimension == D);
         let mut recording = row.recorded.0.take().map(|r| (*r).clone()).unwrap_or_default();
         recording.motion = Some(motion);

@@ -432,6 +432,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
             time_step: options.dynamics_dt,
             seconds: options.dynamics_seconds,
             shown: options.shown.clone(),
+            frames: true,
         })?;
     }
     // Before any work: the estimate, and --budget.

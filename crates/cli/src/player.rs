@@ -5,9 +5,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use springbench_core::animation::{self, AnimationOptions, Track, method_color};
+use springbench_core::animation::{self, AnimationOptions, Track};
 use springbench_core::sweep::SweepRow;
 use springbench_core::{AnyScene, Scene};
+use springbench_render::animation::{method_color, project};
 
 use crate::Failure;
 use crate::charts::ChartOptions;
@@ -133,7 +134,7 @@ fn quantise<const D: usize>(track: &Track<D>, times: &[f64], lo: [f64; 2], hi: [
     let mut bytes = Vec::new();
     for &t in times {
         for p in track.positions_at(t) {
-            let (x, y, _) = animation::project(&p);
+            let (x, y, _) = project(&p);
             for (c, v) in [x, y].into_iter().enumerate() {
                 let q = if v.is_finite() {
                     ((v - lo[c]) / (hi[c] - lo[c]) * 65535.0).round().clamp(0.0, 65535.0)
@@ -193,7 +194,7 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for t in tracks.iter().filter(|t| t.diverged_at.is_none()).chain(reference.as_ref()) {
         for p in t.frames.iter().flatten() {
-            let (x, y, _) = animation::project(p);
+            let (x, y, _) = project(p);
             lo = [lo[0].min(x), lo[1].min(y)];
             hi = [hi[0].max(x), hi[1].max(y)];
         }

@@ -1,12 +1,14 @@
-//! `springbench.animate`: the core renders and encodes; this writes the bytes.
+//! `springbench.animate`: core runs the panels, springbench-render draws and encodes them;
+//! this writes the bytes.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use pyo3::prelude::*;
-use springbench_core::animation::{self, AnimationOptions, Format};
+use springbench_core::animation::{self, AnimationOptions};
 use springbench_core::{AnyScene, Rope};
+use springbench_render::animation::{Format, animate_with};
 
 use crate::convert::Int;
 use crate::custom::{Fatal, method_args, method_set};
@@ -80,7 +82,6 @@ pub(crate) fn animate(
         speed,
         columns: columns.as_ref().map(|c| count("columns", c)).transpose()?,
         ghost,
-        format,
         ..AnimationOptions::default()
     };
     check(options.validate())?;
@@ -103,7 +104,7 @@ pub(crate) fn animate(
     };
     let bytes = interruptible(py, |cancel| {
         let options = AnimationOptions { cancel: cancel.clone(), ..options.clone() };
-        guard(|| Ok(with_scene!(&scene, s => animation::animate_with(s, &panels, &options, &|_, _| {}, &set))?))
+        guard(|| Ok(with_scene!(&scene, s => animate_with(s, &panels, &options, format, &|_, _| {}, &set))?))
     })?;
     if let Some(e) = fatal.take() {
         return Err(e);

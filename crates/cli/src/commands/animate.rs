@@ -1,5 +1,5 @@
-//! `springbench animate`: runs side by side as an animated GIF or PNG (core renders and
-//! encodes; this writes the bytes).
+//! `springbench animate`: runs side by side as an animated GIF or PNG (core runs the
+//! panels, springbench-render draws and encodes them; this writes the bytes).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -8,9 +8,10 @@ use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
 use clap::Args as ClapArgs;
-use springbench_core::animation::{self, AnimationOptions, Format, PanelSpec};
+use springbench_core::animation::{self, AnimationOptions, PanelSpec};
 use springbench_core::estimate::StageKind;
 use springbench_core::{AnyScene, Scene};
+use springbench_render::animation::{Format, render};
 
 use crate::Failure;
 use crate::scene_args::SceneArgs;
@@ -107,8 +108,7 @@ fn estimate<const D: usize>(
     let (tracks, reference) = animation::tracks(scene, panels, &two)?;
     for (_, format) in targets {
         let t = Instant::now();
-        let o = AnimationOptions { format: *format, ..two.clone() };
-        animation::render(scene, &tracks, reference.as_ref(), &o, &|_, _| {})?;
+        render(scene, &tracks, reference.as_ref(), &two, *format, &|_, _| {})?;
         let per = t.elapsed().as_secs_f64() / two.frame_count() as f64;
         e.add(StageKind::Frames, 0.0, per * frames);
     }
@@ -202,7 +202,6 @@ pub fn main(args: Args) -> Result<(), Failure> {
         speed: args.speed,
         columns: args.columns,
         ghost: !args.no_ghost,
-        format: Format::Gif,
         limits: args.scene.limits()?,
         cancel: springbench_core::Cancel::never(),
     };
@@ -317,8 +316,7 @@ fn render_all<const D: usize>(
                 bar.set_position(done as u64);
             }
         };
-        let options = AnimationOptions { format: *format, ..options.clone() };
-        out.push(animation::render(scene, &tracks, reference.as_ref(), &options, &progress)?);
+        out.push(render(scene, &tracks, reference.as_ref(), options, *format, &progress)?);
         if let Some(bar) = &bar {
             bar.finish_and_clear();
         }

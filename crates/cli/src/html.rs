@@ -1,20 +1,9 @@
 //! HTML helpers shared by the report and the stability pages: escaping and base64
 //! (for charts embedded as data URLs).
 
-/// `text` with `& < > "` escaped for HTML text and attribute values.
-pub(crate) fn esc(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for ch in text.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            _ => out.push(ch),
-        }
-    }
-    out
-}
+/// `text` with `& < > "` escaped for HTML text and attribute values: the SVG writer's
+/// escaping, which is the same for XML.
+pub(crate) use springbench_render::svg::escape as esc;
 
 /// Standard base64 (RFC 4648) with padding.
 pub fn base64(bytes: &[u8]) -> String {

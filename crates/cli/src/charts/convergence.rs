@@ -3,13 +3,12 @@
 //! and the relative incremental-potential gap versus iterations, log scales, one chart
 //! per (scene, k, dt, start state). Colour per method, line style per acceleration.
 
-use plotters::style::RGBColor;
 use springbench_core::convergence::{ConvergenceStudy, Within, within};
 use springbench_core::method::{Line, MethodLabel, catalogue};
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::{Built, short};
 use crate::Failure;
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, RGBColor, Shape, rgb};
 
 /// Errors below this are drawn on it (m): round-off of a 1 m scene.
 pub const FLOOR_M: f64 = 1e-15;
@@ -26,7 +25,7 @@ fn line_style(label: &str, labels: &[String]) -> (RGBColor, Option<(f64, f64)>) 
         Ok(Line::Dotted) => Some((2.0, 3.0)),
         Ok(Line::Solid) | Err(_) => None,
     };
-    (super::rgb(catalogue::color(label, labels)), dash)
+    (rgb(catalogue::color(label, labels)), dash)
 }
 
 fn labels(study: &ConvergenceStudy) -> Vec<String> {

@@ -5,14 +5,13 @@
 //! (method, iterations, dt) a point, the measure's Pareto front drawn and its points
 //! labelled.
 
-use plotters::style::RGBColor;
 use springbench_core::analysis::accuracy_front;
 use springbench_core::sweep::SweepRow;
 use springbench_core::{AccuracyMeasure, CostMeasure};
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::static_error::FLOOR_M;
 use super::{Built, Style, diverged_label, log_range, series_label, short, stiffnesses};
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, RGBColor, Shape};
 
 fn dt_sizes(rows: &[SweepRow]) -> Vec<(f64, f64)> {
     let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();

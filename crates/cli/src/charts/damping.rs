@@ -4,13 +4,12 @@
 //! of the report's verdict; one chart per stiffness (and, through the caller, per scene,
 //! i.e. per damping setting).
 
-use plotters::style::RGBColor;
 use springbench_core::OutcomeKind;
 use springbench_core::metrics::DecayWindow;
 use springbench_core::sweep::SweepRow;
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::{Built, Style, log_range, series_label, short, stiffnesses};
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, RGBColor, Shape};
 
 /// Measured ratios below this (and negative ones) are drawn on the floor line.
 pub const FLOOR: f64 = 1e-4;

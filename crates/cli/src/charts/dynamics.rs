@@ -3,7 +3,6 @@
 //! traces are the ones the sweep's rows recorded ([`springbench_core::recording`]); only a
 //! table read back from disk (no recordings) has its runs made again through core.
 
-use plotters::style::RGBColor;
 use springbench_core::energy::{elastic_energy, gravity_energy};
 use springbench_core::method::reference::{Scheme, scheme_in_effect};
 use springbench_core::sweep::{SweepRow, SweepScene};
@@ -11,9 +10,9 @@ use springbench_core::{
     AnyScene, MethodOptions, OptionValue, Outcome, RunOptions, Scene, build_integrator, equilibrium, run,
 };
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Panel};
 use super::{Built, ChartOptions, Style, log_range, series_label, short};
 use crate::Failure;
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Panel, RGBColor};
 
 /// The registry options for `iterations` (none if the method has no such option).
 pub(crate) fn options_for(iterations: Option<usize>) -> MethodOptions {

@@ -1,44 +1,35 @@
 //! Charts of a sweep: the study's static-error figures, accuracy against cost, dynamics
 //! against the reference trajectory, and rest shapes. Each chart is written as PNG and
 //! SVG. Colours are fixed per method and markers per iteration count across every chart.
+//! What each chart shows is decided here; springbench-render's `plot` draws and encodes it.
 
 pub(crate) mod convergence;
 mod cost;
 mod damping;
 pub(crate) mod dynamics;
-pub mod plot;
 mod shapes;
 pub mod stability;
 mod static_error;
-mod svg;
 
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
-use plotters::style::{FontStyle, RGBColor};
 use springbench_core::sweep::SweepRow;
 use springbench_core::{AnyScene, OutcomeKind};
+use springbench_render::plot::{self, Figure, Marker, RGBColor, Shape, rgb};
 
 use crate::Failure;
-use plot::{Figure, Marker, Shape};
 
-/// The name under which the embedded DejaVu Sans is registered with plotters, the one
-/// family every chart uses (SVGs draw its outlines, so no viewer looks the name up).
-pub const FONT: &str = "DejaVu Sans";
-
-/// DejaVu Sans (Bitstream Vera licence, see assets/fonts/LICENSE-DejaVu.txt): charts need
-/// no system fonts.
-pub(crate) static FONT_BYTES: &[u8] = include_bytes!("../../../../assets/fonts/DejaVuSans.ttf");
-
-/// Registers the embedded font with plotters (once per process).
-pub fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        if plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_err() {
-            panic!("the embedded font assets/fonts/DejaVuSans.ttf is not a valid TrueType font");
-        }
-    });
+/// Writes `figure` as `stem.png` and `stem.svg` into `out` (the extensions appended, so
+/// that a stem with a dot, as in `cost-accuracy-k2.5e3`, keeps its name), each through a
+/// temporary file and listed in the folder's manifest.
+pub fn save(figure: &Figure, out: &crate::output::OutputDir, stem: &str) -> Result<(), Failure> {
+    let png = format!("{stem}.png");
+    let svg = format!("{stem}.svg");
+    let fail = |file: &str, e: &dyn std::fmt::Display| Failure::io(&format!("cannot draw chart {file}"), e);
+    out.write(&png, &figure.to_png().map_err(|e| fail(&png, &e))?)?;
+    out.write(&svg, figure.to_svg().map_err(|e| fail(&svg, &e))?.as_bytes())?;
+    Ok(())
 }
 
 /// The name prefixes of the charts, by kind: the sweep's charts (`render_all`) and the
@@ -244,11 +235,6 @@ impl Style {
     }
 }
 
-/// A catalogue colour as plotters' colour.
-pub(crate) fn rgb([r, g, b]: [u8; 3]) -> RGBColor {
-    RGBColor(r, g, b)
-}
-
 /// "xpbd 20 it" / "symplectic-euler".
 pub fn series_label(method: &str, iterations: Option<usize>) -> String {
     match iterations {
@@ -437,7 +423,6 @@ pub fn render_all(
     out: &crate::output::OutputDir,
     options: &ChartOptions,
 ) -> Result<Vec<Chart>, Failure> {
-    register_font();
     if rows.is_empty() {
         return Err(Failure::input("no sweep rows to chart"));
     }
@@ -480,7 +465,7 @@ pub fn render_all(
     built
         .par_iter()
         .map(|b| {
-            b.figure.save(out, &b.stem)?;
+            save(&b.figure, out, &b.stem)?;
             Ok(b.chart())
         })
         .collect()

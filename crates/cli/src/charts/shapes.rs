@@ -3,16 +3,15 @@
 //! every free node on a log axis. 3-D scenes (cloth, block) get two orthographic views
 //! (side x–y, front z–y) and a top-view (x–z) colour map of each node's deviation.
 
-use plotters::style::RGBColor;
 use springbench_core::fixed_point::{FixedPointOptions, solve};
 use springbench_core::sweep::SweepRow;
 use springbench_core::{AnyScene, Scene, build_integrator, equilibrium};
 
 use super::dynamics::{options_for, rerun_methods, scene_at};
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::static_error::FLOOR_M;
 use super::{Built, ChartOptions, Style, log_range, series_label, short, stiffnesses};
 use crate::Failure;
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, RGBColor, Shape};
 
 struct Shape2 {
     label: String,

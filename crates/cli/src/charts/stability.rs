@@ -1,12 +1,11 @@
 //! Stability maps: one heat map per method, time step × stiffness, one panel per
 //! iteration count, one colour per class, with the explicit limit dt = 2/ω_max drawn.
 
-use plotters::style::RGBColor;
 use springbench_core::stability::{Class, StabilityRow};
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Panel};
 use super::{Chart, short};
 use crate::Failure;
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Panel, RGBColor};
 
 /// Class colours (Okabe–Ito): ok green, inaccurate yellow, no-rest blue, diverged vermillion.
 pub fn class_color(class: Class) -> RGBColor {
@@ -53,7 +52,6 @@ fn edges(values: &[f64]) -> Vec<(f64, f64)> {
 
 /// Renders one map per method into `out` (PNG and SVG).
 pub fn render(rows: &[StabilityRow], out: &crate::output::OutputDir) -> Result<Vec<Chart>, Failure> {
-    super::register_font();
     let mut methods: Vec<&str> = Vec::new();
     for r in rows {
         if !methods.contains(&r.method.as_str()) {
@@ -159,7 +157,7 @@ pub fn render(rows: &[StabilityRow], out: &crate::output::OutputDir) -> Result<V
             notes,
         };
         let stem = format!("stability-{method}");
-        figure.save(out, &stem)?;
+        super::save(&figure, out, &stem)?;
         charts.push(Chart { stem, title: figure.title.clone(), caption: figure.notes.join(" "), diverged });
     }
     Ok(charts)

@@ -1,12 +1,11 @@
 //! The study's figures: static error against the time step, log-log, one chart per
 //! stiffness, one line per (method, iterations), for three measures of static error.
 
-use plotters::style::RGBColor;
 use springbench_core::conclusions::StaticMeasure;
 use springbench_core::sweep::SweepRow;
 
-use super::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, Shape};
 use super::{Built, Style, diverged_label, log_range, series_label, short, stiffnesses};
+use springbench_render::plot::{Axis, Corner, Figure, Item, LegendEntry, Marker, Panel, RGBColor, Shape};
 
 /// Values below this are round-off (m) and are drawn on the floor line.
 pub const FLOOR_M: f64 = 1e-12;

@@ -149,14 +149,13 @@ pub fn main(args: Args) -> Result<(), Failure> {
         AnyScene::Planar(s) => studies(s, &args, &labels)?,
         AnyScene::Spatial(s) => studies(s, &args, &labels)?,
     };
-    crate::charts::register_font();
     let tagged: Vec<(String, f64, ConvergenceStudy)> = list.iter().map(|s| (name.clone(), k, s.clone())).collect();
     out.write("convergence.csv", &csv(&tagged)?)?;
     let mut text = String::new();
     let mut json = Vec::new();
     for study in &list {
         let built = chart(study, &name, k);
-        built.figure.save(&out, &built.stem)?;
+        crate::charts::save(&built.figure, &out, &built.stem)?;
         use std::fmt::Write as _;
         let short = springbench_core::units::fmt_short;
         let _ = writeln!(

@@ -3,10 +3,11 @@
 //! and wrapped notes underneath. The same figure draws to PNG and SVG with the embedded
 //! font. Axes, ticks, clipping and label placement are done here, in pixels, so that log
 //! ticks are decades and nothing depends on plotters' mesh heuristics.
+//!
+//! Drawing only: what a chart shows is the caller's (the CLI's charts), and so is writing
+//! the encoded bytes to files.
 
-use std::sync::OnceLock;
-
-use ab_glyph::{Font, FontRef, ScaleFont};
+use ab_glyph::{Font, ScaleFont};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ColorType, ImageEncoder};
 
@@ -16,8 +17,17 @@ use plotters::prelude::*;
 use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::FONT;
-use super::svg::{OutlineSvg, SharedDoc};
+/// The colour type of every item (plotters' sRGB colour), re-exported so that callers
+/// need no plotters dependency of their own.
+pub use plotters::style::RGBColor;
+
+use crate::font::{FONT, font, register_font};
+use crate::svg::{OutlineSvg, SharedDoc};
+
+/// An sRGB triple (as the method catalogue gives colours) as a plot colour.
+pub fn rgb([r, g, b]: [u8; 3]) -> RGBColor {
+    RGBColor(r, g, b)
+}
 
 /// Linear or base-10 logarithmic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -256,12 +266,6 @@ const GREY: RGBColor = RGBColor(90, 90, 90);
 const GRID: RGBColor = RGBColor(228, 228, 228);
 const FRAME: RGBColor = RGBColor(120, 120, 120);
 
-/// The embedded font, for metrics and outlines.
-pub(crate) fn font() -> &'static FontRef<'static> {
-    static FONT_REF: OnceLock<FontRef<'static>> = OnceLock::new();
-    FONT_REF.get_or_init(|| FontRef::try_from_slice(super::FONT_BYTES).expect("the embedded font is valid"))
-}
-
 /// Where each glyph of `text` starts (px from the pen's start, side bearing included)
 /// and the total advance, with kerning: the metrics plotters' PNG text uses, done right.
 fn layout(text: &str, size: f64) -> (Vec<(char, f64)>, f64) {
@@ -338,33 +342,28 @@ impl Figure {
         (l.width, l.height)
     }
 
-    /// Writes `stem.png` and `stem.svg` into `out` (the extensions appended, so that a
-    /// stem with a dot, as in `cost-accuracy-k2.5e3`, keeps its name), each through a
-    /// temporary file and listed in the folder's manifest.
-    pub fn save(&self, out: &crate::output::OutputDir, stem: &str) -> Result<(), crate::Failure> {
-        super::register_font();
+    /// The PNG file: drawn in RGB and encoded at zlib's default level with adaptive
+    /// filters (half the size of plotters' default encoding; as small as the best level on
+    /// these charts, for 10 % less CPU).
+    pub fn to_png(&self) -> Result<Vec<u8>, String> {
+        register_font();
         let (w, h) = self.size();
-        let png = format!("{stem}.png");
-        let svg = format!("{stem}.svg");
-        let fail = |file: &str, e: &dyn std::fmt::Display| crate::Failure::io(&format!("cannot draw chart {file}"), e);
         let mut pixels = vec![0u8; 3 * w as usize * h as usize];
         {
             let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
-            self.draw(&Canvas { area: &root, svg: None }).map_err(|e| fail(&png, &e))?;
-            root.present().map_err(|e| fail(&png, &e))?;
+            self.draw(&Canvas { area: &root, svg: None })?;
+            root.present().map_err(|e| e.to_string())?;
         }
         let mut encoded = Vec::new();
         PngEncoder::new_with_quality(&mut encoded, CompressionType::Default, FilterType::Adaptive)
             .write_image(&pixels, w, h, ColorType::Rgb8)
-            .map_err(|e| fail(&png, &e))?;
-        out.write(&png, &encoded)?;
-        out.write(&svg, self.to_svg().map_err(|e| fail(&svg, &e))?.as_bytes())?;
-        Ok(())
+            .map_err(|e| e.to_string())?;
+        Ok(encoded)
     }
 
     /// The SVG document, its text drawn as outlines of the embedded font.
     pub fn to_svg(&self) -> Result<String, String> {
-        super::register_font();
+        register_font();
         let size = self.size();
         let doc = SharedDoc::default();
         {
@@ -972,8 +971,8 @@ fn place_labels<DB: DrawingBackend>(
 
 #[cfg(test)]
 mod tests {
-    use super::super::svg::text_boxes;
     use super::*;
+    use crate::svg::text_boxes;
 
     struct Case {
         text: &'static str,
@@ -1023,7 +1022,7 @@ mod tests {
 
     #[test]
     fn svg_outlines_cover_the_pixels_the_png_inks() {
-        super::super::register_font();
+        register_font();
         let size = (420, 220);
         let cases = [
             Case {

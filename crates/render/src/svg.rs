@@ -20,6 +20,21 @@ use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingBackend, DrawingErrorKind};
 
+/// `text` with `& < > "` escaped for XML (and HTML) text and attribute values.
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for ch in text.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            _ => out.push(ch),
+        }
+    }
+    out
+}
+
 /// The document being drawn: the body in drawing order, and the glyph definitions it uses.
 #[derive(Debug, Default)]
 pub(crate) struct SvgDoc {
@@ -67,7 +82,7 @@ fn push_num(d: &mut String, hundredths: i64) {
 /// at the pen), in relative commands between points rounded to a hundredth of a pixel,
 /// so that rounding does not accumulate. `None` for glyphs without an outline (spaces).
 pub(crate) fn outline_path(id: GlyphId, size: f32) -> Option<String> {
-    let font = super::plot::font();
+    let font = crate::font::font();
     let outline = font.outline(id)?;
     let scale = font.as_scaled(size).scale_factor();
     // Font units are y-up; pixels are y-down (as ab_glyph's rasteriser does it).
@@ -138,7 +153,7 @@ impl SvgDoc {
     /// Starts the glyphs of one string: a group with their colour and the text itself.
     pub fn begin_text(&mut self, text: &str, color: BackendColor) {
         self.end_text();
-        let _ = writeln!(self.body, "<g {} aria-label=\"{}\">", color_attrs("fill", color), crate::html::esc(text));
+        let _ = writeln!(self.body, "<g {} aria-label=\"{}\">", color_attrs("fill", color), escape(text));
         self.in_text = true;
     }
 
@@ -208,7 +223,7 @@ pub(crate) fn glyph_placements(
     anchor: (HPos, VPos),
     transform: FontTransform,
 ) -> Vec<Placement> {
-    let font = super::plot::font().as_scaled(size as f32);
+    let font = crate::font::font().as_scaled(size as f32);
     let ((min_x, min_y), (max_x, max_y)) = layout;
     let (width, height) = (max_x - min_x, max_y - min_y);
     let dx = match anchor.0 {
@@ -382,9 +397,10 @@ impl DrawingBackend for OutlineSvg {
         }
         // Only the embedded font has outlines here; another family would be drawn in a
         // different face than the PNG's.
-        if style.family().as_str() != super::FONT {
+        if style.family().as_str() != crate::font::FONT {
             return Err(DrawingErrorKind::FontError(
-                format!("SVG text is outlined from {} only, not {:?}", super::FONT, style.family().as_str()).into(),
+                format!("SVG text is outlined from {} only, not {:?}", crate::font::FONT, style.family().as_str())
+                    .into(),
             ));
         }
         let layout = style.layout_box(text).map_err(|e| DrawingErrorKind::FontError(Box::new(e)))?;
@@ -516,7 +532,7 @@ mod tests {
     #[test]
     fn outlines_read_back_as_the_font_box() {
         use ab_glyph::{Font, ScaleFont};
-        let font = super::super::plot::font();
+        let font = crate::font::font();
         let id = font.glyph_id('H');
         let d = super::outline_path(id, 20.0).expect("H has an outline");
         let svg = format!(

@@ -1,6 +1,6 @@
 //! The runs of an animation: several methods side by side, one panel each, with the
-//! `reference` motion as a ghost, recorded as [`Track`]s (positions at every step, kinetic
-//! energy) ready to draw.
+//! `reference` motion as a ghost, recorded as [`Track`]s (positions at the recorded frames,
+//! kinetic energy at every step) ready to draw.
 //!
 //! Pure computation like the rest of core: the `springbench-render` crate draws the tracks
 //! and encodes them (GIF, APNG); the CLI and Python write the bytes. Runs are made in

@@ -4,7 +4,7 @@
 //! another font whose widths differ, so labels reflow and overlap. Here every glyph is a
 //! path from the embedded DejaVu Sans (defined once per glyph and size in `<defs>`, then
 //! placed with `<use>`), put exactly where the PNG backend puts its pixels: the same
-//! plotters text calls reach this backend and the bitmap one, and [`glyph_placements`]
+//! plotters text calls reach this backend and the bitmap one, and `glyph_placements`
 //! repeats plotters' pixel arithmetic for them. The SVG then looks the same in every
 //! viewer, with no font file inside (a dozen SVGs would otherwise carry 750 kB each).
 //! Each string's glyphs are grouped under an `aria-label` holding the text, so the SVG

@@ -84,6 +84,18 @@ pub fn fmt_file(v: f64) -> String {
     }
 }
 
+/// A time step as a command-line argument that [`parse_time_step`] reads back to the same
+/// f64: `1/n` when the value is exactly 1.0/n and its decimal form is long (`1/60`, not
+/// `0.016666666666666666`), else the shortest round-trip decimal (`0.01`). For commands
+/// printed to be run again (advise's equivalent sweep), where rounding would change rows.
+pub fn fmt_time_step_arg(v: f64) -> String {
+    let exact = format!("{v}");
+    match reciprocal_integer(v) {
+        Some(n) if significant_digits(&fmt_plain(v)) > SHORT_DIGITS && 1.0 / n as f64 == v => format!("1/{n}"),
+        _ => exact,
+    }
+}
+
 /// The shortest round-trip form, in exponent form from 1000 up and below 1e-4.
 fn fmt_plain(v: f64) -> String {
     if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 1e-4) { format!("{v:e}") } else { format!("{v}") }
@@ -154,5 +166,24 @@ mod tests {
         assert_eq!(fmt_short(12_345.678), "1.235e4");
         assert_eq!(fmt_short(1e4), "1e4");
         assert_eq!(fmt_short(0.25), "0.25");
+    }
+
+    #[test]
+    fn time_step_arguments_read_back_to_the_same_bits() {
+        let next = f64::from_bits((1.0f64 / 60.0).to_bits() + 1);
+        for (v, s) in [
+            (1.0 / 60.0, "1/60".to_string()),
+            (1.0 / 120.0, "1/120".to_string()),
+            (1.0 / 3.0, "1/3".to_string()),
+            (0.01, "0.01".to_string()),
+            (0.1, "0.1".to_string()),
+            (1e-3, "0.001".to_string()),
+            (0.5, "0.5".to_string()),
+            (2.0 / 3.0, format!("{}", 2.0 / 3.0)),
+            (next, format!("{next}")),
+        ] {
+            assert_eq!(fmt_time_step_arg(v), s);
+            assert_eq!(parse_time_step("--dt", &fmt_time_step_arg(v)).unwrap().to_bits(), v.to_bits(), "{s}");
+        }
     }
 }

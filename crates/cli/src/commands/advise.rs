@@ -85,7 +85,7 @@ fn sweep_arguments(
         "--scene".into(),
         q.scene.clone(),
         "--dt".into(),
-        format!("{}", q.dt),
+        springbench_core::units::fmt_time_step_arg(q.dt),
         "--stiffness".into(),
         format!("{:e}", q.stiffness),
         "--methods".into(),

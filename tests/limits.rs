@@ -8,40 +8,11 @@
 #[allow(dead_code)]
 mod kernels;
 
-use kernels::{Limit, P, pack};
-use springbench::{Cloth, MethodOptions, OptionValue, Rope, Scene, State, build_integrator, method_info};
+use kernels::{Limit, P, iterations, options, pack, time_step};
+use springbench::{Cloth, MethodOptions, Rope, Scene, State, build_integrator};
 
 /// Relative agreement required of a kernel (positions; velocities scaled by dt).
 const TOLERANCE: f64 = 1e-12;
-
-fn iterations(label: &str) -> usize {
-    method_info(label).unwrap().study_middle_iterations().unwrap_or(1)
-}
-
-fn options(label: &str) -> MethodOptions {
-    let mut o = MethodOptions::new();
-    if label != "symplectic-euler" {
-        o.insert("iterations".into(), OptionValue::Int(iterations(label) as i64));
-    }
-    if label == "backward-euler" {
-        o.insert("tolerance".into(), OptionValue::Float(0.0));
-    }
-    o
-}
-
-/// A stable time step: 0.01 s, or half symplectic Euler's bound 2/ω_max (Gershgorin).
-fn time_step<const D: usize>(label: &str, scene: &Scene<D>) -> f64 {
-    if label != "symplectic-euler" {
-        return 0.01;
-    }
-    let mut row = vec![0.0; scene.len()];
-    for s in scene.springs() {
-        row[s.i] += 2.0 * s.stiffness;
-        row[s.j] += 2.0 * s.stiffness;
-    }
-    let w2 = (0..scene.len()).map(|n| row[n] / scene.mass(n)).fold(0.0, f64::max);
-    (1.0 / w2.sqrt()).min(0.01)
-}
 
 fn mid_fall<const D: usize>(scene: &Scene<D>) -> State<D> {
     let mut be = build_integrator("backward-euler", scene, 0.01, &MethodOptions::new()).unwrap();

@@ -24,7 +24,7 @@
 
 use springbench::linsys::{BlockSlots, SparseCholesky};
 use springbench::parallel::PARALLEL_MIN_ITEMS;
-use springbench::{Scene, State};
+use springbench::{MethodOptions, OptionValue, Scene, State, method_info};
 
 /// A node's coordinates.
 pub type P<const D: usize> = [f64; D];
@@ -1014,3 +1014,36 @@ pub fn build<const D: usize>(label: &str, scene: &Scene<D>, dt: f64, iterations:
 /// The methods with a limit kernel.
 pub const METHODS: [&str; 7] =
     ["pbd", "xpbd", "fast-mass-spring", "admm-pd", "vbd", "symplectic-euler", "backward-euler"];
+
+/// The study's middle iteration count of `label` (1 for a method without iterations):
+/// what the limits table measures and tests/limits.rs checks, from one place.
+pub fn iterations(label: &str) -> usize {
+    method_info(label).unwrap().study_middle_iterations().unwrap_or(1)
+}
+
+/// `label`'s options for the table: [`iterations`], and backward Euler's full Newton
+/// iterations (tolerance 0, so it never stops early).
+pub fn options(label: &str) -> MethodOptions {
+    let mut o = MethodOptions::new();
+    if label != "symplectic-euler" {
+        o.insert("iterations".into(), OptionValue::Int(iterations(label) as i64));
+    }
+    if label == "backward-euler" {
+        o.insert("tolerance".into(), OptionValue::Float(0.0));
+    }
+    o
+}
+
+/// A stable time step: 0.01 s, or half symplectic Euler's bound 2/ω_max (ω_max² ≤ max Σ2k/m, Gershgorin).
+pub fn time_step<const D: usize>(label: &str, scene: &Scene<D>) -> f64 {
+    if label != "symplectic-euler" {
+        return 0.01;
+    }
+    let mut row = vec![0.0; scene.len()];
+    for s in scene.springs() {
+        row[s.i] += 2.0 * s.stiffness;
+        row[s.j] += 2.0 * s.stiffness;
+    }
+    let w2 = (0..scene.len()).map(|n| row[n] / scene.mass(n)).fold(0.0, f64::max);
+    (1.0 / w2.sqrt()).min(0.01)
+}

@@ -27,10 +27,9 @@ mod kernels;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use kernels::{iterations, options, time_step};
 use springbench::cpu::thread_cpu_s;
-use springbench::{
-    Cloth, MethodOptions, OptionValue, Rope, RunOptions, Scene, State, build_integrator, method_info, run,
-};
+use springbench::{Cloth, Rope, RunOptions, Scene, State, build_integrator, run};
 
 const SCENES: [&str; 5] = ["rope-1000", "rope-100000", "rope-1000000", "cloth-100x100", "cloth-300x300"];
 
@@ -41,35 +40,6 @@ fn steps_of(scene: &str) -> (usize, usize) {
         "rope-100000" | "cloth-100x100" => (10, 3),
         _ => (2, 1),
     }
-}
-
-fn iterations(label: &str) -> usize {
-    method_info(label).unwrap().study_middle_iterations().unwrap_or(1)
-}
-
-fn options(label: &str) -> MethodOptions {
-    let mut o = MethodOptions::new();
-    if label != "symplectic-euler" {
-        o.insert("iterations".into(), OptionValue::Int(iterations(label) as i64));
-    }
-    if label == "backward-euler" {
-        o.insert("tolerance".into(), OptionValue::Float(0.0));
-    }
-    o
-}
-
-/// 0.01 s, or half symplectic Euler's stability bound 2/ω_max (ω_max² ≤ max Σ2k/m).
-fn time_step<const D: usize>(label: &str, scene: &Scene<D>) -> f64 {
-    if label != "symplectic-euler" {
-        return 0.01;
-    }
-    let mut row = vec![0.0; scene.len()];
-    for s in scene.springs() {
-        row[s.i] += 2.0 * s.stiffness;
-        row[s.j] += 2.0 * s.stiffness;
-    }
-    let w2 = (0..scene.len()).map(|n| row[n] / scene.mass(n)).fold(0.0, f64::max);
-    (1.0 / w2.sqrt()).min(0.01)
 }
 
 /// Per-step (CPU s, wall s) of `steps` steps through `run`, and the run's outcome.

@@ -13,8 +13,8 @@ use rayon::prelude::*;
 use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::{MethodOptions, method_info};
+use crate::model::scene::{Scene, Vector};
 use crate::run::{Outcome, RunOptions, run};
-use crate::scene::{Scene, Vector};
 
 /// One panel: a method with its options at one time step.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,7 +132,7 @@ pub struct AnimationOptions {
     /// Draw the reference motion as a ghost in each panel.
     pub ghost: bool,
     /// Resource limits of the runs (steps, memory, work).
-    pub limits: crate::run::Limits,
+    pub limits: crate::model::limits::Limits,
     /// Stops the panels' runs once set (Python's Ctrl-C); default never.
     pub cancel: crate::Cancel,
 }
@@ -147,7 +147,7 @@ impl Default for AnimationOptions {
             speed: 1.0,
             columns: None,
             ghost: true,
-            limits: crate::run::Limits::default(),
+            limits: crate::model::limits::Limits::default(),
             cancel: crate::Cancel::never(),
         }
     }
@@ -272,7 +272,7 @@ pub fn track<const D: usize>(
     spec: &PanelSpec,
     seconds: f64,
     with_dt: bool,
-    limits: crate::run::Limits,
+    limits: crate::model::limits::Limits,
 ) -> Result<Track<D>, Error> {
     track_with(scene, spec, seconds, with_dt, limits, &MethodSet::registry())
 }
@@ -283,7 +283,7 @@ pub fn track_with<const D: usize>(
     spec: &PanelSpec,
     seconds: f64,
     with_dt: bool,
-    limits: crate::run::Limits,
+    limits: crate::model::limits::Limits,
     set: &MethodSet,
 ) -> Result<Track<D>, Error> {
     track_cancellable(scene, spec, seconds, with_dt, limits, set, &crate::Cancel::never())
@@ -295,7 +295,7 @@ fn track_cancellable<const D: usize>(
     spec: &PanelSpec,
     seconds: f64,
     with_dt: bool,
-    limits: crate::run::Limits,
+    limits: crate::model::limits::Limits,
     set: &MethodSet,
     cancel: &crate::Cancel,
 ) -> Result<Track<D>, Error> {

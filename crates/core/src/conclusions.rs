@@ -358,9 +358,9 @@ fn fmt_rel(v: f64) -> String {
 }
 
 /// A stiffness or time step written shortly: 1e3, 1e6, 0.01, 0.001, 1/60, 0.0167
-/// ([`crate::units::fmt_short`], the one short form of titles, reports and messages).
+/// ([`crate::model::units::fmt_short`], the one short form of titles, reports and messages).
 pub fn fmt_axis(v: f64) -> String {
-    crate::units::fmt_short(v)
+    crate::model::units::fmt_short(v)
 }
 
 /// "xpbd 20 it" or "symplectic-euler".

@@ -21,7 +21,7 @@ use std::sync::Arc;
 
 use crate::error::{Error, positive};
 use crate::method::{Integrator, MethodOptions, StepReport, build_integrator, method_info};
-use crate::scene::{Scene, State, Vector};
+use crate::model::scene::{Scene, State, Vector};
 
 /// Builds an integrator of dimension `D` for a scene and a time step (s).
 pub type Factory<const D: usize> = dyn Fn(&Scene<D>, f64) -> Result<Box<dyn Integrator<D>>, Error> + Send + Sync;

@@ -38,7 +38,7 @@
 use crate::energy::{elastic_energy, elastic_gradient, gravity_energy, spring_hessian};
 use crate::error::{Error, SceneError};
 use crate::linsys::BlockSlots;
-use crate::scene::{Scene, Vector};
+use crate::model::scene::{Scene, Vector};
 
 /// Scenes with at most this many free coordinates keep the solver's original path, Newton
 /// with the projected Hessian only (see [`equilibrium_with`]).

@@ -140,7 +140,7 @@ pub enum Error {
         value: f64,
     },
     /// An input file could not be read, or was refused before parsing: not a regular
-    /// file (a folder, FIFO, device), too large ([`crate::input::MAX_INPUT_BYTES`]), not
+    /// file (a folder, FIFO, device), too large ([`crate::model::input::MAX_INPUT_BYTES`]), not
     /// UTF-8 text ([`crate::input`]).
     #[error("{what} {path}: {reason}")]
     Input {

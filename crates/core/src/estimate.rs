@@ -17,8 +17,8 @@ use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::metrics::shape_error;
+use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::run::RunOptions;
-use crate::scene::{AnyScene, Scene, State, Vector};
 use crate::sweep::{ContextSpec, SweepPlan, TIMING_BUDGET_S};
 
 /// The share of a run's horizon a run to rest is expected to take: measured on the

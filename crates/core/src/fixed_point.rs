@@ -75,8 +75,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::method::{Integrator, StepReport};
 use crate::metrics::shape_error;
+use crate::model::scene::{Scene, State, Vector};
 use crate::run::{Divergence, RunOptions, StepCheck};
-use crate::scene::{Scene, State, Vector};
 
 /// Applications of plain iteration before its contraction rate is first estimated.
 pub const WARM_UP: usize = 16;

@@ -13,7 +13,6 @@
 pub mod advise;
 pub mod analysis;
 pub mod animation;
-pub mod builders;
 pub mod conclusions;
 pub mod convergence;
 pub mod cpu;
@@ -23,23 +22,23 @@ pub mod equilibrium;
 mod error;
 pub mod estimate;
 pub mod fixed_point;
-pub mod input;
 pub mod linsys;
-pub mod mesh;
 pub mod method;
 pub mod metrics;
 pub mod modal;
+pub mod model;
 pub mod parallel;
 pub mod recording;
 pub mod run;
-pub mod scene;
 pub mod simulation;
-pub mod spec;
 pub mod spectrum;
 pub mod stability;
 pub mod suite;
 pub mod sweep;
-pub mod units;
+
+// The old flat paths (`springbench_core::scene::Scene`, …) kept for the CLI, Python,
+// tests and examples; inside core the layered paths are used.
+pub use model::{builders, input, mesh, scene, spec, units};
 
 pub use analysis::{AccuracyMeasure, CostMeasure};
 pub use builders::{Block, Cloth, ClothPins};

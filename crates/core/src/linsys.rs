@@ -15,7 +15,7 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
 use crate::error::Error;
-use crate::scene::Scene;
+use crate::model::scene::Scene;
 
 /// A sparse SPD matrix with a fixed pattern (lower triangle stored, CSC) and its
 /// Cholesky factor.

@@ -2,8 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::scene::{Scene, Vector};
 use crate::run::{Divergence, OutcomeKind, RunResult};
-use crate::scene::{Scene, Vector};
 
 /// Max and RMS over nodes of the distance between two shapes (m).
 pub fn shape_error<const D: usize>(a: &[Vector<D>], b: &[Vector<D>]) -> (f64, f64) {

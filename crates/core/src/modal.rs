@@ -28,7 +28,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use crate::energy::spring_hessian;
 use crate::error::Error;
 use crate::linsys::BlockSlots;
-use crate::scene::{Scene, Vector};
+use crate::model::scene::{Scene, Vector};
 
 /// Scenes with at most this many free coordinates are solved densely by [`Solver::Auto`].
 pub const DENSE_MAX_DOFS: usize = 400;

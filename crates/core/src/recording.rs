@@ -14,8 +14,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
+use crate::model::scene::Vector;
 use crate::run::RunResult;
-use crate::scene::Vector;
 use crate::sweep::Cell;
 
 /// Which rows of a grid record what ([`crate::sweep::CellSettings::recording`]): set by

@@ -4,8 +4,8 @@
 
 use crate::error::Error;
 use crate::metrics::RunSummary;
+use crate::model::scene::Scene;
 use crate::run::{RunOptions, RunResult, run_observed};
-use crate::scene::Scene;
 
 /// Build `method` for `scene` and `dt`, run it from the initial state (calling
 /// `progress(steps, max steps)` now and then), and summarise it against the exact

@@ -3,7 +3,7 @@
 //! integrator's internal step.
 
 use crate::energy::spring_hessian;
-use crate::scene::{Scene, Vector};
+use crate::model::scene::{Scene, Vector};
 
 /// ω_max (rad/s) of the linearisation about positions `x`, by power iteration on the
 /// symmetric M^{-1/2}·K·M^{-1/2} over the free coordinates (K: the spring Hessian,

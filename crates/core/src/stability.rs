@@ -18,8 +18,8 @@ use serde::{Deserialize, Serialize};
 use crate::custom::MethodSet;
 use crate::error::{Error, positive};
 use crate::method::{MethodOptions, method_info};
+use crate::model::scene::{AnyScene, Scene};
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
-use crate::scene::{AnyScene, Scene};
 use crate::spectrum::max_angular_frequency;
 use crate::sweep::{SweepGrid, SweepRow, SweepScene};
 

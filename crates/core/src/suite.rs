@@ -32,12 +32,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::custom::MethodSet;
 use crate::error::Error;
-use crate::mesh::{Mesh, ObjMesh};
 use crate::method::{MethodOptions, set_iterations};
 use crate::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
 use crate::modal::{Solver, modal_analysis};
+use crate::model::mesh::{Mesh, ObjMesh};
+use crate::model::scene::{AnyScene, Scene};
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
-use crate::scene::{AnyScene, Scene};
 use crate::spectrum::max_angular_frequency;
 use crate::stability::critical_time_step_with;
 
@@ -86,10 +86,10 @@ impl SuiteScene {
     pub fn build(&self, limits: &Limits) -> Result<AnyScene, Error> {
         match self.spec.strip_prefix("mesh:") {
             Some(rest) if rest.starts_with(ICOSPHERE_PATH) => {
-                let mesh = Mesh { pins: crate::spec::mesh_pins(ICOSPHERE_PINS)?, ..Mesh::default() };
+                let mesh = Mesh { pins: crate::model::spec::mesh_pins(ICOSPHERE_PINS)?, ..Mesh::default() };
                 Ok(AnyScene::Spatial(mesh.build_within(&ObjMesh::parse(ICOSPHERE_OBJ, ICOSPHERE_PATH)?, limits)?))
             }
-            _ => crate::spec::build_spec(&self.spec, None, limits),
+            _ => crate::model::spec::build_spec(&self.spec, None, limits),
         }
     }
 }
@@ -436,7 +436,7 @@ pub struct SuiteResult {
 /// A scene built and analysed once: what every (method, budget) on it reads.
 struct Setup<const D: usize> {
     scene: Scene<D>,
-    exact: Vec<crate::scene::Vector<D>>,
+    exact: Vec<crate::model::scene::Vector<D>>,
     mode1: Option<crate::modal::Mode<D>>,
     explicit_limit: f64,
     timed_s: f64,

@@ -25,11 +25,11 @@ use crate::metrics::{
     shape_error,
 };
 use crate::modal::{Mode, Solver, modal_analysis};
+use crate::model::scene::{AnyScene, Rope, Scene, State, Vector};
 use crate::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
 use crate::run::{
     Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
 };
-use crate::scene::{AnyScene, Rope, Scene, State, Vector};
 
 /// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1142,7 +1142,7 @@ impl SweepScene {
     pub fn at_stiffness(&self, stiffness: f64, limits: &Limits) -> Result<AnyScene, Error> {
         Ok(match self {
             SweepScene::Rope(n) => AnyScene::Planar(Rope { stiffness, ..Rope::with_nodes(*n) }.build()?),
-            SweepScene::Spec(s) => crate::spec::build_spec(s, Some(stiffness), limits)?,
+            SweepScene::Spec(s) => crate::model::spec::build_spec(s, Some(stiffness), limits)?,
             SweepScene::Given { scene: AnyScene::Planar(s), .. } => AnyScene::Planar(s.with_stiffness(stiffness)?),
             SweepScene::Given { scene: AnyScene::Spatial(s), .. } => AnyScene::Spatial(s.with_stiffness(stiffness)?),
         })

@@ -20,7 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::scene::{Scene, Vector};
+use crate::model::scene::{Scene, Vector};
 
 /// Which acceleration a method applies to its iterations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -48,8 +48,8 @@ use super::{
 };
 use crate::energy::max_stretch;
 use crate::error::{Error, positive};
+use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large};
-use crate::scene::{Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

@@ -4,8 +4,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::model::scene::{Scene, Spring, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
-use crate::scene::{Scene, Spring, Vector};
 
 /// One Gauss–Seidel update of the distance constraint C = |xᵢ − xⱼ| − l₀ (XPBD eq. 17–18,
 /// docs/STUDY.md §4): `Δλ = s·(−C − α̃λ)/(wᵢ + wⱼ + α̃)`, `Δxᵢ = wᵢ n Δλ`, `Δxⱼ = −wⱼ n Δλ`,

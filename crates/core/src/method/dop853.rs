@@ -23,7 +23,7 @@
 
 use crate::energy::{add_damping_force, elastic_gradient};
 use crate::error::Error;
-use crate::scene::{Scene, State, Vector};
+use crate::model::scene::{Scene, State, Vector};
 
 /// Stage weights aᵢⱼ (nonzero entries; row i = stage i): rows 1–11 the twelve stages,
 /// row 12 the eighth-order weights bⱼ (the step's solution y₁, whose f is stage 12 by

@@ -45,8 +45,8 @@ use super::{
 };
 use crate::energy::{incremental_potential, max_stretch};
 use crate::error::Error;
+use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large, parallel_max};
-use crate::scene::{Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

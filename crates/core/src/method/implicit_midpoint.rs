@@ -29,7 +29,7 @@ use super::{
 };
 use crate::energy::max_stretch;
 use crate::error::Error;
-use crate::scene::{Scene, State};
+use crate::model::scene::{Scene, State};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 
 use crate::energy::SpringSums;
 use crate::error::{Error, positive};
-use crate::scene::{Scene, State};
+use crate::model::scene::{Scene, State};
 
 pub mod acceleration;
 pub mod catalogue;

@@ -35,7 +35,7 @@ use super::{
 };
 use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
 use crate::error::Error;
-use crate::scene::{Scene, State, Vector};
+use crate::model::scene::{Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

@@ -34,8 +34,8 @@ use crate::energy::{
 };
 use crate::error::Error;
 use crate::linsys::{BlockSlots, SparseCholesky};
+use crate::model::scene::{Scene, Vector};
 use crate::parallel::is_large;
-use crate::scene::{Scene, Vector};
 
 /// The options every Newton-solved method shares, as the registry documents them.
 pub(crate) const OPTIONS: [OptionInfo; 3] = [

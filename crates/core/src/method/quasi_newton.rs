@@ -38,7 +38,7 @@ use super::{
 use crate::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
 use crate::error::Error;
 use crate::linsys::{BlockSlots, SparseCholesky};
-use crate::scene::{Scene, State, Vector};
+use crate::model::scene::{Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

@@ -54,7 +54,7 @@ use super::{
 };
 use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
 use crate::error::{Error, positive};
-use crate::scene::{Scene, State, Vector};
+use crate::model::scene::{Scene, State, Vector};
 
 /// Halvings of the internal step below the ω_max estimate's before a failing check ends
 /// the run: 64 × the estimate's substeps (h·ω̂ = 3e-4 at the default accuracy), where RK4's

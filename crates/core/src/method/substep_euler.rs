@@ -10,7 +10,7 @@
 use super::symplectic_euler::{self, SymplecticEuler};
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, parse_config};
 use crate::error::Error;
-use crate::scene::{Scene, State};
+use crate::model::scene::{Scene, State};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -94,7 +94,7 @@ impl<const D: usize> Integrator<D> for SubstepEuler<D> {
 
 #[cfg(test)]
 mod tests {
-    use crate::scene::{Node, Scene, Spring, State, Vector};
+    use crate::model::scene::{Node, Scene, Spring, State, Vector};
 
     /// A free node of m = 0.5 kg hanging from a pinned one by a spring of k = 100 N/m,
     /// no gravity, started 0.1 m stretched: ω = √(k/m) = √200 ≈ 14.14 rad/s.

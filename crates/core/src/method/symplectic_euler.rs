@@ -12,8 +12,8 @@ use crate::energy::{
     SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
 };
 use crate::error::Error;
+use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::is_large;
-use crate::scene::{Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

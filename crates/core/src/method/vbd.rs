@@ -53,8 +53,8 @@ use super::{
 };
 use crate::energy::{damping_block, max_stretch, spring_hessian, spring_terms};
 use crate::error::Error;
+use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
-use crate::scene::{Rayleigh, Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

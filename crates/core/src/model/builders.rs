@@ -6,8 +6,8 @@
 use std::collections::BTreeSet;
 
 use crate::error::{Error, SceneError};
-use crate::run::Limits;
-use crate::scene::{Node, Scene, Spring, Vector};
+use crate::model::limits::Limits;
+use crate::model::scene::{Node, Scene, Spring, Vector};
 
 fn positive(field: &str, v: f64) -> Result<f64, Error> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(SceneError::new(field, v, "must be finite and > 0").into()) }

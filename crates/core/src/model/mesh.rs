@@ -15,8 +15,8 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use crate::error::{Error, SceneError};
-use crate::run::Limits;
-use crate::scene::{Node, Scene, Spring, Vector};
+use crate::model::limits::Limits;
+use crate::model::scene::{Node, Scene, Spring, Vector};
 
 /// The geometry of an OBJ file: vertex positions (m) and faces (node indices, ≥ 3 each),
 /// with the name of its source for error messages.
@@ -54,7 +54,7 @@ fn load(text: &str) -> Result<Vec<tobj::Model>, tobj::LoadError> {
 impl ObjMesh {
     /// Reads and parses the OBJ file at `path` (the only file access of the builder).
     pub fn read(path: &std::path::Path) -> Result<Self, Error> {
-        let text = crate::input::read_text(path, "mesh.path: OBJ file")?;
+        let text = crate::model::input::read_text(path, "mesh.path: OBJ file")?;
         Self::parse(&text, &path.display().to_string())
     }
 

@@ -3,11 +3,11 @@
 //! parsed into the builders of [`crate::scene`], [`crate::builders`] and [`crate::mesh`].
 //! Unknown builders and parameters are errors that list the valid ones.
 
-use crate::builders::{Block, Cloth, ClothPins};
 use crate::error::{Error, SceneError};
-use crate::mesh::{Mesh, MeshMass, MeshPins, ObjMesh};
-use crate::run::Limits;
-use crate::scene::{AnyScene, Rayleigh, Rope, RopeMass, Scene};
+use crate::model::builders::{Block, Cloth, ClothPins};
+use crate::model::limits::Limits;
+use crate::model::mesh::{Mesh, MeshMass, MeshPins, ObjMesh};
+use crate::model::scene::{AnyScene, Rayleigh, Rope, RopeMass, Scene};
 
 /// The builders a spec may name.
 pub const BUILDERS: &[&str] = &["rope", "cloth", "block", "mesh"];

@@ -22,10 +22,10 @@
 
 use std::time::Instant;
 
-use crate::energy::incremental_potential;
 use crate::error::Error;
 use crate::method::{MethodOptions, OptionValue, build_integrator, method_info, set_iterations};
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::incremental_potential;
 
 /// The method labels compared by default: every label whose iterations converge to the
 /// backward-Euler step, plain and accelerated, in registry order

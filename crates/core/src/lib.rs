@@ -13,25 +13,22 @@
 pub mod advise;
 pub mod analysis;
 pub mod animation;
+pub mod cancel;
 pub mod conclusions;
 pub mod convergence;
 pub mod cpu;
 pub mod custom;
-pub mod energy;
-pub mod equilibrium;
 mod error;
 pub mod estimate;
 pub mod fixed_point;
-pub mod linsys;
 pub mod method;
 pub mod metrics;
-pub mod modal;
 pub mod model;
 pub mod parallel;
+pub mod physics;
 pub mod recording;
 pub mod run;
 pub mod simulation;
-pub mod spectrum;
 pub mod stability;
 pub mod suite;
 pub mod sweep;
@@ -39,9 +36,11 @@ pub mod sweep;
 // The old flat paths (`springbench_core::scene::Scene`, …) kept for the CLI, Python,
 // tests and examples; inside core the layered paths are used.
 pub use model::{builders, input, mesh, scene, spec, units};
+pub use physics::{energy, equilibrium, linsys, modal, spectrum};
 
 pub use analysis::{AccuracyMeasure, CostMeasure};
 pub use builders::{Block, Cloth, ClothPins};
+pub use cancel::Cancel;
 pub use custom::{CustomMethod, MethodSet};
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};
 pub use error::{Error, SceneError};
@@ -50,6 +49,6 @@ pub use method::{
     DampingSupport, Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, OptionValue, Resources, Role,
     StepReport, build_integrator, iterations_in_effect, method_info, methods, set_iterations, study_methods,
 };
-pub use run::{Cancel, Divergence, Limits, Outcome, OutcomeKind, RunOptions, RunResult, StepCheck, run};
+pub use run::{Divergence, Limits, Outcome, OutcomeKind, RunOptions, RunResult, StepCheck, run};
 pub use scene::{AnyScene, Node, Rayleigh, Rope, Scene, Spring, State, Vector};
 pub use simulation::{simulate, simulate_integrator, simulate_with};

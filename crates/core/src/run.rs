@@ -1,20 +1,21 @@
 //! The run loop: owns time, recording, rest detection, divergence detection and timing.
 //! Integrators only step; metrics read the recorded [`RunResult`].
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use crate::cpu::CpuMeter;
-use crate::energy::Energies;
 use crate::error::{Error, positive};
 use crate::method::{Integrator, StepReport};
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::Energies;
 
 // Limits moved to the model layer (the scene builders check against them); kept here so
 // `run::Limits` and the other old paths still resolve.
+// Cancel moved to the base module `cancel` (the equilibrium solver and the reference
+// method poll it too); the old path still resolves.
+pub use crate::cancel::Cancel;
 pub use crate::model::limits::{Limits, MAX_AXIS, MAX_CELLS, MAX_JOBS, format_bytes};
 
 /// Options of a run. Every field's doc gives its default and unit.
@@ -63,74 +64,6 @@ pub struct RunOptions {
 /// that did at least this many iterations): one relaxed atomic load, so the loop stays
 /// cheap and allocation-free while a cancel is seen within a few steps.
 pub const CANCEL_POLL_STEPS: usize = 16;
-
-/// A cancellation flag: cloned into a long call (a run, a sweep, the equilibrium
-/// solver) and set from another thread to stop it with [`Error::Cancelled`]. Python's
-/// bindings set it on Ctrl-C; the core knows nothing about signals. Two flags always
-/// compare equal: whether a call may be cancelled is not part of what it computes.
-///
-/// It may also carry a step counter ([`Cancel::counting`]): every run holding it adds its
-/// steps as it polls, so a caller (the CLI's progress line) can show that a long call — a
-/// sweep context's reference trajectory — is moving. Core only counts; it never prints.
-#[derive(Clone, Default)]
-pub struct Cancel(Option<Arc<AtomicBool>>, Option<Arc<AtomicU64>>);
-
-impl Cancel {
-    /// A flag that may be set ([`Cancel::cancel`]).
-    pub fn new() -> Self {
-        Self(Some(Arc::new(AtomicBool::new(false))), None)
-    }
-
-    /// A flag that is never set (the default).
-    pub fn never() -> Self {
-        Self(None, None)
-    }
-
-    /// This flag, also counting into `steps` the steps of the runs that hold it (added
-    /// every [`CANCEL_POLL_STEPS`] steps, when the run polls; read it with
-    /// `steps.load(Relaxed)`).
-    pub fn counting(self, steps: Arc<AtomicU64>) -> Self {
-        Self(self.0, Some(steps))
-    }
-
-    /// Adds `steps` run steps to the counter, if any (one relaxed add).
-    #[inline]
-    pub fn advance(&self, steps: usize) {
-        if let Some(c) = &self.1 {
-            c.fetch_add(steps as u64, Ordering::Relaxed);
-        }
-    }
-
-    /// Asks every call holding a clone of this flag to stop.
-    pub fn cancel(&self) {
-        if let Some(flag) = &self.0 {
-            flag.store(true, Ordering::Relaxed);
-        }
-    }
-
-    /// Whether [`Cancel::cancel`] was called (one relaxed load).
-    #[inline]
-    pub fn is_cancelled(&self) -> bool {
-        self.0.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
-    }
-
-    /// `Err(Error::Cancelled)` once cancelled, naming `what` stopped.
-    pub fn check(&self, what: &'static str) -> Result<(), Error> {
-        if self.is_cancelled() { Err(Error::Cancelled { what }) } else { Ok(()) }
-    }
-}
-
-impl PartialEq for Cancel {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Debug for Cancel {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Cancel({})", if self.is_cancelled() { "set" } else { "clear" })
-    }
-}
 
 impl Default for RunOptions {
     fn default() -> Self {
@@ -478,8 +411,8 @@ impl StepCheck {
         let exact_potential = if !centre_of_mass_frame && uses_stiffness {
             // A scene without an equilibrium (or whose solve fails) keeps the fallback.
             crate::equilibrium(scene).ok().map(|eq| {
-                crate::energy::elastic_energy(scene, &eq.positions)
-                    + crate::energy::gravity_energy(scene, &eq.positions)
+                crate::physics::energy::elastic_energy(scene, &eq.positions)
+                    + crate::physics::energy::gravity_energy(scene, &eq.positions)
             })
         } else {
             None
@@ -596,7 +529,7 @@ impl StepCheck {
 
     /// The verdict on `state`, a step's output: its energies, or why it diverged
     /// (non-finite, then energy, then extent above the bounds). `elastic` is V(state) (J)
-    /// when the caller has it with the bits of [`crate::energy::elastic_energy`] (a
+    /// when the caller has it with the bits of [`crate::physics::energy::elastic_energy`] (a
     /// method's force pass, [`Integrator::measure_input`]); `None` computes it.
     pub fn judge<const D: usize>(
         &self,
@@ -605,13 +538,13 @@ impl StepCheck {
         elastic: Option<f64>,
     ) -> Result<Energies, Divergence> {
         // One pass over the nodes for finiteness, Ek, gravity and the box (same bits).
-        let nodes = crate::energy::node_sums(scene, &state.positions, &state.velocities);
+        let nodes = crate::physics::energy::node_sums(scene, &state.positions, &state.velocities);
         if !nodes.finite {
             return Err(Divergence::NonFinite);
         }
         let energies = Energies {
             kinetic: nodes.kinetic,
-            elastic: elastic.unwrap_or_else(|| crate::energy::elastic_energy(scene, &state.positions)),
+            elastic: elastic.unwrap_or_else(|| crate::physics::energy::elastic_energy(scene, &state.positions)),
             gravity: nodes.gravity,
         };
         if self.energy(scene, state, &energies) > self.energy_bound {
@@ -675,7 +608,8 @@ pub fn scene_rest_threshold<const D: usize>(scene: &Scene<D>, exact_potential: O
     }
     let Some(v_eq) = exact_potential.or_else(|| {
         crate::equilibrium(scene).ok().map(|eq| {
-            crate::energy::elastic_energy(scene, &eq.positions) + crate::energy::gravity_energy(scene, &eq.positions)
+            crate::physics::energy::elastic_energy(scene, &eq.positions)
+                + crate::physics::energy::gravity_energy(scene, &eq.positions)
         })
     }) else {
         return weight_term;
@@ -762,7 +696,7 @@ fn starts_in_equilibrium<const D: usize>(scene: &Scene<D>, state: &State<D>) -> 
         return false;
     }
     let mut gradient = vec![Vector::<D>::zeros(); scene.len()];
-    crate::energy::elastic_gradient(scene, &state.positions, &mut gradient);
+    crate::physics::energy::elastic_gradient(scene, &state.positions, &mut gradient);
     let g = scene.gravity();
     let weight: f64 = scene.nodes().iter().map(|n| n.mass * g.norm()).sum();
     let springs: f64 = scene.springs().iter().map(|s| s.stiffness * s.rest_length).sum();
@@ -793,7 +727,7 @@ pub fn run_observed<const D: usize>(
 
 /// [`run`], calling `probe(positions)` with the initial positions and after every accepted
 /// step (the samples of [`RunResult::time`]): what a metric that needs more than the
-/// energies records (e.g. a modal coordinate, [`crate::modal::Mode::coordinate`]) without
+/// energies records (e.g. a modal coordinate, [`crate::physics::modal::Mode::coordinate`]) without
 /// keeping whole trajectories. The probe's time is left out of [`RunResult::wall_s`] and
 /// [`RunResult::cpu_s`].
 pub fn run_probed<const D: usize>(
@@ -1023,7 +957,7 @@ fn plain_loop<const D: usize>(
 /// The run loop of a method that measures its input ([`Integrator::measure_input`]): the
 /// state of step s is judged after step s + 1 was taken from it, with the elastic energy
 /// and stretch that step's force pass measured of it (exactly the bits of
-/// [`crate::energy::elastic_energy`] and [`crate::energy::max_stretch`], so every verdict,
+/// [`crate::physics::energy::elastic_energy`] and [`crate::physics::energy::max_stretch`], so every verdict,
 /// time and energy is that of [`plain_loop`]); the last state, or one whose next step
 /// failed, is measured directly. A run that ends (rest, divergence, the probe) has taken
 /// one step it discards. `current` ends as the last accepted state.
@@ -1056,8 +990,10 @@ fn lagged_loop<const D: usize>(
             };
             match check.judge(scene, &pending, sums.map(|m| m.elastic_j)) {
                 Ok(energies) => {
-                    report.max_violation_m =
-                        sums.map_or_else(|| crate::energy::max_stretch(scene, &pending.positions), |m| m.max_stretch_m);
+                    report.max_violation_m = sums.map_or_else(
+                        || crate::physics::energy::max_stretch(scene, &pending.positions),
+                        |m| m.max_stretch_m,
+                    );
                     let go_on = books.accept(result, s, &pending, &report, energies)?;
                     std::mem::swap(current, &mut pending);
                     if !go_on {

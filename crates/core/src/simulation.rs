@@ -3,8 +3,10 @@
 //! summary), which it joins.
 
 use crate::error::Error;
+// Moved to the physics layer (the equilibrium solver checks it); the old path still resolves.
 use crate::metrics::RunSummary;
 use crate::model::scene::Scene;
+pub use crate::physics::equilibrium::check_equilibrium_memory;
 use crate::run::{RunOptions, RunResult, run_observed};
 
 /// Build `method` for `scene` and `dt`, run it from the initial state (calling
@@ -55,18 +57,6 @@ pub fn simulate_integrator<const D: usize>(
     run_integrator(scene, integrator, iterations, run_options, true, progress)
 }
 
-/// Refuses, before it is built, an exact equilibrium (Newton on the D × D-block system,
-/// its factor with fill-in) above `limits`' memory.
-pub fn check_equilibrium_memory<const D: usize>(
-    footprint: &crate::method::Footprint<D>,
-    limits: &crate::Limits,
-) -> Result<(), Error> {
-    let scene = footprint.scene;
-    let base = crate::Limits::integrator_bytes(scene.len(), scene.springs().len(), D);
-    limits.check_memory("exact equilibrium (generic estimate)", base)?;
-    limits.check_memory("exact equilibrium (Newton's factor with fill-in)", base + footprint.newton_factor_bytes())
-}
-
 fn run_integrator<const D: usize>(
     scene: &Scene<D>,
     integrator: &mut dyn crate::Integrator<D>,
@@ -82,7 +72,7 @@ fn run_integrator<const D: usize>(
         return Ok((result, summary));
     }
     let within = crate::EquilibriumOptions { limits: run_options.limits, ..Default::default() };
-    let summary = match crate::equilibrium::equilibrium_cancellable(scene, &within, &run_options.cancel) {
+    let summary = match crate::physics::equilibrium::equilibrium_cancellable(scene, &within, &run_options.cancel) {
         Err(e @ Error::Cancelled { .. }) => return Err(e),
         Ok(exact) => RunSummary::new(&result, iterations, Some(&exact.positions)),
         Err(e) => RunSummary { equilibrium_error: Some(e.to_string()), ..RunSummary::new(&result, iterations, None) },

@@ -19,8 +19,8 @@ use crate::custom::MethodSet;
 use crate::error::{Error, positive};
 use crate::method::{MethodOptions, method_info};
 use crate::model::scene::{AnyScene, Scene};
+use crate::physics::spectrum::max_angular_frequency;
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
-use crate::spectrum::max_angular_frequency;
 use crate::sweep::{SweepGrid, SweepRow, SweepScene};
 
 /// The grid of a stability map. Every field's doc gives its default.

@@ -34,11 +34,11 @@ use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::{MethodOptions, set_iterations};
 use crate::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
-use crate::modal::{Solver, modal_analysis};
 use crate::model::mesh::{Mesh, ObjMesh};
 use crate::model::scene::{AnyScene, Scene};
+use crate::physics::modal::{Solver, modal_analysis};
+use crate::physics::spectrum::max_angular_frequency;
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
-use crate::spectrum::max_angular_frequency;
 use crate::stability::critical_time_step_with;
 
 /// The suite's version: its scenes, methods, budgets and settings. Changes whenever any of
@@ -260,7 +260,7 @@ impl SuiteSettings {
             damping_periods: 20.0,
             damping_min_s: 2.0,
             damping_max_s: 10.0,
-            modal_max_dofs: crate::modal::DENSE_MAX_DOFS,
+            modal_max_dofs: crate::physics::modal::DENSE_MAX_DOFS,
             timed_s: 1.0,
             static_tolerance: 1e-14,
             static_max_steps: 100_000,
@@ -437,7 +437,7 @@ pub struct SuiteResult {
 struct Setup<const D: usize> {
     scene: Scene<D>,
     exact: Vec<crate::model::scene::Vector<D>>,
-    mode1: Option<crate::modal::Mode<D>>,
+    mode1: Option<crate::physics::modal::Mode<D>>,
     explicit_limit: f64,
     timed_s: f64,
 }
@@ -628,7 +628,7 @@ fn timed<const D: usize>(
     r.wall_per_simulated_s = (result.simulated > 0.0).then(|| wall / result.simulated);
     if let (true, Some(mode)) = (result.outcome.kind() != OutcomeKind::Diverged, &st.mode1) {
         // The scenes are undamped: the target ζ₁ is 0, so the measured ζ₁ is all numerical.
-        let target = crate::modal::target_damping_ratio(&st.scene, mode, &st.exact);
+        let target = crate::physics::modal::target_damping_ratio(&st.scene, mode, &st.exact);
         if let Some(d) = modal_decay(&result.time, &q) {
             r.numerical_damping_mode1 = crate::metrics::finite(d.damping_ratio - target);
             r.damping_window_mode1 = Some(d.window);

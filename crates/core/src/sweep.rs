@@ -16,7 +16,6 @@ use std::sync::{Arc, Mutex, OnceLock};
 use serde::{Deserialize, Serialize};
 
 use crate::custom::MethodSet;
-use crate::energy::{elastic_energy, gravity_energy};
 use crate::error::{Error, positive};
 use crate::fixed_point::{self, FixedPointOptions, FixedPointStatus};
 use crate::method::{MethodOptions, build_integrator, method_info, study_methods};
@@ -24,8 +23,9 @@ use crate::metrics::{
     DecayWindow, Peak, TrajectoryError, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks,
     shape_error,
 };
-use crate::modal::{Mode, Solver, modal_analysis};
 use crate::model::scene::{AnyScene, Rope, Scene, State, Vector};
+use crate::physics::energy::{elastic_energy, gravity_energy};
+use crate::physics::modal::{Mode, Solver, modal_analysis};
 use crate::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
 use crate::run::{
     Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
@@ -693,7 +693,7 @@ pub struct SweepRow {
     #[serde(default)]
     pub damping_ratio_mode1: Option<f64>,
     /// The damping ratio the scene's damping gives the lowest mode (1), linear modal
-    /// theory ([`crate::modal::damping_ratio`]); 0 for an undamped scene.
+    /// theory ([`crate::physics::modal::damping_ratio`]); 0 for an undamped scene.
     #[serde(default)]
     pub damping_ratio_target_mode1: Option<f64>,
     /// `damping_ratio_mode1 − damping_ratio_target_mode1` (1): the damping the integrator adds
@@ -1314,7 +1314,7 @@ fn run_recording<const D: usize>(
 /// modal analysis refuses the scene (no pins, or K not positive definite there).
 fn lowest_mode<const D: usize>(scene: &Scene<D>, exact: &[Vector<D>]) -> Option<(Mode<D>, f64)> {
     let mode = modal_analysis(scene, exact, 1, Solver::Auto).ok()?.modes.into_iter().next()?;
-    let target = crate::modal::target_damping_ratio(scene, &mode, exact);
+    let target = crate::physics::modal::target_damping_ratio(scene, &mode, exact);
     Some((mode, target))
 }
 
@@ -1389,7 +1389,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                 // The dynamics charts' reference curve, where the rows record their motion.
                 let kept =
                     settings.recording.as_ref().is_some_and(|s| s.stiffness == spec.stiffness && s.time_step == dt);
-                let energies = |f: &dyn Fn(&crate::energy::Energies) -> f64| -> Vec<f64> {
+                let energies = |f: &dyn Fn(&crate::physics::energy::Energies) -> f64| -> Vec<f64> {
                     if kept { r.energies.iter().map(f).collect() } else { Vec::new() }
                 };
                 references.push(ReferenceData {

@@ -46,10 +46,10 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
-use crate::energy::max_stretch;
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large};
+use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

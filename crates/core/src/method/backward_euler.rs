@@ -14,9 +14,9 @@ use super::newton::{self, Newton, NewtonConfig};
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, finish_step, inertial_prediction,
 };
-use crate::energy::max_stretch;
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
+use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

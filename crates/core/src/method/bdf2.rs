@@ -29,9 +29,9 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, finish_step, inertial_prediction,
     write_state,
 };
-use crate::energy::max_stretch;
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

@@ -21,9 +21,9 @@
 //! The coefficients are those of the published method (Hairer's dop853.f, as scipy ships
 //! them in `dop853_coefficients.py`), printed here as the nearest f64.
 
-use crate::energy::{add_damping_force, elastic_gradient};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::{add_damping_force, elastic_gradient};
 
 /// Stage weights aᵢⱼ (nonzero entries; row i = stage i): rows 1–11 the twelve stages,
 /// row 12 the eighth-order weights bⱼ (the step's solution y₁, whose f is stage 12 by

@@ -43,10 +43,10 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
-use crate::energy::{incremental_potential, max_stretch};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large, parallel_max};
+use crate::physics::energy::{incremental_potential, max_stretch};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

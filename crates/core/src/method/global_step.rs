@@ -14,11 +14,11 @@
 
 use rayon::prelude::*;
 
-use crate::energy::{NodeSprings, damping_block};
 use crate::error::Error;
-use crate::linsys::{BlockSlots, SparseCholesky};
 use crate::model::scene::{Rayleigh, Scene, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN, is_large};
+use crate::physics::energy::{NodeSprings, damping_block};
+use crate::physics::linsys::{BlockSlots, SparseCholesky};
 
 /// A factored global-step matrix with its pinned-node right-hand side.
 pub(crate) struct GlobalStep<const D: usize> {

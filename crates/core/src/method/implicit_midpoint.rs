@@ -27,9 +27,9 @@ use super::newton::{self, Newton, NewtonConfig, OPTIONS};
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, inertial_prediction, write_state,
 };
-use crate::energy::max_stretch;
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
+use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

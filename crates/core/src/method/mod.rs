@@ -9,9 +9,9 @@ use std::collections::BTreeMap;
 
 use serde::de::DeserializeOwned;
 
-use crate::energy::SpringSums;
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State};
+use crate::physics::energy::SpringSums;
 
 pub mod acceleration;
 pub mod catalogue;

@@ -33,9 +33,9 @@ use super::newton::{self, Newton, NewtonConfig, OPTIONS};
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, parse_config, write_state,
 };
-use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::{add_damping_force, elastic_gradient, max_stretch};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

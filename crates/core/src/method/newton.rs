@@ -29,13 +29,13 @@
 use serde::{Deserialize, Serialize};
 
 use super::{MethodOptions, OptionInfo, at_least_one, non_negative, parse_config};
-use crate::energy::{
-    SpringGather, add_damping_force, add_damping_matrix, elastic_energy, spring_hessian, spring_terms,
-};
 use crate::error::Error;
-use crate::linsys::{BlockSlots, SparseCholesky};
 use crate::model::scene::{Scene, Vector};
 use crate::parallel::is_large;
+use crate::physics::energy::{
+    SpringGather, add_damping_force, add_damping_matrix, elastic_energy, spring_hessian, spring_terms,
+};
+use crate::physics::linsys::{BlockSlots, SparseCholesky};
 
 /// The options every Newton-solved method shares, as the registry documents them.
 pub(crate) const OPTIONS: [OptionInfo; 3] = [

@@ -35,10 +35,10 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
     parse_config,
 };
-use crate::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
 use crate::error::Error;
-use crate::linsys::{BlockSlots, SparseCholesky};
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
+use crate::physics::linsys::{BlockSlots, SparseCholesky};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

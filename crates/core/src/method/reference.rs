@@ -52,9 +52,9 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, non_negative,
     parse_config,
 };
-use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::{add_damping_force, elastic_gradient, max_stretch};
 
 /// Halvings of the internal step below the ω_max estimate's before a failing check ends
 /// the run: 64 × the estimate's substeps (h·ω̂ = 3e-4 at the default accuracy), where RK4's

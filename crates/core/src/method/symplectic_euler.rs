@@ -8,12 +8,12 @@
 //! explicit stability limit is dt·λ(M⁻¹C) < 2 on top of the elastic one.
 
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
-use crate::energy::{
-    SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
-};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::is_large;
+use crate::physics::energy::{
+    SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
+};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

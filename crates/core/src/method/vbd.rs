@@ -51,10 +51,10 @@ use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
     parse_config,
 };
-use crate::energy::{damping_block, max_stretch, spring_hessian, spring_terms};
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
+use crate::physics::energy::{damping_block, max_stretch, spring_hessian, spring_terms};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

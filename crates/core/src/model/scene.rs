@@ -42,7 +42,7 @@ pub struct Spring {
 }
 
 /// Rayleigh damping C = α·M + β·K(x), K(x) the Hessian of the elastic energy at x (with
-/// the PSD projection of [`crate::energy::spring_hessian`], so C is never indefinite).
+/// the PSD projection of [`crate::physics::energy::spring_hessian`], so C is never indefinite).
 /// Default none (α = β = 0).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -237,13 +237,13 @@ fn build_undamped<'a>(
             }
             // `damping_ratio`: mass-proportional Rayleigh damping α = 2·ζ₁·ω₁ from the modal
             // analysis of the rope as built (at this stiffness), so that its lowest mode has
-            // damping ratio ζ₁ (crate::modal::rayleigh_mass_for_ratio).
+            // damping ratio ζ₁ (crate::physics::modal::rayleigh_mass_for_ratio).
             fn damped<const D: usize>(scene: Scene<D>, ratio: Option<f64>) -> Result<Scene<D>, Error> {
                 let Some(ratio) = ratio else { return Ok(scene) };
                 if !(ratio.is_finite() && ratio >= 0.0) {
                     return Err(SceneError::new("rope.damping_ratio", ratio, "must be finite and >= 0").into());
                 }
-                let alpha = crate::modal::rayleigh_mass_for_ratio(&scene, ratio)?;
+                let alpha = crate::physics::modal::rayleigh_mass_for_ratio(&scene, ratio)?;
                 scene.with_rayleigh(Rayleigh { mass: alpha, ..scene.rayleigh() })
             }
             match dim {

@@ -2,8 +2,8 @@
 //! explicit time step (dt < 2/ω_max for symplectic Euler) and sets the reference
 //! integrator's internal step.
 
-use crate::energy::spring_hessian;
 use crate::model::scene::{Scene, Vector};
+use crate::physics::energy::spring_hessian;
 
 /// ω_max (rad/s) of the linearisation about positions `x`, by power iteration on the
 /// symmetric M^{-1/2}·K·M^{-1/2} over the free coordinates (K: the spring Hessian,

@@ -25,10 +25,10 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use crate::energy::spring_hessian;
 use crate::error::Error;
-use crate::linsys::BlockSlots;
 use crate::model::scene::{Scene, Vector};
+use crate::physics::energy::spring_hessian;
+use crate::physics::linsys::BlockSlots;
 
 /// Scenes with at most this many free coordinates are solved densely by [`Solver::Auto`].
 pub const DENSE_MAX_DOFS: usize = 400;
@@ -79,7 +79,7 @@ pub struct Modes<const D: usize> {
 }
 
 /// The `count` lowest modes of `scene` linearised about `equilibrium` (its exact static
-/// equilibrium, [`crate::equilibrium::equilibrium`]); fewer if the scene has fewer free coordinates.
+/// equilibrium, [`crate::physics::equilibrium::equilibrium`]); fewer if the scene has fewer free coordinates.
 pub fn modal_analysis<const D: usize>(
     scene: &Scene<D>,
     equilibrium: &[Vector<D>],

@@ -12,9 +12,9 @@ use nalgebra::SMatrix;
 
 use rayon::prelude::*;
 
-use crate::linsys::BlockSlots;
 use crate::model::scene::{Rayleigh, Scene, Spring, Vector};
 use crate::parallel::{MIN_TASK_LEN, SUM_CHUNKS, chunk, deterministic_sum, is_large, parallel_max};
+use crate::physics::linsys::BlockSlots;
 
 /// Energy, gradient and Hessian block of one spring at given endpoint positions.
 #[derive(Debug, Clone, Copy)]

@@ -35,10 +35,10 @@
 //! 4³⁰ ≈ 1e18, the step far below round-off) ends the search with
 //! [`Error::NoEquilibrium`] instead of spending the iteration limit.
 
-use crate::energy::{elastic_energy, elastic_gradient, gravity_energy, spring_hessian};
 use crate::error::{Error, SceneError};
-use crate::linsys::BlockSlots;
 use crate::model::scene::{Scene, Vector};
+use crate::physics::energy::{elastic_energy, elastic_gradient, gravity_energy, spring_hessian};
+use crate::physics::linsys::BlockSlots;
 
 /// Scenes with at most this many free coordinates keep the solver's original path, Newton
 /// with the projected Hessian only (see [`equilibrium_with`]).
@@ -53,13 +53,13 @@ pub struct EquilibriumOptions {
     pub max_iterations: usize,
     /// Memory limit checked before the system is built: the generic per-node estimate,
     /// then Newton's factor with its fill-in from the symbolic analysis (default
-    /// [`crate::Limits::default`]).
-    pub limits: crate::Limits,
+    /// [`crate::model::limits::Limits::default`]).
+    pub limits: crate::model::limits::Limits,
 }
 
 impl Default for EquilibriumOptions {
     fn default() -> Self {
-        Self { relative_tolerance: 1e-10, max_iterations: 1000, limits: crate::Limits::default() }
+        Self { relative_tolerance: 1e-10, max_iterations: 1000, limits: crate::model::limits::Limits::default() }
     }
 }
 
@@ -94,7 +94,7 @@ pub fn equilibrium_with<const D: usize>(
     scene: &Scene<D>,
     options: &EquilibriumOptions,
 ) -> Result<Equilibrium<D>, Error> {
-    equilibrium_cancellable(scene, options, &crate::Cancel::never())
+    equilibrium_cancellable(scene, options, &crate::cancel::Cancel::never())
 }
 
 /// [`equilibrium_with`], polling `cancel` before each Newton iteration (it then returns
@@ -102,9 +102,9 @@ pub fn equilibrium_with<const D: usize>(
 pub fn equilibrium_cancellable<const D: usize>(
     scene: &Scene<D>,
     options: &EquilibriumOptions,
-    cancel: &crate::Cancel,
+    cancel: &crate::cancel::Cancel,
 ) -> Result<Equilibrium<D>, Error> {
-    crate::simulation::check_equilibrium_memory(&crate::method::Footprint::new(scene), &options.limits)?;
+    check_equilibrium_memory(&crate::method::Footprint::new(scene), &options.limits)?;
     cancel.check("equilibrium")?;
     let free = scene.free_nodes();
     let (mut system, slots) = BlockSlots::build(scene, D, 1);
@@ -294,4 +294,15 @@ fn unanchored_node<const D: usize>(scene: &Scene<D>) -> Option<usize> {
         }
     }
     scene.free_nodes().iter().copied().find(|&n| !anchored[root(&mut parent, n)])
+}
+/// Refuses, before it is built, an exact equilibrium (Newton on the D × D-block system,
+/// its factor with fill-in) above `limits`' memory.
+pub fn check_equilibrium_memory<const D: usize>(
+    footprint: &crate::method::Footprint<D>,
+    limits: &crate::model::limits::Limits,
+) -> Result<(), Error> {
+    let scene = footprint.scene;
+    let base = crate::model::limits::Limits::integrator_bytes(scene.len(), scene.springs().len(), D);
+    limits.check_memory("exact equilibrium (generic estimate)", base)?;
+    limits.check_memory("exact equilibrium (Newton's factor with fill-in)", base + footprint.newton_factor_bytes())
 }

@@ -12,8 +12,8 @@ use std::sync::{Mutex, OnceLock};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{AccuracyMeasure, CostMeasure};
-use crate::custom::MethodSet;
 use crate::error::Error;
+use crate::run::custom::MethodSet;
 use crate::run::{Limits, OutcomeKind};
 use crate::sweep::{PreparedContext, SweepGrid, SweepPlan, SweepRow, compute_context};
 
@@ -67,7 +67,7 @@ pub fn methods() -> Vec<(String, Option<Vec<usize>>)> {
         .into_iter()
         .filter(|m| m != "reference")
         .map(|m| {
-            let iterative = crate::custom::MethodSet::registry().has_iterations(&m);
+            let iterative = crate::run::custom::MethodSet::registry().has_iterations(&m);
             (m, iterative.then(|| LADDER.to_vec()))
         })
         .collect()

@@ -10,10 +10,10 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
-use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::{MethodOptions, method_info};
 use crate::model::scene::{Scene, Vector};
+use crate::run::custom::MethodSet;
 use crate::run::{Outcome, RunOptions, run};
 
 /// One panel: a method with its options at one time step.

@@ -5,7 +5,7 @@
 //! The deterministic part is the step count of each stage ([`Stage::steps`]): a
 //! `reference` or dynamics run takes exactly its window over its step; a run to rest
 //! takes at most its horizon, expected [`REST_FRACTION`] of it; a static fixed point
-//! ([`crate::metrics::static_fixed_point`]) takes the steps its measured contraction
+//! ([`crate::run::metrics::static_fixed_point`]) takes the steps its measured contraction
 //! needs to reach its tolerance. The probe multiplies them by measured times per step
 //! (and per build). Nothing here prints: the CLI shows the stages and applies `--budget`.
 
@@ -13,12 +13,12 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::MethodOptions;
-use crate::metrics::shape_error;
 use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::run::RunOptions;
+use crate::run::custom::MethodSet;
+use crate::run::metrics::shape_error;
 use crate::sweep::{ContextSpec, SweepPlan, TIMING_BUDGET_S};
 
 /// The share of a run's horizon a run to rest is expected to take: measured on the
@@ -190,7 +190,7 @@ pub fn fixed_point_steps(changes: &[f64], tolerance: f64, max_steps: usize) -> f
 /// phase).
 pub const ANDERSON_PER_SQRT: f64 = 16.0;
 
-/// The applications [`crate::fixed_point::solve`] is expected to make for a fixed point
+/// The applications [`crate::run::fixed_point::solve`] is expected to make for a fixed point
 /// whose plain iteration needs `plain` applications of `cost` element visits each:
 /// `plain` while that stays within its plain budget (it keeps plain iteration there, so
 /// the study's rows are exact), else its warm-up and Anderson's, modelled as
@@ -198,10 +198,10 @@ pub const ANDERSON_PER_SQRT: f64 = 16.0;
 /// whose iterations grow like the square root of the condition number where plain
 /// iteration's grow like the condition number itself), never more than `plain`.
 pub fn fixed_point_applications(plain: f64, cost: f64) -> f64 {
-    if plain * cost <= crate::fixed_point::PLAIN_BUDGET {
+    if plain * cost <= crate::run::fixed_point::PLAIN_BUDGET {
         return plain;
     }
-    (crate::fixed_point::WARM_UP as f64 + ANDERSON_PER_SQRT * plain.sqrt()).min(plain)
+    (crate::run::fixed_point::WARM_UP as f64 + ANDERSON_PER_SQRT * plain.sqrt()).min(plain)
 }
 
 /// Probes `method` (with `iterations`) on `scene` at `dt`: times its build, [`PROBE_STEPS`]

@@ -17,18 +17,14 @@ pub mod cancel;
 pub mod conclusions;
 pub mod convergence;
 pub mod cpu;
-pub mod custom;
 mod error;
 pub mod estimate;
-pub mod fixed_point;
 pub mod method;
-pub mod metrics;
 pub mod model;
 pub mod parallel;
 pub mod physics;
 pub mod recording;
 pub mod run;
-pub mod simulation;
 pub mod stability;
 pub mod suite;
 pub mod sweep;
@@ -37,6 +33,7 @@ pub mod sweep;
 // tests and examples; inside core the layered paths are used.
 pub use model::{builders, input, mesh, scene, spec, units};
 pub use physics::{energy, equilibrium, linsys, modal, spectrum};
+pub use run::{custom, fixed_point, metrics, simulation};
 
 pub use analysis::{AccuracyMeasure, CostMeasure};
 pub use builders::{Block, Cloth, ClothPins};

@@ -15,11 +15,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::custom::MethodSet;
 use crate::error::{Error, positive};
 use crate::method::{MethodOptions, method_info};
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::spectrum::max_angular_frequency;
+use crate::run::custom::MethodSet;
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
 use crate::sweep::{SweepGrid, SweepRow, SweepScene};
 

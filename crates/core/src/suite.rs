@@ -30,14 +30,14 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::custom::MethodSet;
 use crate::error::Error;
 use crate::method::{MethodOptions, set_iterations};
-use crate::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
 use crate::model::mesh::{Mesh, ObjMesh};
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::modal::{Solver, modal_analysis};
 use crate::physics::spectrum::max_angular_frequency;
+use crate::run::custom::MethodSet;
+use crate::run::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
 use crate::stability::critical_time_step_with;
 
@@ -548,7 +548,7 @@ fn accuracy<const D: usize>(
                 settings.static_max_steps,
             ) {
                 Ok((x, steps)) => {
-                    r.static_bias_max_m = crate::metrics::finite(shape_error(&x, &st.exact).0);
+                    r.static_bias_max_m = crate::run::metrics::finite(shape_error(&x, &st.exact).0);
                     r.static_steps = Some(steps);
                 }
                 Err(e) => r.static_note = Some(e.to_string()),
@@ -630,7 +630,7 @@ fn timed<const D: usize>(
         // The scenes are undamped: the target ζ₁ is 0, so the measured ζ₁ is all numerical.
         let target = crate::physics::modal::target_damping_ratio(&st.scene, mode, &st.exact);
         if let Some(d) = modal_decay(&result.time, &q) {
-            r.numerical_damping_mode1 = crate::metrics::finite(d.damping_ratio - target);
+            r.numerical_damping_mode1 = crate::run::metrics::finite(d.damping_ratio - target);
             r.damping_window_mode1 = Some(d.window);
         }
     }

@@ -15,18 +15,18 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
-use crate::custom::MethodSet;
 use crate::error::{Error, positive};
-use crate::fixed_point::{self, FixedPointOptions, FixedPointStatus};
 use crate::method::{MethodOptions, build_integrator, method_info, study_methods};
-use crate::metrics::{
-    DecayWindow, Peak, TrajectoryError, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks,
-    shape_error,
-};
 use crate::model::scene::{AnyScene, Rope, Scene, State, Vector};
 use crate::physics::energy::{elastic_energy, gravity_energy};
 use crate::physics::modal::{Mode, Solver, modal_analysis};
 use crate::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
+use crate::run::custom::MethodSet;
+use crate::run::fixed_point::{self, FixedPointOptions, FixedPointStatus};
+use crate::run::metrics::{
+    DecayWindow, Peak, TrajectoryError, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks,
+    shape_error,
+};
 use crate::run::{
     Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
 };
@@ -620,7 +620,7 @@ pub struct SweepRow {
     /// Max distance of the method's quasi-static fixed point to the exact equilibrium (m);
     /// empty when the fixed point was not found (see `static_status`).
     pub static_bias_max_m: Option<f64>,
-    /// How the fixed point solve ended ([`crate::fixed_point::FixedPointStatus`]): `plain` or
+    /// How the fixed point solve ended ([`crate::run::fixed_point::FixedPointStatus`]): `plain` or
     /// `anderson` (converged by that solver), `floor` (accepted at the step's round-off
     /// floor, its estimated error ≤ 1e-6 of the bias; docs/fixed-points.md), `not-converged`
     /// (not within the budget, or stagnated above that) or `diverged` (the repeated step ran
@@ -1073,7 +1073,7 @@ impl SweepPlan {
 fn check_scene_runs<const D: usize>(grid: &SweepGrid, methods: &MethodSet, scene: &Scene<D>) -> Result<(), Error> {
     let footprint = crate::method::Footprint::new(scene);
     let options = grid.run_options();
-    crate::simulation::check_equilibrium_memory(&footprint, &grid.limits)?;
+    crate::run::simulation::check_equilibrium_memory(&footprint, &grid.limits)?;
     for cell in grid.cells(&[(String::new(), scene.len())]) {
         if cell.stiffness != grid.stiffnesses[0] {
             break; // the same checks at every stiffness but the reference's (below)

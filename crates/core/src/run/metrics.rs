@@ -105,7 +105,7 @@ impl RunSummary {
 /// equilibrium), its step with the velocity reset to zero applied until no position
 /// moves by more than `tolerance` (m) in one application, at most `max_steps`
 /// applications — plain iteration, Anderson-accelerated when that is predicted to be slow
-/// ([`crate::fixed_point::solve`] with its default window and plain budget). Returns the
+/// ([`crate::run::fixed_point::solve`] with its default window and plain budget). Returns the
 /// positions and the applications taken, or an error if the iteration diverged or has not
 /// converged within the budget. For methods whose fixed point is the exact equilibrium
 /// this stays at `start`; for PBD and XPBD it is their own rest shape. Each application is
@@ -118,13 +118,13 @@ pub fn static_fixed_point<const D: usize>(
     max_steps: usize,
 ) -> Result<(Vec<Vector<D>>, usize), crate::Error> {
     let options =
-        crate::fixed_point::FixedPointOptions { tolerance, max_applications: max_steps, ..Default::default() };
-    let fp = crate::fixed_point::solve(scene, integrator, start, &options)?;
+        crate::run::fixed_point::FixedPointOptions { tolerance, max_applications: max_steps, ..Default::default() };
+    let fp = crate::run::fixed_point::solve(scene, integrator, start, &options)?;
     if fp.status.converged() {
         Ok((fp.positions, fp.applications))
     } else {
         let value = match fp.status {
-            crate::fixed_point::FixedPointStatus::Diverged => format!("application {}", fp.applications),
+            crate::run::fixed_point::FixedPointStatus::Diverged => format!("application {}", fp.applications),
             _ => max_steps.to_string(),
         };
         Err(crate::Error::parameter("static fixed point", value, fp.failure.unwrap_or_default()))

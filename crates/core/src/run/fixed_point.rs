@@ -74,8 +74,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::method::{Integrator, StepReport};
-use crate::metrics::shape_error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::run::metrics::shape_error;
 use crate::run::{Divergence, RunOptions, StepCheck};
 
 /// Applications of plain iteration before its contraction rate is first estimated.

@@ -4,9 +4,9 @@
 
 use crate::error::Error;
 // Moved to the physics layer (the equilibrium solver checks it); the old path still resolves.
-use crate::metrics::RunSummary;
 use crate::model::scene::Scene;
 pub use crate::physics::equilibrium::check_equilibrium_memory;
+use crate::run::metrics::RunSummary;
 use crate::run::{RunOptions, RunResult, run_observed};
 
 /// Build `method` for `scene` and `dt`, run it from the initial state (calling
@@ -45,7 +45,7 @@ pub fn simulate_with<const D: usize>(
     run_integrator(scene, integrator.as_mut(), iterations, run_options, compare, progress)
 }
 
-/// [`simulate`] with an integrator already built (e.g. a [`crate::custom::CustomMethod`]'s),
+/// [`simulate`] with an integrator already built (e.g. a [`crate::run::custom::CustomMethod`]'s),
 /// `iterations` the count it was configured with (`None` for methods without).
 pub fn simulate_integrator<const D: usize>(
     scene: &Scene<D>,

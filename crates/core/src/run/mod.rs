@@ -1,5 +1,16 @@
-//! The run loop: owns time, recording, rest detection, divergence detection and timing.
-//! Integrators only step; metrics read the recorded [`RunResult`].
+//! The run layer, and in this file the run loop: it owns time, recording, rest
+//! detection, divergence detection and timing. Integrators only step; metrics
+//! ([`metrics`]) read the recorded [`RunResult`].
+//!
+//! The layer runs one method on one scene: the loop, [`simulation`] (a run and its
+//! summary), [`custom`] (methods supplied by the caller), [`metrics`] (pure functions of
+//! a run) and [`fixed_point`] (the static bias of a method, measured by running it). It
+//! uses the method, physics and model layers and the base modules; the studies use it.
+
+pub mod custom;
+pub mod fixed_point;
+pub mod metrics;
+pub mod simulation;
 
 use std::time::Instant;
 

@@ -4,8 +4,8 @@
 //! The registry ([`crate::methods`]) stays a static table. A caller with its own
 //! integrator (the Python module's adapter for a Python class, a test, another crate)
 //! wraps a factory in a [`CustomMethod`] and passes a [`MethodSet`] — the registry plus
-//! those methods — to the `_with` entry points ([`crate::sweep::sweep_with`],
-//! [`crate::stability::stability_map_with`], …). Nothing global changes, so two sweeps
+//! those methods — to the `_with` entry points ([`crate::study::sweep::sweep_with`],
+//! [`crate::study::stability::stability_map_with`], …). Nothing global changes, so two sweeps
 //! with different custom methods can run side by side, and a plan without custom methods
 //! gives the same rows as before.
 //!

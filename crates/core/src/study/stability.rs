@@ -21,7 +21,7 @@ use crate::model::scene::{AnyScene, Scene};
 use crate::physics::spectrum::max_angular_frequency;
 use crate::run::custom::MethodSet;
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
-use crate::sweep::{SweepGrid, SweepRow, SweepScene};
+use crate::study::sweep::{SweepGrid, SweepRow, SweepScene};
 
 /// The grid of a stability map. Every field's doc gives its default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -290,13 +290,19 @@ pub fn stability_map_cancellable(
     abort: &crate::Cancel,
 ) -> Result<Vec<StabilityRow>, Error> {
     grid.validate_with(methods)?;
-    let rows =
-        crate::sweep::sweep_cancellable(&grid.sweep_grid(), grid.given.as_ref(), jobs, progress, methods, abort)?;
+    let rows = crate::study::sweep::sweep_cancellable(
+        &grid.sweep_grid(),
+        grid.given.as_ref(),
+        jobs,
+        progress,
+        methods,
+        abort,
+    )?;
     classify_rows_with(grid, rows, methods)
 }
 
 /// Classifies the rows of `grid.sweep_grid()`'s cells, however they were run (locally by
-/// [`stability_map`], or by other processes from [`crate::sweep::SweepPlan`]).
+/// [`stability_map`], or by other processes from [`crate::study::sweep::SweepPlan`]).
 pub fn classify_rows(grid: &StabilityGrid, rows: Vec<SweepRow>) -> Result<Vec<StabilityRow>, Error> {
     classify_rows_with(grid, rows, &MethodSet::registry())
 }

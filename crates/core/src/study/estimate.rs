@@ -19,7 +19,7 @@ use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::run::RunOptions;
 use crate::run::custom::MethodSet;
 use crate::run::metrics::shape_error;
-use crate::sweep::{ContextSpec, SweepPlan, TIMING_BUDGET_S};
+use crate::study::sweep::{ContextSpec, SweepPlan, TIMING_BUDGET_S};
 
 /// The share of a run's horizon a run to rest is expected to take: measured on the
 /// study's baseline (tests/baseline/sweep.csv), the cells' summed wall time is 0.26 of
@@ -446,7 +446,7 @@ pub fn probe_runs(
 /// repeated until its timing budget is spent, 3 times in all unless they reach
 /// its long-step mark first, at most its cap of repeats.
 pub fn convergence_rung_s(step_s: f64) -> f64 {
-    use crate::convergence::{LONG_STEP_S, MAX_REPEATS, TIMING_BUDGET_S};
+    use crate::study::convergence::{LONG_STEP_S, MAX_REPEATS, TIMING_BUDGET_S};
     if step_s <= 0.0 {
         return 0.0;
     }
@@ -455,7 +455,7 @@ pub fn convergence_rung_s(step_s: f64) -> f64 {
     step_s * steps
 }
 
-/// Probes a convergence study ([`crate::convergence::convergence_study_within`]) of
+/// Probes a convergence study ([`crate::study::convergence::convergence_study_within`]) of
 /// `labels` up to `max_iterations` at `dt` from `which` and adds it to `kind` as one job:
 /// the start state's converged backward-Euler steps (50 iterations each, 0.3 s of them
 /// for `mid-fall`) and the converged step (100 iterations), both from one timed step;
@@ -469,12 +469,12 @@ pub fn probe_convergence<const D: usize>(
     kind: StageKind,
     scene: &Scene<D>,
     dt: f64,
-    which: crate::convergence::StartState,
+    which: crate::study::convergence::StartState,
     labels: &[String],
     max_iterations: usize,
     limits: &crate::Limits,
 ) -> Result<(), Error> {
-    use crate::convergence::{EXACT_ITERATIONS, StartState, check_study, ladder, with_iterations};
+    use crate::study::convergence::{EXACT_ITERATIONS, StartState, check_study, ladder, with_iterations};
     // The study's own checks first (its inputs, memory and work): nothing is built for a
     // study that would be refused.
     check_study(scene, dt, which, labels, max_iterations, limits)?;
@@ -525,7 +525,7 @@ pub fn probe_convergence<const D: usize>(
 
 /// The runs a bisection of the critical time step in [`lo`, `hi`] to relative precision
 /// `precision` makes at most: the two ends, then one per halving of ln(hi/lo) down to
-/// ln(1 + precision) ([`crate::stability::critical_time_step`]).
+/// ln(1 + precision) ([`crate::study::stability::critical_time_step`]).
 pub fn critical_runs(lo: f64, hi: f64, precision: f64) -> f64 {
     if !(lo > 0.0 && hi > lo && precision > 0.0) {
         return 2.0;

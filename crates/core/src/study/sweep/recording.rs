@@ -4,7 +4,7 @@
 //! the player show, each row's own rest shape (its static fixed point) at the dynamics
 //! time step, and the reference trajectory of the row's context.
 //!
-//! A recording rides on its [`crate::sweep::SweepRow`] in memory ([`Recorded`]); it is not
+//! A recording rides on its [`crate::study::sweep::SweepRow`] in memory ([`Recorded`]); it is not
 //! a column of `sweep.csv` and rows compare equal whatever they carry. Rows read back from
 //! a table, a resumed log or another process carry none, and the charts then make the runs
 //! themselves.
@@ -16,9 +16,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::model::scene::Vector;
 use crate::run::RunResult;
-use crate::sweep::Cell;
+use crate::study::sweep::Cell;
 
-/// Which rows of a grid record what ([`crate::sweep::CellSettings::recording`]): set by
+/// Which rows of a grid record what ([`crate::study::sweep::CellSettings::recording`]): set by
 /// whoever draws the charts, before the sweep runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -35,7 +35,7 @@ pub struct RecordingSpec {
     /// the same integrator goes on, as a run that does not stop at rest would.
     pub shown: Vec<(String, Option<usize>)>,
     /// Whether the shown rows keep their positions too (the player's); off where they
-    /// would not fit in memory ([`crate::sweep::SweepPlan::record`] decides).
+    /// would not fit in memory ([`crate::study::sweep::SweepPlan::record`] decides).
     #[serde(default = "keep_frames")]
     pub frames: bool,
 }

@@ -11,11 +11,11 @@ use std::sync::{Mutex, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
-use crate::analysis::{AccuracyMeasure, CostMeasure};
 use crate::error::Error;
 use crate::run::custom::MethodSet;
 use crate::run::{Limits, OutcomeKind};
-use crate::sweep::{PreparedContext, SweepGrid, SweepPlan, SweepRow, compute_context};
+use crate::study::analysis::{AccuracyMeasure, CostMeasure};
+use crate::study::sweep::{PreparedContext, SweepGrid, SweepPlan, SweepRow, compute_context};
 
 /// The iteration budgets every iterative method is run at.
 pub const LADDER: &[usize] = &[1, 2, 5, 10, 20, 50, 100];
@@ -197,7 +197,7 @@ type ClimbResult = (usize, Vec<(usize, SweepRow)>, Stop);
 /// adaptively: its contexts once, then each (context, method, time step) chain rung by
 /// rung from the fewest iterations, stopping where [`climbs_on`] says, with `accuracy`
 /// (m) the target. Chains run in parallel on `jobs` threads (all cores if `None`),
-/// costliest first; short rows are timed again at the end, as [`crate::sweep::run_plan`]
+/// costliest first; short rows are timed again at the end, as [`crate::study::sweep::run_plan`]
 /// does. Every row is the one the plan's cell gives in a full sweep (the rows depend on
 /// their cell only), so the sweep of the counts run ([`Climbed::counts`]) reproduces
 /// them. `on_row` is called as each row finishes; `cancel` stops new runs.
@@ -275,7 +275,7 @@ pub fn climb(
                                 if stopped() {
                                     return;
                                 }
-                                match crate::sweep::run_cell_timed(ctx, &plan.cells[c], methods, false) {
+                                match crate::study::sweep::run_cell_timed(ctx, &plan.cells[c], methods, false) {
                                     Ok(row) => {
                                         on_row(&row);
                                         done.push((c, row));
@@ -321,7 +321,7 @@ pub fn climb(
             }
         }
         let contexts: Vec<Option<PreparedContext>> = contexts.into_iter().map(OnceLock::into_inner).collect();
-        crate::sweep::retime_short_rows(plan, &contexts, &mut out, &methods, &stopped)?;
+        crate::study::sweep::retime_short_rows(plan, &contexts, &mut out, &methods, &stopped)?;
         Ok(Climbed { rows: out.into_iter().flatten().collect(), climbs })
     })
 }

@@ -9,6 +9,8 @@
 //! [`SweepContext`], so whoever runs them (the rayon pool of [`run_plan`], a CLI that
 //! resumes, Dask workers) gets the same rows.
 
+pub mod recording;
+
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -20,7 +22,6 @@ use crate::method::{MethodOptions, build_integrator, method_info, study_methods}
 use crate::model::scene::{AnyScene, Rope, Scene, State, Vector};
 use crate::physics::energy::{elastic_energy, gravity_energy};
 use crate::physics::modal::{Mode, Solver, modal_analysis};
-use crate::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
 use crate::run::custom::MethodSet;
 use crate::run::fixed_point::{self, FixedPointOptions, FixedPointStatus};
 use crate::run::metrics::{
@@ -30,6 +31,7 @@ use crate::run::metrics::{
 use crate::run::{
     Divergence, Limits, Outcome, OutcomeKind, RestClock, RunOptions, RunResult, run, run_probed, run_probed_until,
 };
+use crate::study::sweep::recording::{Recorded, Recording, RecordingSpec, Trace, flatten};
 
 /// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1044,7 +1046,7 @@ impl SweepPlan {
 
     /// The (method, iterations) pairs the dynamics charts and the player show for this
     /// plan's cells: every method but the reference, in grid order, at its middle count
-    /// ([`crate::recording::middle_iterations`]).
+    /// ([`crate::study::sweep::recording::middle_iterations`]).
     pub fn shown_counts(&self) -> Vec<(String, Option<usize>)> {
         let mut out: Vec<(String, Option<usize>)> = Vec::new();
         for c in &self.cells {
@@ -1052,7 +1054,7 @@ impl SweepPlan {
                 continue;
             }
             let counts = self.cells.iter().filter(|d| d.method == c.method).filter_map(|d| d.iterations);
-            out.push((c.method.clone(), crate::recording::middle_iterations(&c.method, counts)));
+            out.push((c.method.clone(), crate::study::sweep::recording::middle_iterations(&c.method, counts)));
         }
         out
     }

@@ -27,9 +27,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::analysis::AccuracyMeasure;
 use crate::method::Family;
-use crate::sweep::SweepRow;
+use crate::study::analysis::AccuracyMeasure;
+use crate::study::sweep::SweepRow;
 
 /// A larger error must be at least this many times the smaller to count as clearly larger.
 pub const CLEAR_RATIO: f64 = 1.5;

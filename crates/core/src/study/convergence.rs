@@ -252,7 +252,7 @@ pub fn convergence_study_within<const D: usize>(
 }
 
 /// The checks of [`convergence_study_within`] before anything is built (also made by the
-/// estimate before it probes: [`crate::estimate::probe_convergence`]).
+/// estimate before it probes: [`crate::study::estimate::probe_convergence`]).
 pub(crate) fn check_study<const D: usize>(
     scene: &Scene<D>,
     dt: f64,

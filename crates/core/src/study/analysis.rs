@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::run::OutcomeKind;
-use crate::sweep::SweepRow;
+use crate::study::sweep::SweepRow;
 
 /// One of the three ways a sweep row's accuracy is measured (m), each a column of
 /// `sweep.csv`:

@@ -39,7 +39,7 @@ use crate::physics::spectrum::max_angular_frequency;
 use crate::run::custom::MethodSet;
 use crate::run::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
-use crate::stability::critical_time_step_with;
+use crate::study::stability::critical_time_step_with;
 
 /// The suite's version: its scenes, methods, budgets and settings. Changes whenever any of
 /// them does, so that two `suite.json` of one version are comparable.
@@ -53,7 +53,7 @@ pub const ICOSPHERE_PATH: &str = "assets/meshes/icosphere.obj";
 
 /// The bundled mesh (a geodesic ball made by `scripts/gen-icosphere.py`, CC0), compiled
 /// in so that the suite runs from any folder.
-pub const ICOSPHERE_OBJ: &str = include_str!("../../../assets/meshes/icosphere.obj");
+pub const ICOSPHERE_OBJ: &str = include_str!("../../../../assets/meshes/icosphere.obj");
 
 /// The pins of the bundled mesh: the top cap (the top vertex and its five neighbours,
 /// y ≥ 0.2 m of a 0.25 m ball), which leaves no rigid motion.

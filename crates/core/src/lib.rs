@@ -9,7 +9,7 @@
 //! The modules are layered, each folder using only the ones before it (the exceptions
 //! are listed in `docs/ARCHITECTURE.md`): the base modules `error`, [`cancel`], [`cpu`]
 //! and [`parallel`]; [`model`] (scenes, builders, specs, limits); [`physics`] (energies,
-//! linear systems, equilibrium, modes); [`method`] (the integrators); [`run`] (the run
+//! linear systems, equilibrium, modes); [`method`] (the integrators); [`run`](mod@run) (the run
 //! loop, simulations, custom methods, metrics); [`study`] (sweeps, stability maps,
 //! convergence, conclusions). The old flat module paths (`springbench_core::sweep`, …)
 //! are re-exported below.

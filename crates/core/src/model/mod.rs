@@ -1,7 +1,7 @@
 //! The model layer: what is simulated. Scenes and their builders (rope, cloth, block,
 //! mesh), scene specs (`cloth:nx=20`), the user files they are read from, units and the
 //! resource [`limits::Limits`] a scene is checked against. Depends only on the base
-//! modules ([`crate::error`]) — except `spec`'s damping ratio, which asks
+//! modules (`error`) — except `spec`'s damping ratio, which asks
 //! [`crate::physics::modal`] for the Rayleigh coefficient.
 
 pub mod builders;

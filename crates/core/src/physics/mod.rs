@@ -1,7 +1,7 @@
 //! The physics layer: what the methods compute with. Spring energies, gradients and
 //! Hessians, the block sparse systems, the stiffness spectrum, the exact static
 //! equilibrium and the modal analysis. Uses the model layer and the base modules
-//! ([`crate::error`], [`crate::parallel`], [`crate::cpu`]); the equilibrium's memory check
+//! (`error`, [`crate::parallel`], [`crate::cpu`]); the equilibrium's memory check
 //! reads the method layer's [`crate::method::Footprint`].
 
 pub mod energy;

@@ -16,7 +16,6 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::model::scene::Vector;
 use crate::run::RunResult;
-use crate::study::sweep::Cell;
 
 /// Which rows of a grid record what ([`crate::study::sweep::CellSettings::recording`]): set by
 /// whoever draws the charts, before the sweep runs.
@@ -56,18 +55,6 @@ impl RecordingSpec {
             return Err(Error::parameter("recording.seconds", self.seconds, "must be finite and > 0"));
         }
         Ok(())
-    }
-
-    /// Whether `cell` keeps its rest shape.
-    pub fn keeps_shape(&self, cell: &Cell) -> bool {
-        cell.time_step == self.time_step
-    }
-
-    /// Whether `cell` keeps its motion over the window.
-    pub fn keeps_motion(&self, cell: &Cell) -> bool {
-        self.keeps_shape(cell)
-            && cell.stiffness == self.stiffness
-            && self.shown.iter().any(|(m, n)| *m == cell.method && *n == cell.iterations)
     }
 }
 

@@ -1,0 +1,174 @@
+//! The timing of rows: a row's run timed in rounds, short rows timed again
+//! ([`TIMING_ROUNDS`], [`TIMING_BUDGET_S`]).
+
+use crate::error::Error;
+use crate::method::MethodOptions;
+use crate::model::scene::Scene;
+use crate::run::custom::MethodSet;
+use crate::run::run;
+
+use super::context::{Context, Prepared, PreparedContext};
+use super::grid::{Cell, CellSettings};
+use super::plan::SweepPlan;
+use super::row::{SweepRow, options_for, row};
+
+/// [`run_cell_with`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
+/// (a local plan times its short rows afterwards instead, in [`retime_short_rows`]).
+pub(crate) fn run_cell_timed(
+    ctx: &PreparedContext,
+    cell: &Cell,
+    methods: &MethodSet,
+    repeat: bool,
+) -> Result<SweepRow, Error> {
+    match &ctx.0 {
+        Prepared::Planar(c) => row(c, cell, methods, repeat),
+        Prepared::Spatial(c) => row(c, cell, methods, repeat),
+    }
+}
+
+/// The wall and CPU time of one run (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Timing {
+    pub(super) wall_s: f64,
+    pub(super) cpu_s: f64,
+}
+
+impl Timing {
+    /// Each time the smaller of the two (interference only ever adds time, to each).
+    fn min(self, other: Timing) -> Timing {
+        Timing { wall_s: self.wall_s.min(other.wall_s), cpu_s: self.cpu_s.min(other.cpu_s) }
+    }
+}
+
+/// The times of one fresh run of `cell` on its context, construction excluded.
+pub(super) fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
+    fn typed<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
+        let options = options_for(&cell.method, cell.iterations)?;
+        time_once(&ctx.scene, cell, &options, &ctx.settings, methods)
+    }
+    match &ctx.0 {
+        Prepared::Planar(c) => typed(c, cell, methods),
+        Prepared::Spatial(c) => typed(c, cell, methods),
+    }
+}
+
+/// The times of one run of `cell` with a fresh integrator, construction excluded.
+pub(super) fn time_once<const D: usize>(
+    scene: &Scene<D>,
+    cell: &Cell,
+    options: &MethodOptions,
+    settings: &CellSettings,
+    methods: &MethodSet,
+) -> Result<Timing, Error> {
+    let mut integrator = methods.build(&cell.method, scene, cell.time_step, options)?;
+    let r = run(scene, integrator.as_mut(), None, &settings.run_options())?;
+    Ok(Timing { wall_s: r.wall_s, cpu_s: r.cpu_s })
+}
+
+/// Rounds of `retime_short_rows`: each short row's repetitions are spread over this
+/// many passes through all of them.
+pub const TIMING_ROUNDS: usize = 8;
+
+/// Times the short rows of a local plan again, after every cell has run: serially (no
+/// other row running beside them, so no row is timed while sharing the machine with a
+/// heavy one) and interleaved — [`TIMING_ROUNDS`] passes over all short rows, each row
+/// run a share of its repetitions per pass ([`TIMING_BUDGET_S`] in all, at most
+/// [`TIMING_MAX_RUNS`]) — so a slow spell of the machine falls on every row alike rather
+/// than on whichever row was being timed; each row keeps its minimum (interference only
+/// ever adds time), of its wall and of its CPU time each. Returns the indices of the rows
+/// whose times changed.
+pub(crate) fn retime_short_rows(
+    plan: &SweepPlan,
+    contexts: &[Option<PreparedContext>],
+    rows: &mut [Option<SweepRow>],
+    methods: &MethodSet,
+    cancelled: &dyn Fn() -> bool,
+) -> Result<Vec<usize>, Error> {
+    // (cell, runs per round, best so far)
+    let mut short: Vec<(usize, usize, Timing)> = rows
+        .iter()
+        .enumerate()
+        .filter_map(|(c, r)| r.as_ref().map(|r| (c, r.timing())))
+        .filter(|&(c, t)| {
+            let cell = &plan.cells[c];
+            t.wall_s < TIMING_BUDGET_S && contexts[cell.context].as_ref().is_some_and(|x| !x.has_precomputed(cell))
+        })
+        .map(|(c, t)| {
+            let runs = ((TIMING_BUDGET_S / t.wall_s.max(1e-9)).ceil() as usize).clamp(1, TIMING_MAX_RUNS);
+            (c, runs.div_ceil(TIMING_ROUNDS), t)
+        })
+        .collect();
+    for _ in 0..TIMING_ROUNDS {
+        if cancelled() {
+            break;
+        }
+        for (c, runs, best) in &mut short {
+            let cell = &plan.cells[*c];
+            let ctx = contexts[cell.context].as_ref().expect("filtered above");
+            for _ in 0..*runs {
+                *best = best.min(one_timing(ctx, cell, methods)?);
+            }
+        }
+    }
+    let mut changed = Vec::new();
+    for (c, _, best) in short {
+        let row = rows[c].as_mut().expect("filtered above");
+        if best != row.timing() {
+            row.set_timing(best);
+            changed.push(c);
+        }
+    }
+    Ok(changed)
+}
+
+/// A sweep row whose run is shorter than this is timed again (s), the minimum kept.
+pub const TIMING_BUDGET_S: f64 = 0.01;
+/// At most this many timings of one run.
+pub const TIMING_MAX_RUNS: usize = 1000;
+
+/// The wall and CPU time of a row's run when the cell runs alone ([`run_cell`], e.g. on a
+/// distributed worker): `first`, the times of the run that made the row, if its wall time
+/// is at least [`TIMING_BUDGET_S`]; otherwise the minimum (of each) over repeated runs of the same cell
+/// (a fresh integrator each, built outside the timing as in [`run`]), repeated until
+/// they total [`TIMING_BUDGET_S`] or number [`TIMING_MAX_RUNS`]. Runs are deterministic,
+/// so every repetition does the same work, and interference only ever adds time. A local
+/// plan ([`run_plan`]) times its short rows after all cells instead, serially and
+/// interleaved ([`retime_short_rows`]), so that the cost-accuracy front stays the same on
+/// a rerun (tests/cost_front.rs). Longer runs are timed once: their noise is a small
+/// fraction of them.
+pub(super) fn timed_wall<const D: usize>(
+    scene: &Scene<D>,
+    cell: &Cell,
+    options: &MethodOptions,
+    settings: &CellSettings,
+    methods: &MethodSet,
+    first: Timing,
+) -> Result<Timing, Error> {
+    let (mut best, mut total, mut runs) = (first, first.wall_s, 1);
+    while total < TIMING_BUDGET_S && runs < TIMING_MAX_RUNS {
+        let t = time_once(scene, cell, options, settings, methods)?;
+        best = best.min(t);
+        total += t.wall_s;
+        runs += 1;
+    }
+    Ok(best)
+}
+
+// Timing is set and read here, where rows are timed; the row struct itself is row.rs.
+impl SweepRow {
+    /// Sets the row's wall and CPU time and the costs derived from them.
+    pub(super) fn set_timing(&mut self, timing: Timing) {
+        let Timing { wall_s, cpu_s } = timing;
+        let per_simulated = |t: f64| if self.simulated_s > 0.0 { t / self.simulated_s } else { 0.0 };
+        (self.wall_per_simulated_s, self.cpu_per_simulated_s) = (per_simulated(wall_s), Some(per_simulated(cpu_s)));
+        self.wall_s = wall_s;
+        self.wall_per_step_s = wall_s / self.steps.max(1) as f64;
+        self.cpu_s = Some(cpu_s);
+    }
+
+    /// The row's wall and CPU time (a row without `cpu_s`, from an older table, counts
+    /// its wall time as CPU time: it is only re-timed where it was made).
+    pub(super) fn timing(&self) -> Timing {
+        Timing { wall_s: self.wall_s, cpu_s: self.cpu_s.unwrap_or(self.wall_s) }
+    }
+}

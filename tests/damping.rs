@@ -43,7 +43,7 @@ fn methods_refuse_the_damping_they_do_not_model() {
 /// refusal asserted by the test above.
 #[test]
 fn damping_leaves_every_static_fixed_point_unchanged() {
-    use springbench::metrics::static_fixed_point;
+    use springbench::fixed_point::static_fixed_point;
     let rope: Scene<2> = Rope::default().build().unwrap();
     let start = springbench::equilibrium(&rope).unwrap().positions;
     let all = rope.with_spring_damping(0.5).unwrap().with_rayleigh(Rayleigh { mass: 0.1, stiffness: 1e-3 }).unwrap();

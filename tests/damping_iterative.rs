@@ -6,7 +6,7 @@
 mod common;
 use common::*;
 use springbench::energy::{elastic_energy, gravity_energy, kinetic_energy};
-use springbench::metrics::static_fixed_point;
+use springbench::fixed_point::static_fixed_point;
 use springbench::scene::Rayleigh;
 use springbench::{Error, OptionValue, Scene, State, build_integrator};
 

@@ -122,7 +122,7 @@ fn a_budget_too_small_is_reported_with_its_residual() {
         assert!(fp.failure.as_deref().unwrap_or("").contains("not converged"), "{fp:?}");
         // The metrics wrapper turns it into an error naming the budget.
         let mut it = integrator("pbd", &scene, 0.001, &iterations(1, &[]));
-        let e = springbench::metrics::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 40).unwrap_err();
+        let e = springbench::fixed_point::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 40).unwrap_err();
         assert!(e.to_string().contains("40"), "{e}");
     }
 }

@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use springbench::metrics::static_fixed_point;
+use springbench::fixed_point::static_fixed_point;
 use springbench::{OptionValue, Rope, Scene, equilibrium};
 
 fn rest_strain(scene: &Scene<2>, dt: f64, n: i64, extra: &[(&str, OptionValue)]) -> f64 {

@@ -85,7 +85,7 @@ fn the_exact_equilibrium_is_a_fixed_point_with_the_previous_guess() {
     let exact = equilibrium(&scene).unwrap().positions;
     let o = iterations(10, &[("initial_guess", OptionValue::Text("previous".into()))]);
     let mut it = build_integrator("quasi-newton", &scene, DT, &o).unwrap();
-    let (x, _) = springbench::metrics::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 1000).unwrap();
+    let (x, _) = springbench::fixed_point::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 1000).unwrap();
     assert!(max_distance(&x, &exact) <= 1e-10, "{}", max_distance(&x, &exact));
 }
 

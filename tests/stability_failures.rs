@@ -5,7 +5,8 @@
 
 mod common;
 use common::*;
-use springbench::metrics::{energy_loss_per_oscillation, peaks, static_fixed_point};
+use springbench::fixed_point::static_fixed_point;
+use springbench::metrics::{energy_loss_per_oscillation, peaks};
 use springbench::run::{RunOptions, run};
 use springbench::spectrum::max_angular_frequency;
 use springbench::stability::{Class, StabilityGrid, critical_time_step, log_space, stability_map};

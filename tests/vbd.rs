@@ -90,7 +90,7 @@ fn rest_shape_is_the_exact_equilibrium_at_k_1e6() {
     let scene = rope(1e6);
     let exact = equilibrium(&scene).unwrap().positions;
     let mut it = build_integrator("vbd", &scene, DT, &Default::default()).unwrap();
-    let bias = springbench::metrics::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 1000).unwrap().0;
+    let bias = springbench::fixed_point::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 1000).unwrap().0;
     let bias = max_distance(&bias, &exact);
     let mut it = build_integrator("vbd", &scene, DT, &Default::default()).unwrap();
     let r = run(&scene, it.as_mut(), None, &RunOptions::default()).unwrap();

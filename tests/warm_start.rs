@@ -75,7 +75,7 @@ fn the_static_bias_of_the_study_rows_is_the_first_iterates() {
                     let bias = |warm: &str| {
                         let o = iterations(n, &[("warm_start", OptionValue::Text(warm.into()))]);
                         let mut it = common::integrator(method, &scene, dt, &o);
-                        springbench::metrics::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 100_000)
+                        springbench::fixed_point::static_fixed_point(&scene, it.as_mut(), &exact, 1e-14, 100_000)
                             .map(|(x, _)| max_distance(&x, &exact))
                             .unwrap_or(f64::NAN)
                     };

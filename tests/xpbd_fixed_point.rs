@@ -5,7 +5,7 @@
 
 mod common;
 use common::*;
-use springbench::metrics::static_fixed_point;
+use springbench::fixed_point::static_fixed_point;
 use springbench::{OptionValue, Rope, Scene, State, equilibrium};
 
 fn mid_fall(scene: &Scene<2>, dt: f64) -> State<2> {

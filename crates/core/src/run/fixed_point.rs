@@ -758,6 +758,35 @@ impl LeastSquares {
     }
 }
 
+/// The quasi-static fixed point of an integrator: from `start` (normally the exact
+/// equilibrium), its step with the velocity reset to zero applied until no position
+/// moves by more than `tolerance` (m) in one application, at most `max_steps`
+/// applications — plain iteration, Anderson-accelerated when that is predicted to be slow
+/// ([`solve`] with its default window and plain budget). Returns the
+/// positions and the applications taken, or an error if the iteration diverged or has not
+/// converged within the budget. For methods whose fixed point is the exact equilibrium
+/// this stays at `start`; for PBD and XPBD it is their own rest shape. Each application is
+/// the checked step of [`crate::StepCheck`], so a blow-up is an error, never a NaN.
+pub fn static_fixed_point<const D: usize>(
+    scene: &Scene<D>,
+    integrator: &mut dyn Integrator<D>,
+    start: &[Vector<D>],
+    tolerance: f64,
+    max_steps: usize,
+) -> Result<(Vec<Vector<D>>, usize), Error> {
+    let options = FixedPointOptions { tolerance, max_applications: max_steps, ..Default::default() };
+    let fp = solve(scene, integrator, start, &options)?;
+    if fp.status.converged() {
+        Ok((fp.positions, fp.applications))
+    } else {
+        let value = match fp.status {
+            FixedPointStatus::Diverged => format!("application {}", fp.applications),
+            _ => max_steps.to_string(),
+        };
+        Err(Error::parameter("static fixed point", value, fp.failure.unwrap_or_default()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::LeastSquares;

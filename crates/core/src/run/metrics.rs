@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::scene::{Scene, Vector};
+use crate::model::scene::Vector;
 use crate::run::{Divergence, OutcomeKind, RunResult};
 
 /// Max and RMS over nodes of the distance between two shapes (m).
@@ -98,36 +98,6 @@ impl RunSummary {
             wall_s: run.wall_s,
             wall_per_step_s: run.wall_s / run.steps.max(1) as f64,
         }
-    }
-}
-
-/// The quasi-static fixed point of an integrator: from `start` (normally the exact
-/// equilibrium), its step with the velocity reset to zero applied until no position
-/// moves by more than `tolerance` (m) in one application, at most `max_steps`
-/// applications — plain iteration, Anderson-accelerated when that is predicted to be slow
-/// ([`crate::run::fixed_point::solve`] with its default window and plain budget). Returns the
-/// positions and the applications taken, or an error if the iteration diverged or has not
-/// converged within the budget. For methods whose fixed point is the exact equilibrium
-/// this stays at `start`; for PBD and XPBD it is their own rest shape. Each application is
-/// the checked step of [`crate::StepCheck`], so a blow-up is an error, never a NaN.
-pub fn static_fixed_point<const D: usize>(
-    scene: &Scene<D>,
-    integrator: &mut dyn crate::Integrator<D>,
-    start: &[Vector<D>],
-    tolerance: f64,
-    max_steps: usize,
-) -> Result<(Vec<Vector<D>>, usize), crate::Error> {
-    let options =
-        crate::run::fixed_point::FixedPointOptions { tolerance, max_applications: max_steps, ..Default::default() };
-    let fp = crate::run::fixed_point::solve(scene, integrator, start, &options)?;
-    if fp.status.converged() {
-        Ok((fp.positions, fp.applications))
-    } else {
-        let value = match fp.status {
-            crate::run::fixed_point::FixedPointStatus::Diverged => format!("application {}", fp.applications),
-            _ => max_steps.to_string(),
-        };
-        Err(crate::Error::parameter("static fixed point", value, fp.failure.unwrap_or_default()))
     }
 }
 

@@ -5,7 +5,7 @@
 //! The deterministic part is the step count of each stage ([`Stage::steps`]): a
 //! `reference` or dynamics run takes exactly its window over its step; a run to rest
 //! takes at most its horizon, expected [`REST_FRACTION`] of it; a static fixed point
-//! ([`crate::run::metrics::static_fixed_point`]) takes the steps its measured contraction
+//! ([`crate::run::fixed_point::static_fixed_point`]) takes the steps its measured contraction
 //! needs to reach its tolerance. The probe multiplies them by measured times per step
 //! (and per build). Nothing here prints: the CLI shows the stages and applies `--budget`.
 

@@ -37,7 +37,8 @@ use crate::model::scene::{AnyScene, Scene};
 use crate::physics::modal::{Solver, modal_analysis};
 use crate::physics::spectrum::max_angular_frequency;
 use crate::run::custom::MethodSet;
-use crate::run::metrics::{DecayWindow, modal_decay, shape_error, static_fixed_point};
+use crate::run::fixed_point::static_fixed_point;
+use crate::run::metrics::{DecayWindow, modal_decay, shape_error};
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
 use crate::study::stability::critical_time_step_with;
 

@@ -16,7 +16,7 @@ use crate::run::metrics::{Peak, mean_period};
 use crate::run::{Outcome, RestClock, RunOptions, RunResult, run, run_probed_until};
 use crate::study::sweep::recording::Trace;
 
-use super::grid::{Cell, CellSettings};
+use super::grid::{Cell, CellSettings, REFERENCE};
 use super::row::{SweepRow, ek_peaks, loss, options_for, row_from_run};
 use super::timing::Timing;
 
@@ -233,9 +233,6 @@ impl SweepContext {
         }))
     }
 }
-
-/// The registry name of the reference method.
-pub(super) const REFERENCE: &str = "reference";
 
 /// The reference trajectory over the reference window, sampled at each of the grid's
 /// time steps (in their order). One run serves every time step that is a whole multiple

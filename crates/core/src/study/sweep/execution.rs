@@ -203,15 +203,3 @@ pub fn sweep_cancellable(
     let rows = run_plan_with(&plan, &local, methods)?;
     Ok(rows.into_iter().map(|r| r.expect("every cell runs without cancel")).collect())
 }
-
-/// A rough relative cost of a cell, for scheduling only: steps × iterations, and for the
-/// reference its internal RK4 steps (dt·ω̂/accuracy per step).
-pub fn expected_cost(cell: &Cell) -> f64 {
-    let steps = 1.0 / cell.time_step;
-    if cell.method == "reference" {
-        // ω̂ ≈ 2√(k/m) for a chain of 0.1 kg nodes; accuracy 0.02 (the default).
-        steps * (cell.time_step * 2.0 * (cell.stiffness / 0.1).sqrt() / 0.02).max(1.0) * 4.0
-    } else {
-        steps * cell.iterations.unwrap_or(1) as f64
-    }
-}

@@ -13,8 +13,6 @@ use crate::run::custom::MethodSet;
 use crate::run::{Limits, RunOptions};
 use crate::study::sweep::recording::RecordingSpec;
 
-use super::context::REFERENCE;
-
 /// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -102,6 +100,9 @@ pub const DAMPING_SCENES: [&str; 3] = ["rope", "rope:damping_ratio=0.01", "rope:
 /// k = 1e3 (ω₁ = 14.5 rad/s, amplitude e^(−ζ₁ω₁t)) to decay to the small-motion window of
 /// the damping fit (10 % of its first swing after ln 10/(ζ₁ω₁) ≈ 16 s).
 pub const DAMPING_REFERENCE_WINDOW: f64 = 30.0;
+
+/// The registry name of the reference method.
+pub(super) const REFERENCE: &str = "reference";
 
 impl SweepGrid {
     /// The extended preset: the study's grid (its rows unchanged, in the same order) followed

@@ -9,11 +9,13 @@
 //! [`SweepContext`], so whoever runs them (the rayon pool of [`run_plan`], a CLI that
 //! resumes, Dask workers) gets the same rows.
 //!
-//! The module is split by stage, each file using only the ones before it: `grid` (the
-//! grid, its cells and settings), `plan` (the grid expanded), `context` (what cells are
-//! compared with), `row` (a cell's run and its metrics), `timing` and `execution`;
-//! [`recording`] is what rows keep for the charts. Every public item is re-exported here,
-//! so `sweep::SweepGrid` and the other paths are unchanged.
+//! The module is split by stage: `grid` (the grid, its cells and settings) and `plan`
+//! (the grid expanded) use no later stage; `context` (what cells are compared with),
+//! `row` (a cell's run and its metrics) and `timing` use one another (a context makes
+//! the `reference` rows, a row reads its context, timing runs rows again); `execution`
+//! runs plans. [`recording`] is what rows keep for the charts and uses nothing of the
+//! sweep. Every public item is re-exported here, so `sweep::SweepGrid` and the other
+//! paths are unchanged.
 
 mod context;
 mod execution;
@@ -24,14 +26,12 @@ mod row;
 mod timing;
 
 pub use context::{ContextSpec, ModalData, PreparedContext, ReferenceData, SweepContext, compute_context};
-pub use execution::{
-    LocalRun, expected_cost, run_cell, run_cell_with, run_plan, run_plan_with, sweep, sweep_cancellable, sweep_with,
-};
+pub use execution::{LocalRun, run_cell, run_cell_with, run_plan, run_plan_with, sweep, sweep_cancellable, sweep_with};
 pub use grid::{
     Cell, CellSettings, DAMPING_REFERENCE_WINDOW, DAMPING_SCENES, GridOverrides, PRESETS, SweepGrid, SweepScene,
     split_scene_list,
 };
-pub use plan::{SweepPlan, reference_positions_bytes};
+pub use plan::{SweepPlan, expected_cost, reference_positions_bytes};
 pub use row::{LOSS_PERIODS, PEAK_PROMINENCE, SweepRow};
 pub use timing::{TIMING_BUDGET_S, TIMING_MAX_RUNS, TIMING_ROUNDS};
 pub(crate) use timing::{retime_short_rows, run_cell_timed};

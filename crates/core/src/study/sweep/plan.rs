@@ -9,8 +9,8 @@ use crate::run::RunOptions;
 use crate::run::custom::MethodSet;
 use crate::study::sweep::recording::RecordingSpec;
 
-use super::context::{ContextSpec, REFERENCE};
-use super::execution::expected_cost;
+use super::context::ContextSpec;
+use super::grid::REFERENCE;
 use super::grid::{Cell, SweepGrid, SweepScene};
 use super::row::options_for;
 
@@ -140,7 +140,7 @@ pub(super) fn check_scene_runs<const D: usize>(
 ) -> Result<(), Error> {
     let footprint = crate::method::Footprint::new(scene);
     let options = grid.run_options();
-    crate::run::simulation::check_equilibrium_memory(&footprint, &grid.limits)?;
+    crate::physics::equilibrium::check_equilibrium_memory(&footprint, &grid.limits)?;
     for cell in grid.cells(&[(String::new(), scene.len())]) {
         if cell.stiffness != grid.stiffnesses[0] {
             break; // the same checks at every stiffness but the reference's (below)
@@ -173,4 +173,16 @@ pub fn reference_positions_bytes<const D: usize>(scene: &Scene<D>, window: f64, 
     let options = RunOptions { horizon: window, ..RunOptions::default() };
     let samples: f64 = time_steps.iter().map(|&dt| options.max_steps(dt) + 1.0).sum();
     samples * (scene.len() * D * 8) as f64
+}
+
+/// A rough relative cost of a cell, for scheduling only: steps × iterations, and for the
+/// reference its internal RK4 steps (dt·ω̂/accuracy per step).
+pub fn expected_cost(cell: &Cell) -> f64 {
+    let steps = 1.0 / cell.time_step;
+    if cell.method == "reference" {
+        // ω̂ ≈ 2√(k/m) for a chain of 0.1 kg nodes; accuracy 0.02 (the default).
+        steps * (cell.time_step * 2.0 * (cell.stiffness / 0.1).sqrt() / 0.02).max(1.0) * 4.0
+    } else {
+        steps * cell.iterations.unwrap_or(1) as f64
+    }
 }

@@ -17,8 +17,9 @@ use crate::run::metrics::{
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, RunResult, run_probed};
 use crate::study::sweep::recording::{Recorded, Recording, Trace, flatten};
 
-use super::context::{Context, REFERENCE, run_recording};
+use super::context::{Context, run_recording};
 use super::grid::Cell;
+use super::grid::REFERENCE;
 use super::timing::{Timing, timed_wall};
 
 /// One row of `sweep.csv`. Units are in the column names; empty cells mean "not

@@ -61,7 +61,7 @@ fn the_extrapolated_first_iterate_is_x_n_plus_dt_v_n() {
 }
 
 /// The sweep's static bias (`static_bias_max_m`: the quasi-static fixed point against the exact
-/// equilibrium, as crates/core/src/sweep.rs computes it) of the study's fast mass-spring and
+/// equilibrium, as crates/core/src/study/sweep/ computes it) of the study's fast mass-spring and
 /// ADMM rows with each first iterate: from y it is the study's table, from xₙ + dt·vₙ it is
 /// round-off at every row, so the bias is the first iterate's, not the methods'.
 #[test]

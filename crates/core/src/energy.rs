@@ -436,7 +436,8 @@ pub fn max_stretch<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
 }
 
 /// What the run loop's check reads of a state's nodes, in one pass over them instead of
-/// four ([`node_sums`]).
+/// four ([`node_sums`]), or summed by a method's own node update on the way
+/// ([`crate::method::Integrator::measure_output`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeSums<const D: usize> {
     /// Whether every coordinate of every position and velocity is finite.
@@ -452,7 +453,8 @@ pub struct NodeSums<const D: usize> {
 }
 
 impl<const D: usize> NodeSums<D> {
-    fn empty() -> Self {
+    /// The sums of no node: the start of every chunk (sums from −0.0, as `Iterator::sum`).
+    pub(crate) fn empty() -> Self {
         Self {
             finite: true,
             kinetic: -0.0,
@@ -460,6 +462,49 @@ impl<const D: usize> NodeSums<D> {
             lo: Vector::<D>::repeat(f64::INFINITY),
             hi: Vector::<D>::repeat(f64::NEG_INFINITY),
         }
+    }
+
+    /// Adds one node of mass `mass` at `x` with velocity `v` under gravity `g`: the terms
+    /// of [`kinetic_energy`] and [`gravity_energy`] (so, added in node order, their bits)
+    /// and the box. `finite` is not touched: [`NodeSums::settle_finite`] decides it once.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, mass: f64, g: &Vector<D>, x: &Vector<D>, v: &Vector<D>) {
+        for d in 0..D {
+            // Plain comparisons: the same extremes as min/max for finite values (a
+            // non-finite state is refused before its box is read).
+            if x[d] < self.lo[d] {
+                self.lo[d] = x[d];
+            }
+            if x[d] > self.hi[d] {
+                self.hi[d] = x[d];
+            }
+        }
+        self.kinetic += 0.5 * mass * v.norm_squared();
+        self.gravity += -mass * g.dot(x);
+    }
+
+    /// The partial sums of consecutive chunks, added in chunk order (as
+    /// `deterministic_sum` adds its partials).
+    fn then(self, p: &Self) -> Self {
+        Self {
+            finite: self.finite && p.finite,
+            kinetic: self.kinetic + p.kinetic,
+            gravity: self.gravity + p.gravity,
+            lo: self.lo.inf(&p.lo),
+            hi: self.hi.sup(&p.hi),
+        }
+    }
+
+    /// Sets `finite` for the state `x`, `v` these are the sums of, without a test per
+    /// coordinate in the pass: a non-finite coordinate makes its node's kinetic or gravity
+    /// term non-finite (the scene's masses are finite and ≥ 0 and its gravity is finite;
+    /// NaN, or ±inf times a finite number, is never finite, nor is a sum with a non-finite
+    /// term), so finite energies prove the state finite. Only when one is not (a blow-up,
+    /// or finite values whose energy overflows) are the coordinates scanned.
+    fn settle_finite(mut self, x: &[Vector<D>], v: &[Vector<D>]) -> Self {
+        self.finite = (self.kinetic.is_finite() && self.gravity.is_finite())
+            || x.iter().chain(v).all(|p| p.iter().all(|c| c.is_finite()));
+        self
     }
 
     /// The diagonal of the bounding box (m), the bits of [`crate::run::extent`].
@@ -477,42 +522,68 @@ pub fn node_sums<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], v: &[Vector<
     let nodes = scene.nodes();
     let part = |r: std::ops::Range<usize>| {
         let mut s = NodeSums::<D>::empty();
-        // c · 0 is ±0 for a finite c and NaN for NaN or ±inf: `bad` stays ±0 exactly when
-        // every coordinate is finite (a branch-free test).
-        let mut bad = 0.0;
         for ((n, xi), vi) in nodes[r.clone()].iter().zip(&x[r.clone()]).zip(&v[r]) {
-            for d in 0..D {
-                bad += xi[d] * 0.0 + vi[d] * 0.0;
-                // Plain comparisons: the same extremes as min/max for finite values (a
-                // non-finite state is refused before its box is read).
-                if xi[d] < s.lo[d] {
-                    s.lo[d] = xi[d];
-                }
-                if xi[d] > s.hi[d] {
-                    s.hi[d] = xi[d];
-                }
-            }
-            s.kinetic += 0.5 * n.mass * vi.norm_squared();
-            s.gravity += -n.mass * g.dot(xi);
+            s.add(n.mass, &g, xi, vi);
         }
-        s.finite = bad == 0.0;
         s
     };
-    if !is_large(nodes.len()) {
-        return part(0..nodes.len());
+    let sums = if !is_large(nodes.len()) {
+        part(0..nodes.len())
+    } else {
+        let mut partials = [NodeSums::<D>::empty(); SUM_CHUNKS];
+        crate::cpu::parallel(|t| {
+            partials
+                .par_iter_mut()
+                .enumerate()
+                .for_each_init(|| t.clock(), |_, (c, p)| *p = part(chunk(nodes.len(), c)))
+        });
+        partials.iter().fold(NodeSums::<D>::empty(), |a, p| a.then(p))
+    };
+    sums.settle_finite(x, v)
+}
+
+/// A method's node update that also returns the [`NodeSums`] of what it wrote, so that
+/// the run loop need not pass over the nodes again ([`crate::method::Integrator::measure_output`]).
+/// `update(first, positions, velocities, sums)` writes the nodes `first..first + len` (the
+/// slices) and, when `sums` is `Some`, adds each node to it with [`NodeSums::add`] in node
+/// order right after writing it; it is called on the whole state on small scenes and on
+/// the fixed chunks of [`node_sums`] in parallel on large ones, so the sums have the bits
+/// of [`node_sums`] of the output on any number of threads (and the writes, one per node,
+/// are the same whatever the split). Without `measure`, the update runs alone (no sums,
+/// `None`). Never allocates.
+pub(crate) fn update_nodes_summing<const D: usize>(
+    positions: &mut [Vector<D>],
+    velocities: &mut [Vector<D>],
+    measure: bool,
+    update: impl Fn(usize, &mut [Vector<D>], &mut [Vector<D>], Option<&mut NodeSums<D>>) + Sync,
+) -> Option<NodeSums<D>> {
+    let len = positions.len();
+    assert_eq!(len, velocities.len());
+    if !is_large(len) {
+        let mut sums = NodeSums::<D>::empty();
+        update(0, positions, velocities, measure.then_some(&mut sums));
+        return measure.then(|| sums.settle_finite(positions, velocities));
     }
-    let mut partials = [NodeSums::<D>::empty(); SUM_CHUNKS];
-    crate::cpu::parallel(|t| {
-        partials.par_iter_mut().enumerate().for_each_init(|| t.clock(), |_, (c, p)| *p = part(chunk(nodes.len(), c)))
+    // The fixed chunks as disjoint slices (on the stack: no allocation in a step).
+    let mut xs_rest = &mut *positions;
+    let mut vs_rest = &mut *velocities;
+    let mut parts: [(usize, &mut [Vector<D>], &mut [Vector<D>], NodeSums<D>); SUM_CHUNKS] = std::array::from_fn(|c| {
+        let r = chunk(len, c);
+        let (xs, x_tail) = std::mem::take(&mut xs_rest).split_at_mut(r.len());
+        let (vs, v_tail) = std::mem::take(&mut vs_rest).split_at_mut(r.len());
+        (xs_rest, vs_rest) = (x_tail, v_tail);
+        (r.start, xs, vs, NodeSums::<D>::empty())
     });
-    // As deterministic_sum: the chunks' partial sums added in order from −0.0.
-    partials.iter().fold(NodeSums::<D>::empty(), |a, p| NodeSums {
-        finite: a.finite && p.finite,
-        kinetic: a.kinetic + p.kinetic,
-        gravity: a.gravity + p.gravity,
-        lo: a.lo.inf(&p.lo),
-        hi: a.hi.sup(&p.hi),
-    })
+    crate::cpu::parallel(|t| {
+        parts
+            .par_iter_mut()
+            .for_each_init(|| t.clock(), |_, (first, xs, vs, sums)| update(*first, xs, vs, measure.then_some(sums)))
+    });
+    if !measure {
+        return None;
+    }
+    let sums = parts.iter().fold(NodeSums::<D>::empty(), |a, p| a.then(&p.3));
+    Some(sums.settle_finite(positions, velocities))
 }
 
 /// Kinetic, elastic and gravity energy of a state (J).

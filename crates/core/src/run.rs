@@ -8,7 +8,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::cpu::CpuMeter;
-use crate::energy::Energies;
+use crate::energy::{Energies, NodeSums};
 use crate::error::{Error, positive};
 use crate::method::{Integrator, StepReport};
 use crate::scene::{Scene, State, Vector};
@@ -730,7 +730,7 @@ impl StepCheck {
         next: &mut State<D>,
     ) -> Result<(StepReport, Energies), Divergence> {
         let report = integrator.step(current, next).map_err(|e| Divergence::Solver(e.to_string()))?;
-        Ok((report, self.judge(scene, next, None)?))
+        Ok((report, self.judge_with(scene, next, None, integrator.output_sums())?))
     }
 
     /// The verdict on `state`, a step's output: its energies, or why it diverged
@@ -743,8 +743,22 @@ impl StepCheck {
         state: &State<D>,
         elastic: Option<f64>,
     ) -> Result<Energies, Divergence> {
-        // One pass over the nodes for finiteness, Ek, gravity and the box (same bits).
-        let nodes = crate::energy::node_sums(scene, &state.positions, &state.velocities);
+        self.judge_with(scene, state, elastic, None)
+    }
+
+    /// [`StepCheck::judge`] that also takes the [`NodeSums`] of `state` when the caller
+    /// has them with the bits of [`crate::energy::node_sums`] (the method's node update,
+    /// [`Integrator::measure_output`]); `None` passes over the nodes.
+    pub(crate) fn judge_with<const D: usize>(
+        &self,
+        scene: &Scene<D>,
+        state: &State<D>,
+        elastic: Option<f64>,
+        nodes: Option<NodeSums<D>>,
+    ) -> Result<Energies, Divergence> {
+        // One pass over the nodes for finiteness, Ek, gravity and the box (same bits),
+        // unless the method's update summed them.
+        let nodes = nodes.unwrap_or_else(|| crate::energy::node_sums(scene, &state.positions, &state.velocities));
         if !nodes.finite {
             return Err(Divergence::NonFinite);
         }
@@ -1024,6 +1038,8 @@ fn run_inner<const D: usize>(
     // A method that measures its input in its force pass is judged one step late, with
     // those sums: the loop then never passes over the springs itself (docs/performance.md).
     let lagged = integrator.measure_input(true);
+    // A method that sums its output in its node update spares the loop its pass over the nodes.
+    let summed = integrator.measure_output(true);
     let start = Instant::now();
     let ended = if lagged {
         lagged_loop(scene, integrator, &check, &mut current, &mut next, &mut result, &mut books)
@@ -1032,6 +1048,9 @@ fn run_inner<const D: usize>(
     };
     if lagged {
         integrator.measure_input(false);
+    }
+    if summed {
+        integrator.measure_output(false);
     }
     ended?;
     let probe_s = books.probe_s;
@@ -1179,7 +1198,9 @@ fn lagged_loop<const D: usize>(
     // Three states rotate: `current` the last accepted, `pending` the output of step s not
     // yet judged, `next` the output of step s + 1 (a divergence keeps `current` intact).
     let mut pending = current.clone();
-    let mut judged: Option<(usize, StepReport)> = None;
+    // The step judged next, its report and its output's node sums (taken at once: the next
+    // step overwrites the method's).
+    let mut judged: Option<(usize, StepReport, Option<NodeSums<D>>)> = None;
     for step in 1..=books.max_steps + 1 {
         let stepped = if step <= books.max_steps {
             books.before(step)?;
@@ -1188,12 +1209,12 @@ fn lagged_loop<const D: usize>(
         } else {
             None
         };
-        if let Some((s, mut report)) = judged.take() {
+        if let Some((s, mut report, nodes)) = judged.take() {
             let sums = match &stepped {
                 Some(Ok(_)) => integrator.input_sums(),
                 _ => None,
             };
-            match check.judge(scene, &pending, sums.map(|m| m.elastic_j)) {
+            match check.judge_with(scene, &pending, sums.map(|m| m.elastic_j), nodes) {
                 Ok(energies) => {
                     report.max_violation_m =
                         sums.map_or_else(|| crate::energy::max_stretch(scene, &pending.positions), |m| m.max_stretch_m);
@@ -1217,7 +1238,7 @@ fn lagged_loop<const D: usize>(
                 break;
             }
             Some(Ok(report)) => {
-                judged = Some((step, report));
+                judged = Some((step, report, integrator.output_sums()));
                 std::mem::swap(&mut pending, next);
             }
         }

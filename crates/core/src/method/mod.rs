@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 
 use serde::de::DeserializeOwned;
 
-use crate::energy::SpringSums;
+use crate::energy::{NodeSums, SpringSums};
 use crate::error::{Error, positive};
 use crate::scene::{Scene, State};
 
@@ -56,6 +56,21 @@ pub trait Integrator<const D: usize>: Send {
     /// The [`SpringSums`] of the last step's input positions while measuring
     /// ([`Integrator::measure_input`]); `None` otherwise.
     fn input_sums(&self) -> Option<SpringSums> {
+        None
+    }
+    /// Asks the method to sum, in the node update that writes every position and velocity
+    /// of its output anyway, the [`NodeSums`] of each step's *output* (kinetic energy,
+    /// gravity potential, bounding box and finiteness, with exactly the bits of
+    /// [`crate::energy::node_sums`] of it): the run loop then reads them
+    /// ([`Integrator::output_sums`]) instead of passing over the nodes itself. `on = false`
+    /// restores the plain behaviour. Returns whether the method sums (default: it does
+    /// not; nothing changes).
+    fn measure_output(&mut self, _on: bool) -> bool {
+        false
+    }
+    /// The [`NodeSums`] of the last step's output while summing
+    /// ([`Integrator::measure_output`]); `None` otherwise.
+    fn output_sums(&self) -> Option<NodeSums<D>> {
         None
     }
     /// Whether the method's motion depends on the springs' stiffness k (the divergence

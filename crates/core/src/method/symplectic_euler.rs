@@ -9,11 +9,12 @@
 
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
 use crate::energy::{
-    SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
+    NodeSums, SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
+    update_nodes_summing,
 };
 use crate::error::Error;
 use crate::parallel::is_large;
-use crate::scene::{Scene, State, Vector};
+use crate::scene::{Node, Scene, State, Vector};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -54,6 +55,7 @@ pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions)
         gather,
         damped: scene.is_damped(),
         measured: None,
+        output: None,
     })
 }
 
@@ -68,6 +70,9 @@ pub struct SymplecticEuler<const D: usize> {
     damped: bool,
     /// While measuring ([`Integrator::measure_input`]): the sums of the last step's input.
     measured: Option<SpringSums>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
@@ -98,17 +103,24 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
                 *g = -*g;
             }
         }
-        let g = self.scene.gravity();
-        for n in 0..self.scene.len() {
-            if self.scene.is_pinned(n) {
-                next.positions[n] = current.positions[n];
-                next.velocities[n] = Vector::<D>::zeros();
-            } else {
-                let v = current.velocities[n] + (g - self.grad[n] / self.scene.mass(n)) * self.dt;
-                next.velocities[n] = v;
-                next.positions[n] = current.positions[n] + v * self.dt;
-            }
-        }
+        let (g, dt) = (self.scene.gravity(), self.dt);
+        let (nodes, grad) = (self.scene.nodes(), &self.grad[..]);
+        let (x0, v0) = (&current.positions[..], &current.velocities[..]);
+        // One pass writes every node and, while measuring, sums Ek, gravity and the box of
+        // what it wrote (the run loop's check then reads them instead of passing again).
+        self.output = update_nodes_summing(
+            &mut next.positions,
+            &mut next.velocities,
+            self.output.is_some(),
+            move |first, xs, vs, sums| {
+                let r = first..first + xs.len();
+                let inputs = (&nodes[r.clone()], &x0[r.clone()], &v0[r.clone()], &grad[r]);
+                match sums {
+                    Some(sums) => *sums = update_chunk::<D, true>(inputs, g, dt, xs, vs),
+                    None => _ = update_chunk::<D, false>(inputs, g, dt, xs, vs),
+                }
+            },
+        );
         // While measuring, the run loop takes the stretch of `next` from the next step.
         let max_violation_m =
             if self.measured.is_some() { f64::NAN } else { max_stretch(&self.scene, &next.positions) };
@@ -132,4 +144,46 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
     fn input_sums(&self) -> Option<SpringSums> {
         self.measured
     }
+
+    /// The node update sums Ek, gravity and the box of xₙ₊₁, vₙ₊₁ as it writes them (see
+    /// [`Integrator::measure_output`]).
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+}
+
+/// The node update `v ← vₙ + dt·(g − ∇E/m)`, `x ← xₙ + dt·v` (pinned nodes kept, at rest)
+/// of one run of nodes: `inputs` are their nodes, xₙ, vₙ and ∇E(xₙ), `xs` and `vs` receive
+/// x, v. With `SUM`, also the [`NodeSums`] of what it wrote, added node by node in order
+/// from [`NodeSums::empty`] (kept in registers, not behind the caller's reference, and
+/// the test made once per run of nodes rather than per node); without, empty sums.
+#[inline(always)]
+fn update_chunk<const D: usize, const SUM: bool>(
+    (nodes, x0, v0, grad): (&[Node<D>], &[Vector<D>], &[Vector<D>], &[Vector<D>]),
+    g: Vector<D>,
+    dt: f64,
+    xs: &mut [Vector<D>],
+    vs: &mut [Vector<D>],
+) -> NodeSums<D> {
+    let mut sums = NodeSums::<D>::empty();
+    let inputs = nodes.iter().zip(x0).zip(v0).zip(grad);
+    for ((((node, x0), v0), grad), (x, v)) in inputs.zip(xs.iter_mut().zip(vs.iter_mut())) {
+        if node.pinned {
+            *x = *x0;
+            *v = Vector::<D>::zeros();
+        } else {
+            *v = v0 + (g - grad / node.mass) * dt;
+            *x = x0 + *v * dt;
+        }
+        if SUM {
+            sums.add(node.mass, &g, x, v);
+        }
+    }
+    sums
 }

@@ -149,7 +149,7 @@ pub fn elastic_gradient_measuring<const D: usize>(
         out[s.i] += t.gradient;
         out[s.j] -= t.gradient;
         sums.elastic_j += t.energy;
-        sums.max_stretch_m = sums.max_stretch_m.max((t.length - s.rest_length).abs());
+        sums.max_stretch_m = larger((t.length - s.rest_length).abs(), sums.max_stretch_m);
     }
     sums
 }
@@ -432,7 +432,15 @@ pub fn max_stretch<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
     if is_large(springs.len()) {
         return parallel_max(springs.len(), |k| stretch(&springs[k]));
     }
-    springs.iter().map(stretch).fold(0.0, f64::max)
+    springs.iter().map(stretch).fold(0.0, |m, s| larger(s, m))
+}
+
+/// `f64::max(m, s)` for a stretch `s` (≥ 0, never −0, or NaN) and a maximum `m` so far (≥ 0,
+/// not NaN): the same value (a NaN `s` is skipped by both), as one comparison instead of
+/// `max`'s NaN handling, which costs several instructions a spring in a step's spring loop.
+#[inline(always)]
+fn larger(s: f64, m: f64) -> f64 {
+    if s > m { s } else { m }
 }
 
 /// What the run loop's check reads of a state's nodes, in one pass over them instead of

@@ -19,6 +19,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::options::method_config;
 use crate::error::Error;
 use crate::scene::{Scene, Vector};
 
@@ -68,6 +69,44 @@ pub fn estimate_spectral_radius(q: &mut [f64], mut iterate: impl FnMut(&mut [f64
     let w = (n - 1).min(10);
     let rho = (increments[n - 1] / increments[n - 1 - w]).powf(1.0 / w as f64);
     if rho.is_finite() { rho.clamp(0.0, 0.9999) } else { 0.0 }
+}
+
+method_config! {
+    /// Chebyshev's tuning (Wang 2015), shared by every method with `acceleration =
+    /// chebyshev` (fast mass-spring, ADMM-PD, VBD).
+    pub struct ChebyshevConfig {
+        chebyshev_rho: f64 = "0", "1",
+            "Chebyshev spectral radius in [0, 1); 0 estimates it from the scene's first step";
+        /// Values below 1 under-relax the extrapolation (Wang 2015 §4).
+        chebyshev_gamma: f64 = "1", "1", "Chebyshev under-relaxation in (0, 1]";
+        /// Wang 2015's S; the VBD paper's Alg. 1 starts at the second sweep (1).
+        chebyshev_delay: usize = "10", "1", "plain iterations before Chebyshev starts (Wang's S)";
+    }
+}
+
+impl ChebyshevConfig {
+    /// Checks ρ ∈ [0, 1) (given only with `acceleration = chebyshev`) and γ ∈ (0, 1].
+    pub(crate) fn check(&self, method: &str, acceleration: Acceleration) -> Result<(), Error> {
+        check_rho(method, self.chebyshev_rho)?;
+        check_rho_needs_chebyshev(method, acceleration, self.chebyshev_rho)?;
+        check_gamma(method, self.chebyshev_gamma)?;
+        Ok(())
+    }
+}
+
+method_config! {
+    /// Anderson's window (Peng et al. 2018), shared by the methods with `acceleration =
+    /// anderson` (fast mass-spring, ADMM-PD).
+    pub struct AndersonConfig {
+        anderson_window: usize = "5", "1", "Anderson history m (differences kept)";
+    }
+}
+
+impl AndersonConfig {
+    /// Checks a window of at least one difference.
+    pub(crate) fn check(&self, method: &str) -> Result<(), Error> {
+        super::at_least_one(method, "anderson_window", self.anderson_window).map(|_| ())
+    }
 }
 
 /// Checks a Chebyshev ρ option: 0 (estimate) or in (0, 1).
@@ -157,12 +196,12 @@ impl Accelerator {
         }
     }
 
-    /// The accelerator for states of `len` numbers: Chebyshev with `rho` (or, when 0, the
-    /// value `estimate` returns), under-relaxation `gamma` and delay `delay`; Anderson with
-    /// window `window`.
+    /// The accelerator for states of `len` numbers: Chebyshev with `chebyshev`'s ρ (or,
+    /// when 0, the value `estimate` returns), under-relaxation and delay; Anderson with
+    /// `window` differences.
     pub(crate) fn new(
         acceleration: Acceleration,
-        (rho, gamma, delay): (f64, f64, usize),
+        chebyshev: &ChebyshevConfig,
         window: usize,
         len: usize,
         estimate: impl FnOnce() -> f64,
@@ -171,8 +210,9 @@ impl Accelerator {
             Acceleration::None => Accelerator::None,
             Acceleration::Anderson => Accelerator::Anderson(Anderson::new(window, len)),
             Acceleration::Chebyshev => {
-                let rho = if rho > 0.0 { rho } else { estimate() };
-                Accelerator::Chebyshev(Chebyshev::new(rho, gamma, delay, len))
+                let c = chebyshev;
+                let rho = if c.chebyshev_rho > 0.0 { c.chebyshev_rho } else { estimate() };
+                Accelerator::Chebyshev(Chebyshev::new(rho, c.chebyshev_gamma, c.chebyshev_delay, len))
             }
         }
     }

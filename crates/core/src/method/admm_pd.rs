@@ -35,15 +35,15 @@
 //!   accepted iterate and the history is reset; the step ends on a plain image.
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use super::acceleration::{
-    Acceleration, Accelerator, check_gamma, check_rho, check_rho_needs_chebyshev, estimate_spectral_radius, pack_all,
-    pack_free, unpack_all, unpack_free,
+    Acceleration, Accelerator, AndersonConfig, ChebyshevConfig, estimate_spectral_radius, pack_all, pack_free,
+    unpack_all, unpack_free,
 };
-use super::global_step::{GlobalDamping, GlobalStep, WarmStart};
+use super::global_step::{GlobalDamping, GlobalStep};
+use super::options::{InitialGuess, MethodConfig, PREDICTIONS, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
 use crate::energy::max_stretch;
@@ -56,41 +56,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "admm-pd",
     summary: "ADMM generalisation of projective dynamics: local/global with dual variables",
     reference: "Overby, Brown, Li, Narain 2017, ADMM ⊇ Projective Dynamics",
-    options: &[
-        OptionInfo { name: "iterations", default: "20", unit: "1", doc: "ADMM iterations per step" },
-        OptionInfo {
-            name: "weight_scale",
-            default: "1",
-            unit: "1",
-            doc: "ADMM weights w^2 = weight_scale * k per spring (1 = the study's W^2 = k)",
-        },
-        OptionInfo {
-            name: "warm_start",
-            default: "inertial",
-            unit: "-",
-            doc: "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)",
-        },
-        OptionInfo {
-            name: "acceleration",
-            default: "none",
-            unit: "-",
-            doc: "none (the paper's), chebyshev (Wang 2015) or anderson (residual-safeguarded)",
-        },
-        OptionInfo {
-            name: "chebyshev_rho",
-            default: "0",
-            unit: "1",
-            doc: "Chebyshev spectral radius in [0, 1); 0 estimates it from the scene's first step",
-        },
-        OptionInfo { name: "chebyshev_gamma", default: "1", unit: "1", doc: "Chebyshev under-relaxation in (0, 1]" },
-        OptionInfo {
-            name: "chebyshev_delay",
-            default: "10",
-            unit: "1",
-            doc: "plain iterations before Chebyshev starts (the paper's S)",
-        },
-        OptionInfo { name: "anderson_window", default: "5", unit: "1", doc: "Anderson history m (differences kept)" },
-    ],
+    options: <AdmmPdConfig as MethodConfig>::OPTIONS,
     study: Some(&[1, 20, 50]),
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -102,40 +68,17 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-/// Configuration of [`AdmmPd`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AdmmPdConfig {
-    /// ADMM iterations per step (default 20).
-    pub iterations: usize,
-    /// w² = weight_scale·k (default 1).
-    pub weight_scale: f64,
-    /// First iterate (default inertial, x⁰ = y; previous x⁰ = xₙ; extrapolated x⁰ = xₙ + dt·vₙ).
-    pub warm_start: WarmStart,
-    /// Acceleration of the iterations (default none).
-    pub acceleration: Acceleration,
-    /// Chebyshev ρ ∈ [0, 1); 0 (default) estimates it.
-    pub chebyshev_rho: f64,
-    /// Chebyshev under-relaxation γ ∈ (0, 1] (default 1).
-    pub chebyshev_gamma: f64,
-    /// Plain iterations before Chebyshev starts (default 10).
-    pub chebyshev_delay: usize,
-    /// Anderson window m (default 5).
-    pub anderson_window: usize,
-}
-
-impl Default for AdmmPdConfig {
-    fn default() -> Self {
-        Self {
-            iterations: 20,
-            weight_scale: 1.0,
-            warm_start: WarmStart::Inertial,
-            acceleration: Acceleration::None,
-            chebyshev_rho: 0.0,
-            chebyshev_gamma: 1.0,
-            chebyshev_delay: 10,
-            anderson_window: 5,
-        }
+method_config! {
+    /// Configuration of [`AdmmPd`].
+    pub struct AdmmPdConfig {
+        iterations: usize = "20", "1", "ADMM iterations per step";
+        weight_scale: f64 = "1", "1", "ADMM weights w^2 = weight_scale * k per spring (1 = the study's W^2 = k)";
+        warm_start: InitialGuess = "inertial", "-",
+            "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)";
+        acceleration: Acceleration = "none", "-",
+            "none (the paper's), chebyshev (Wang 2015) or anderson (residual-safeguarded)";
+        ..chebyshev: ChebyshevConfig;
+        ..anderson: AndersonConfig;
     }
 }
 
@@ -147,7 +90,7 @@ pub fn resources<const D: usize>(fp: &Footprint<D>, _dt: f64, options: &MethodOp
     let len = fp.scene.free_nodes().len() * D;
     Ok(Resources {
         bytes: fp.laplacian_factor_bytes()
-            + Accelerator::buffer_bytes(config.acceleration, config.anderson_window, len),
+            + Accelerator::buffer_bytes(config.acceleration, config.anderson.anderson_window, len),
         work_per_step: config.iterations as f64,
     })
 }
@@ -157,10 +100,9 @@ pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions)
     let config: AdmmPdConfig = parse_config(INFO.name, options)?;
     at_least_one(INFO.name, "iterations", config.iterations)?;
     positive("admm-pd weight_scale", config.weight_scale)?;
-    check_rho(INFO.name, config.chebyshev_rho)?;
-    check_rho_needs_chebyshev(INFO.name, config.acceleration, config.chebyshev_rho)?;
-    check_gamma(INFO.name, config.chebyshev_gamma)?;
-    at_least_one(INFO.name, "anderson_window", config.anderson_window)?;
+    config.warm_start.check(INFO.name, "warm_start", &PREDICTIONS)?;
+    config.chebyshev.check(INFO.name, config.acceleration)?;
+    config.anderson.check(INFO.name)?;
     AdmmPd::new(scene, dt, config)
 }
 
@@ -220,9 +162,9 @@ impl<const D: usize> AdmmPd<D> {
             fallback: vec![0.0; len],
         };
         let c = method.config.clone();
-        let chebyshev = (c.chebyshev_rho, c.chebyshev_gamma, c.chebyshev_delay);
-        method.accelerator =
-            Accelerator::new(c.acceleration, chebyshev, c.anderson_window, len, || method.estimate_rho());
+        method.accelerator = Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || {
+            method.estimate_rho()
+        });
         Ok(method)
     }
 

@@ -11,6 +11,7 @@
 //! once, each iteration refactors in place.
 
 use super::newton::{self, Newton, NewtonConfig};
+use super::options::MethodConfig;
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, finish_step, inertial_prediction,
 };
@@ -23,7 +24,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "backward-euler",
     summary: "implicit Euler, Newton iterations on the incremental potential",
     reference: "Baraff & Witkin 1998, Large steps in cloth simulation (docs/STUDY.md §2)",
-    options: &newton::OPTIONS,
+    options: <NewtonConfig as MethodConfig>::OPTIONS,
     study: Some(&[1, 5]),
     role: super::Role::Integrator,
     uses_stiffness: true,

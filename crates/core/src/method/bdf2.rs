@@ -24,7 +24,8 @@
 //! backward-Euler step (h² = dt², y = xₙ + dt·vₙ + dt²·g) with the same Newton settings and
 //! then continues with BDF2.
 
-use super::newton::{self, Newton, NewtonConfig, OPTIONS};
+use super::newton::{self, Newton, NewtonConfig};
+use super::options::MethodConfig;
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, finish_step, inertial_prediction,
     write_state,
@@ -38,7 +39,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "bdf2",
     summary: "second-order backward differentiation, Newton on its incremental potential; first step backward Euler",
     reference: "Hauth & Etzmuss 2001; Choi & Ko 2002, Stable but responsive cloth",
-    options: &OPTIONS,
+    options: <NewtonConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,

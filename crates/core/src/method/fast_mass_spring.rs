@@ -32,15 +32,14 @@
 //! loop; the global step's sparse triangular solves stay serial.
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use super::acceleration::{
-    Acceleration, Accelerator, check_gamma, check_rho, check_rho_needs_chebyshev, estimate_spectral_radius, pack_free,
-    unpack_free,
+    Acceleration, Accelerator, AndersonConfig, ChebyshevConfig, estimate_spectral_radius, pack_free, unpack_free,
 };
-use super::global_step::{GlobalDamping, GlobalStep, WarmStart};
+use super::global_step::{GlobalDamping, GlobalStep};
+use super::options::{InitialGuess, MethodConfig, PREDICTIONS, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
 use crate::energy::{incremental_potential, max_stretch};
@@ -53,35 +52,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "fast-mass-spring",
     summary: "local/global block descent on implicit Euler with a prefactored constant matrix",
     reference: "Liu, Bargteil, O'Brien, Kavan 2013, Fast simulation of mass-spring systems",
-    options: &[
-        OptionInfo { name: "iterations", default: "30", unit: "1", doc: "local/global iterations per step" },
-        OptionInfo {
-            name: "warm_start",
-            default: "inertial",
-            unit: "-",
-            doc: "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)",
-        },
-        OptionInfo {
-            name: "acceleration",
-            default: "none",
-            unit: "-",
-            doc: "none (the paper's), chebyshev (Wang 2015) or anderson (Peng et al. 2018, energy-safeguarded)",
-        },
-        OptionInfo {
-            name: "chebyshev_rho",
-            default: "0",
-            unit: "1",
-            doc: "Chebyshev spectral radius in [0, 1); 0 estimates it from the scene's first step",
-        },
-        OptionInfo { name: "chebyshev_gamma", default: "1", unit: "1", doc: "Chebyshev under-relaxation in (0, 1]" },
-        OptionInfo {
-            name: "chebyshev_delay",
-            default: "10",
-            unit: "1",
-            doc: "plain iterations before Chebyshev starts (the paper's S)",
-        },
-        OptionInfo { name: "anderson_window", default: "5", unit: "1", doc: "Anderson history m (differences kept)" },
-    ],
+    options: <FastMassSpringConfig as MethodConfig>::OPTIONS,
     study: Some(&[1, 30, 70]),
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -93,37 +64,16 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-/// Configuration of [`FastMassSpring`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FastMassSpringConfig {
-    /// Local/global iterations per step (default 30).
-    pub iterations: usize,
-    /// First iterate (default inertial, x⁰ = y; previous x⁰ = xₙ; extrapolated x⁰ = xₙ + dt·vₙ).
-    pub warm_start: WarmStart,
-    /// Acceleration of the iterations (default none).
-    pub acceleration: Acceleration,
-    /// Chebyshev ρ ∈ [0, 1); 0 (default) estimates it.
-    pub chebyshev_rho: f64,
-    /// Chebyshev under-relaxation γ ∈ (0, 1] (default 1).
-    pub chebyshev_gamma: f64,
-    /// Plain iterations before Chebyshev starts (default 10).
-    pub chebyshev_delay: usize,
-    /// Anderson window m (default 5).
-    pub anderson_window: usize,
-}
-
-impl Default for FastMassSpringConfig {
-    fn default() -> Self {
-        Self {
-            iterations: 30,
-            warm_start: WarmStart::Inertial,
-            acceleration: Acceleration::None,
-            chebyshev_rho: 0.0,
-            chebyshev_gamma: 1.0,
-            chebyshev_delay: 10,
-            anderson_window: 5,
-        }
+method_config! {
+    /// Configuration of [`FastMassSpring`].
+    pub struct FastMassSpringConfig {
+        iterations: usize = "30", "1", "local/global iterations per step";
+        warm_start: InitialGuess = "inertial", "-",
+            "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)";
+        acceleration: Acceleration = "none", "-",
+            "none (the paper's), chebyshev (Wang 2015) or anderson (Peng et al. 2018, energy-safeguarded)";
+        ..chebyshev: ChebyshevConfig;
+        ..anderson: AndersonConfig;
     }
 }
 
@@ -135,7 +85,7 @@ pub fn resources<const D: usize>(fp: &Footprint<D>, _dt: f64, options: &MethodOp
     let len = fp.scene.free_nodes().len() * D;
     Ok(Resources {
         bytes: fp.laplacian_factor_bytes()
-            + Accelerator::buffer_bytes(config.acceleration, config.anderson_window, len),
+            + Accelerator::buffer_bytes(config.acceleration, config.anderson.anderson_window, len),
         work_per_step: config.iterations as f64,
     })
 }
@@ -144,10 +94,9 @@ pub fn resources<const D: usize>(fp: &Footprint<D>, _dt: f64, options: &MethodOp
 pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions) -> Result<FastMassSpring<D>, Error> {
     let config: FastMassSpringConfig = parse_config(INFO.name, options)?;
     at_least_one(INFO.name, "iterations", config.iterations)?;
-    check_rho(INFO.name, config.chebyshev_rho)?;
-    check_rho_needs_chebyshev(INFO.name, config.acceleration, config.chebyshev_rho)?;
-    check_gamma(INFO.name, config.chebyshev_gamma)?;
-    at_least_one(INFO.name, "anderson_window", config.anderson_window)?;
+    config.warm_start.check(INFO.name, "warm_start", &PREDICTIONS)?;
+    config.chebyshev.check(INFO.name, config.acceleration)?;
+    config.anderson.check(INFO.name)?;
     if scene.is_damped() && config.acceleration == Acceleration::Anderson {
         return Err(Error::MethodOption {
             method: INFO.name.into(),
@@ -211,9 +160,9 @@ impl<const D: usize> FastMassSpring<D> {
             trial: vec![Vector::<D>::zeros(); n],
         };
         let c = method.config.clone();
-        let chebyshev = (c.chebyshev_rho, c.chebyshev_gamma, c.chebyshev_delay);
-        method.accelerator =
-            Accelerator::new(c.acceleration, chebyshev, c.anderson_window, len, || method.estimate_rho());
+        method.accelerator = Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || {
+            method.estimate_rho()
+        });
         Ok(method)
     }
 

@@ -294,21 +294,7 @@ impl<const D: usize> GlobalDamping<D> {
     }
 }
 
-/// How the local/global iterations of a step are started.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum WarmStart {
-    /// x⁰ = y = xₙ + dt·vₙ + dt²·M⁻¹f_ext, the inertial prediction (the default; it carries
-    /// gravity, so a truncated step from it is not a fixed point at the exact equilibrium).
-    Inertial,
-    /// x⁰ = xₙ, the previous positions.
-    Previous,
-    /// x⁰ = xₙ + dt·vₙ, the prediction without the external force (Liu et al. 2013's
-    /// choice for fast mass-spring): at rest at the exact equilibrium it is xₙ, a fixed point.
-    Extrapolated,
-}
-
-impl WarmStart {
+impl super::InitialGuess {
     /// Writes the first iterate into `x`: the inertial prediction `y`, the previous positions,
     /// or xₙ + dt·vₙ (pinned nodes at xₙ).
     pub(crate) fn first_iterate<const D: usize>(
@@ -320,9 +306,11 @@ impl WarmStart {
         x: &mut [Vector<D>],
     ) {
         match self {
-            WarmStart::Inertial => x.copy_from_slice(y),
-            WarmStart::Previous => x.copy_from_slice(&current.positions),
-            WarmStart::Extrapolated => {
+            // The methods that start here refuse `adaptive` when built (it needs VBD's
+            // previous acceleration); `y` is the nearest of the others.
+            Self::Inertial | Self::Adaptive => x.copy_from_slice(y),
+            Self::Previous => x.copy_from_slice(&current.positions),
+            Self::Extrapolated => {
                 for (n, ((x, p), v)) in x.iter_mut().zip(&current.positions).zip(&current.velocities).enumerate() {
                     *x = if scene.is_pinned(n) { *p } else { p + v * dt };
                 }

@@ -23,7 +23,8 @@
 //! Newton step. On the rope with k ≥ 1e4–1e5 N/m and dt ≥ 0.03 s, 1 or 5 Newton
 //! iterations diverge while converged Newton stays bounded (docs/implicit-methods.md).
 
-use super::newton::{self, Newton, NewtonConfig, OPTIONS};
+use super::newton::{self, Newton, NewtonConfig};
+use super::options::MethodConfig;
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, inertial_prediction, write_state,
 };
@@ -36,7 +37,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "implicit-midpoint",
     summary: "implicit midpoint rule, Newton on the half-step incremental potential (no numerical damping)",
     reference: "Hauth & Etzmuss 2001; Volino & Magnenat-Thalmann 2005, Implicit midpoint integration and adaptive damping",
-    options: &OPTIONS,
+    options: <NewtonConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,

@@ -7,8 +7,6 @@
 
 use std::collections::BTreeMap;
 
-use serde::de::DeserializeOwned;
-
 use crate::energy::SpringSums;
 use crate::error::{Error, positive};
 use crate::scene::{Scene, State};
@@ -18,9 +16,12 @@ pub mod catalogue;
 mod constraint;
 mod dop853;
 pub mod global_step;
+pub mod options;
 
 pub use catalogue::{Family, Line, MethodLabel};
 pub use constraint::Order;
+pub(crate) use options::parse_config;
+pub use options::{InitialGuess, MethodConfig};
 
 /// What one step did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -176,6 +177,8 @@ pub struct OptionInfo {
     pub unit: &'static str,
     /// What it does.
     pub doc: &'static str,
+    /// Other names it is accepted under (e.g. `newton_iterations` for `iterations`).
+    pub aliases: &'static [&'static str],
 }
 
 /// A registered method.
@@ -293,16 +296,6 @@ pub fn study_methods() -> impl Iterator<Item = &'static MethodInfo> {
     METHODS.iter().filter(|m| m.study.is_some())
 }
 
-/// Parses a method's configuration from options, rejecting unknown names and wrong types.
-pub(crate) fn parse_config<C: DeserializeOwned>(method: &str, options: &MethodOptions) -> Result<C, Error> {
-    let table: toml::Table = options.iter().map(|(k, v)| (k.clone(), v.to_toml())).collect();
-    toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| Error::MethodOption {
-        method: method.to_string(),
-        // to_string() names the option ("… in `tolerance`"); message() alone does not.
-        message: e.to_string().trim().replace('\n', " "),
-    })
-}
-
 /// Checks an iteration count.
 pub(crate) fn at_least_one(method: &str, name: &str, value: usize) -> Result<usize, Error> {
     if value >= 1 {
@@ -327,25 +320,15 @@ pub(crate) fn non_negative(method: &str, name: &str, value: f64) -> Result<f64, 
     }
 }
 
-pub mod admm_pd;
-pub mod backward_euler;
-pub mod bdf2;
-pub mod fast_mass_spring;
-pub mod implicit_midpoint;
-pub mod newmark;
 pub mod newton;
-pub mod pbd;
-pub mod quasi_newton;
-pub mod reference;
-pub mod substep_euler;
-pub mod symplectic_euler;
-pub mod vbd;
-pub mod xpbd;
 
-/// Builds the table of methods and the dispatch of [`build_integrator`] from a list of
-/// method modules (each with an `INFO` and a `build`); the modules are declared above.
+/// Declares the method modules (one file each, with an `INFO`, a `resources` and a
+/// `build`) and builds from them the table of methods and the dispatch of
+/// [`build_integrator`] and [`resources`].
 macro_rules! registry {
     ($($module:ident),* $(,)?) => {
+        $(pub mod $module;)*
+
         static METHODS: &[MethodInfo] = &[$($module::INFO),*];
 
         /// Builds the integrator `name` for `scene` with time step `time_step` (s).
@@ -382,7 +365,7 @@ macro_rules! registry {
     };
 }
 
-// The registry: adding a method is one file, its `pub mod` line above and its name here.
+// The registry: adding a method is one file in this directory and its name here.
 registry!(
     backward_euler,
     pbd,

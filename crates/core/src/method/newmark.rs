@@ -27,11 +27,11 @@
 //! 2β ≥ γ; β = 0 is the explicit central-difference method (no Newton) and is refused.
 //! Accepted: 0 < β ≤ ½, ½ ≤ γ ≤ 1.
 
-use serde::{Deserialize, Serialize};
 
-use super::newton::{self, Newton, NewtonConfig, OPTIONS};
+use super::newton::{self, Newton, NewtonConfig};
+use super::options::{MethodConfig, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, parse_config, write_state,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config, write_state,
 };
 use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
 use crate::error::Error;
@@ -42,23 +42,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "newmark",
     summary: "Newmark-beta, Newton on its incremental potential; beta 1/4, gamma 1/2 = trapezoidal rule",
     reference: "Newmark 1959, A method of computation for structural dynamics",
-    options: &[
-        OPTIONS[0],
-        OPTIONS[1],
-        OPTIONS[2],
-        OptionInfo {
-            name: "beta",
-            default: "0.25",
-            unit: "1",
-            doc: "Newmark beta, 0 < beta <= 1/2 (1/4: average acceleration = trapezoidal rule)",
-        },
-        OptionInfo {
-            name: "gamma",
-            default: "0.5",
-            unit: "1",
-            doc: "Newmark gamma, 1/2 <= gamma <= 1 (> 1/2 adds numerical damping, first order)",
-        },
-    ],
+    options: <NewmarkConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -70,33 +54,12 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-/// Configuration of [`Newmark`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct NewmarkConfig {
-    /// Newton iterations per step (default 5).
-    #[serde(alias = "newton_iterations")]
-    pub iterations: usize,
-    /// Force-imbalance tolerance (N, default 1e-9), as backward Euler's.
-    pub tolerance: f64,
-    /// Backtracking line search on Φ (default off).
-    pub line_search: bool,
-    /// β (default ¼).
-    pub beta: f64,
-    /// γ (default ½).
-    pub gamma: f64,
-}
-
-impl Default for NewmarkConfig {
-    fn default() -> Self {
-        let newton = NewtonConfig::default();
-        Self {
-            iterations: newton.iterations,
-            tolerance: newton.tolerance,
-            line_search: newton.line_search,
-            beta: 0.25,
-            gamma: 0.5,
-        }
+method_config! {
+    /// Configuration of [`Newmark`]: β, γ and Newton's settings.
+    pub struct NewmarkConfig {
+        beta: f64 = "0.25", "1", "Newmark beta, 0 < beta <= 1/2 (1/4: average acceleration = trapezoidal rule)";
+        gamma: f64 = "0.5", "1", "Newmark gamma, 1/2 <= gamma <= 1 (> 1/2 adds numerical damping, first order)";
+        ..newton: NewtonConfig;
     }
 }
 
@@ -108,7 +71,7 @@ fn out_of_range(name: &str, value: f64, range: &str) -> Error {
 /// fill-in; `iterations` Newton iterations a step at most.
 pub fn resources<const D: usize>(fp: &Footprint<D>, _dt: f64, options: &MethodOptions) -> Result<Resources, Error> {
     let config: NewmarkConfig = parse_config(INFO.name, options)?;
-    Ok(newton::resources(fp, config.iterations))
+    Ok(newton::resources(fp, config.newton.iterations))
 }
 
 /// Builds the integrator from registry options; refuses β outside (0, ½] and γ outside [½, 1].
@@ -133,11 +96,7 @@ pub struct Newmark<const D: usize> {
 impl<const D: usize> Newmark<D> {
     /// The integrator for `scene` with time step `dt` (s); checks β and γ.
     pub fn new(scene: &Scene<D>, dt: f64, config: NewmarkConfig) -> Result<Self, Error> {
-        let newton = NewtonConfig {
-            iterations: config.iterations,
-            tolerance: config.tolerance,
-            line_search: config.line_search,
-        };
+        let newton = config.newton.clone();
         newton.check(INFO.name)?;
         if !(config.beta > 0.0 && config.beta <= 0.5) {
             return Err(out_of_range("beta", config.beta, "(0, 1/2] (beta = 0 is explicit central difference)"));

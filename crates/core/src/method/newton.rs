@@ -26,9 +26,8 @@
 //! rule for nonlinear equations, Kelley 2003, Solving Nonlinear Equations with Newton's
 //! Method, §1.6). Undamped scenes run exactly the undamped arithmetic.
 
-use serde::{Deserialize, Serialize};
-
-use super::{MethodOptions, OptionInfo, at_least_one, non_negative, parse_config};
+use super::options::method_config;
+use super::{MethodOptions, at_least_one, non_negative, parse_config};
 use crate::energy::{
     SpringGather, add_damping_force, add_damping_matrix, elastic_energy, spring_hessian, spring_terms,
 };
@@ -37,46 +36,17 @@ use crate::linsys::{BlockSlots, SparseCholesky};
 use crate::parallel::is_large;
 use crate::scene::{Scene, Vector};
 
-/// The options every Newton-solved method shares, as the registry documents them.
-pub(crate) const OPTIONS: [OptionInfo; 3] = [
-    OptionInfo {
-        name: "iterations",
-        default: "5",
-        unit: "1",
-        doc: "Newton iterations per step (alias newton_iterations); 1 = the study's linearised step",
-    },
-    OptionInfo {
-        name: "tolerance",
-        default: "1e-9",
-        unit: "N",
-        doc: "stop early once the force imbalance max|M(x−y)/dt² + ∇E| is below this",
-    },
-    OptionInfo {
-        name: "line_search",
-        default: "false",
-        unit: "-",
-        doc: "backtracking (Armijo) line search on the incremental potential",
-    },
-];
-
-/// Newton's settings: the configuration of backward Euler, implicit midpoint and BDF2.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct NewtonConfig {
-    /// Newton iterations per step (default 5, the study's).
-    #[serde(alias = "newton_iterations")]
-    pub iterations: usize,
-    /// Force-imbalance tolerance (N, default 1e-9): Newton stops once below it, or below
-    /// the residual's round-off floor 64·ε·(max k·l₀ + max m·(extent + 1 m)/h²); 0 runs
-    /// every iteration.
-    pub tolerance: f64,
-    /// Backtracking line search on Φ_h (default off, as in the study).
-    pub line_search: bool,
-}
-
-impl Default for NewtonConfig {
-    fn default() -> Self {
-        Self { iterations: 5, tolerance: 1e-9, line_search: false }
+method_config! {
+    /// Newton's settings: the configuration of backward Euler, implicit midpoint and BDF2,
+    /// and Newmark's shared part.
+    pub struct NewtonConfig {
+        iterations: usize = "5", "1", alias "newton_iterations",
+            "Newton iterations per step (alias newton_iterations); 1 = the study's linearised step";
+        /// Newton also stops below the residual's round-off floor
+        /// 64·ε·(max k·l₀ + max m·(extent + 1 m)/h²); 0 runs every iteration.
+        tolerance: f64 = "1e-9", "N",
+            "stop early once the force imbalance max|M(x−y)/dt² + ∇E| is below this";
+        line_search: bool = "false", "-", "backtracking (Armijo) line search on the incremental potential";
     }
 }
 

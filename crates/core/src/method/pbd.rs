@@ -27,11 +27,10 @@
 //! (c·Ċ, β·K(x)·v), and PBD's projection has no force or stiffness model to carry them (its
 //! s ignores k); XPBD models dashpots.
 
-use serde::{Deserialize, Serialize};
-
+use super::options::{MethodConfig, method_config};
 use super::constraint::{Order, SpringColouring, coloured_sweep, project_distance};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
 use crate::energy::max_stretch;
@@ -43,27 +42,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "pbd",
     summary: "position-based dynamics, Gauss-Seidel constraint projection; ignores the physical k",
     reference: "Müller, Heidelberger, Hennix, Ratcliff 2007, Position based dynamics",
-    options: &[
-        OptionInfo { name: "iterations", default: "20", unit: "1", doc: "constraint projection sweeps per step" },
-        OptionInfo {
-            name: "stiffness",
-            default: "1",
-            unit: "1",
-            doc: "PBD stiffness s in (0, 1], dimensionless; the springs' k is ignored",
-        },
-        OptionInfo {
-            name: "iteration_corrected",
-            default: "false",
-            unit: "-",
-            doc: "use s' = 1 - (1 - s)^(1/iterations) so stiffness does not depend on iterations",
-        },
-        OptionInfo {
-            name: "order",
-            default: "auto",
-            unit: "-",
-            doc: "projection order: serial (spring index, the paper's), coloured (colour by colour, each colour in parallel; same result on any thread count) or auto (coloured from 10000 springs)",
-        },
-    ],
+    options: <PbdConfig as MethodConfig>::OPTIONS,
     study: Some(&[1, 20, 50]),
     role: super::Role::Integrator,
     uses_stiffness: false,
@@ -75,23 +54,15 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-/// Configuration of [`Pbd`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PbdConfig {
-    /// Projection sweeps per step (default 20).
-    pub iterations: usize,
-    /// Dimensionless stiffness s ∈ (0, 1] (default 1).
-    pub stiffness: f64,
-    /// Iteration-corrected stiffness (default false).
-    pub iteration_corrected: bool,
-    /// Projection order (default auto: coloured from 10 000 springs).
-    pub order: Order,
-}
-
-impl Default for PbdConfig {
-    fn default() -> Self {
-        Self { iterations: 20, stiffness: 1.0, iteration_corrected: false, order: Order::Auto }
+method_config! {
+    /// Configuration of [`Pbd`].
+    pub struct PbdConfig {
+        iterations: usize = "20", "1", "constraint projection sweeps per step";
+        stiffness: f64 = "1", "1", "PBD stiffness s in (0, 1], dimensionless; the springs' k is ignored";
+        iteration_corrected: bool = "false", "-",
+            "use s' = 1 - (1 - s)^(1/iterations) so stiffness does not depend on iterations";
+        order: Order = "auto", "-",
+            "projection order: serial (spring index, the paper's), coloured (colour by colour, each colour in parallel; same result on any thread count) or auto (coloured from 10000 springs)";
     }
 }
 

@@ -28,12 +28,9 @@
 //! are first order, and both leave every static equilibrium unchanged (v = 0 there).
 //! H₀ stays M + dt²L (constant, factored once): L-BFGS learns the damping's curvature.
 
-use serde::{Deserialize, Serialize};
-
-use super::global_step::WarmStart;
+use super::options::{InitialGuess, MethodConfig, PREDICTIONS, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
-    parse_config,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step, parse_config,
 };
 use crate::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
 use crate::error::Error;
@@ -45,16 +42,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "quasi-newton",
     summary: "L-BFGS on implicit Euler with the prefactored M + dt^2 L as initial Hessian and a line search",
     reference: "Liu, Bouaziz, Kavan 2017, Quasi-Newton methods for real-time simulation of hyperelastic materials",
-    options: &[
-        OptionInfo { name: "iterations", default: "10", unit: "1", doc: "L-BFGS iterations per step" },
-        OptionInfo { name: "history", default: "5", unit: "1", doc: "L-BFGS history: (s, t) pairs kept" },
-        OptionInfo {
-            name: "initial_guess",
-            default: "inertial",
-            unit: "-",
-            doc: "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)",
-        },
-    ],
+    options: <QuasiNewtonConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -66,21 +54,13 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: Some(&[1, 10, 30]),
 };
 
-/// Configuration of [`QuasiNewton`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct QuasiNewtonConfig {
-    /// L-BFGS iterations per step (default 10).
-    pub iterations: usize,
-    /// History length m (default 5).
-    pub history: usize,
-    /// First iterate (default inertial, x⁰ = y; previous x⁰ = xₙ; extrapolated x⁰ = xₙ + dt·vₙ).
-    pub initial_guess: WarmStart,
-}
-
-impl Default for QuasiNewtonConfig {
-    fn default() -> Self {
-        Self { iterations: 10, history: 5, initial_guess: WarmStart::Inertial }
+method_config! {
+    /// Configuration of [`QuasiNewton`].
+    pub struct QuasiNewtonConfig {
+        iterations: usize = "10", "1", "L-BFGS iterations per step";
+        history: usize = "5", "1", "L-BFGS history: (s, t) pairs kept";
+        initial_guess: InitialGuess = "inertial", "-",
+            "first iterate: inertial (x0 = y, with gravity), previous (x0 = x_n) or extrapolated (x0 = x_n + dt v_n, Liu et al. 2013)";
     }
 }
 
@@ -101,6 +81,7 @@ pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions)
     let config: QuasiNewtonConfig = parse_config(INFO.name, options)?;
     at_least_one(INFO.name, "iterations", config.iterations)?;
     at_least_one(INFO.name, "history", config.history)?;
+    config.initial_guess.check(INFO.name, "initial_guess", &PREDICTIONS)?;
     QuasiNewton::new(scene, dt, config)
 }
 

@@ -48,8 +48,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::dop853::Dop853;
+use super::options::{MethodConfig, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, non_negative,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, non_negative,
     parse_config,
 };
 use crate::energy::{add_damping_force, elastic_gradient, max_stretch};
@@ -78,40 +79,7 @@ pub const INFO: MethodInfo = MethodInfo {
     summary: "the true dynamics: RK4 with an internal step from omega_max (small scenes) or error-controlled \
               DOP853 with dense output (large ones)",
     reference: "Kutta 1901; Dormand, Prince 1980; Hairer, Nørsett, Wanner 1993, Solving ODEs I, §II.1, §II.10",
-    options: &[
-        OptionInfo {
-            name: "scheme",
-            default: "auto",
-            unit: "-",
-            doc: "auto (rk4 while its predicted cost is <= 1e8 spring evaluations per simulated second, else \
-                  dop853), rk4 or dop853",
-        },
-        OptionInfo {
-            name: "rtol",
-            default: "1e-10",
-            unit: "1",
-            doc: "dop853: relative tolerance of the local error (RMS over positions and velocities)",
-        },
-        OptionInfo { name: "atol", default: "1e-12", unit: "m, m/s", doc: "dop853: absolute tolerance" },
-        OptionInfo {
-            name: "accuracy",
-            default: "0.02",
-            unit: "1",
-            doc: "rk4: h * omega_max, the internal step's phase per step",
-        },
-        OptionInfo {
-            name: "halving_tolerance",
-            default: "1e-10",
-            unit: "m",
-            doc: "rk4: largest position change allowed when the internal step is halved",
-        },
-        OptionInfo {
-            name: "check_every",
-            default: "64",
-            unit: "1",
-            doc: "rk4: check the step by halving every this many steps",
-        },
-    ],
+    options: <ReferenceConfig as MethodConfig>::OPTIONS,
     study: Some(&[]),
     role: super::Role::Reference,
     uses_stiffness: true,
@@ -135,34 +103,16 @@ pub enum Scheme {
     Dop853,
 }
 
-/// Configuration of [`Reference`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReferenceConfig {
-    /// The scheme (default `auto`).
-    pub scheme: Scheme,
-    /// DOP853's relative tolerance (default 1e-10).
-    pub rtol: f64,
-    /// DOP853's absolute tolerance (m on positions, m/s on velocities; default 1e-12).
-    pub atol: f64,
-    /// RK4's h·ω̂ (default 0.02).
-    pub accuracy: f64,
-    /// RK4's step-halving tolerance (m, default 1e-10).
-    pub halving_tolerance: f64,
-    /// RK4's halving check period in steps (default 64).
-    pub check_every: usize,
-}
-
-impl Default for ReferenceConfig {
-    fn default() -> Self {
-        Self {
-            scheme: Scheme::Auto,
-            rtol: 1e-10,
-            atol: 1e-12,
-            accuracy: 0.02,
-            halving_tolerance: 1e-10,
-            check_every: 64,
-        }
+method_config! {
+    /// Configuration of [`Reference`].
+    pub struct ReferenceConfig {
+        scheme: Scheme = "auto", "-",
+            "auto (rk4 while its predicted cost is <= 1e8 spring evaluations per simulated second, else dop853), rk4 or dop853";
+        rtol: f64 = "1e-10", "1", "dop853: relative tolerance of the local error (RMS over positions and velocities)";
+        atol: f64 = "1e-12", "m, m/s", "dop853: absolute tolerance";
+        accuracy: f64 = "0.02", "1", "rk4: h * omega_max, the internal step's phase per step";
+        halving_tolerance: f64 = "1e-10", "m", "rk4: largest position change allowed when the internal step is halved";
+        check_every: usize = "64", "1", "rk4: check the step by halving every this many steps";
     }
 }
 

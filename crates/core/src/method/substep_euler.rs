@@ -8,7 +8,8 @@
 //! through the force as in [`super::symplectic_euler`].
 
 use super::symplectic_euler::{self, SymplecticEuler};
-use super::{Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, parse_config};
+use super::options::{MethodConfig, method_config};
+use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
 use crate::error::Error;
 use crate::scene::{Scene, State};
 
@@ -17,7 +18,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "substep-euler",
     summary: "symplectic Euler in n substeps of dt/n, stable for dt < 2n/omega_max",
     reference: "Hairer, Lubich, Wanner 2006, §I.1; substepping as in Macklin et al. 2019, Small Steps in Physics Simulation",
-    options: &[OptionInfo { name: "substeps", default: "10", unit: "1", doc: "symplectic Euler substeps per step" }],
+    options: <SubstepConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -29,19 +30,15 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-#[derive(serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Config {
-    #[serde(default = "default_substeps")]
-    substeps: usize,
-}
-
-fn default_substeps() -> usize {
-    10
+method_config! {
+    /// Configuration of [`SubstepEuler`].
+    pub struct SubstepConfig {
+        substeps: usize = "10", "1", "symplectic Euler substeps per step";
+    }
 }
 
 fn substeps(options: &MethodOptions) -> Result<usize, Error> {
-    let config: Config = parse_config(INFO.name, options)?;
+    let config: SubstepConfig = parse_config(INFO.name, options)?;
     super::at_least_one(INFO.name, "substeps", config.substeps)
 }
 

@@ -7,6 +7,7 @@
 //! C(xₙ)·vₙ`, so the velocity update is `v ← vₙ + dt·M⁻¹(F(xₙ) − C(xₙ)vₙ)`. The damping's
 //! explicit stability limit is dt·λ(M⁻¹C) < 2 on top of the elastic one.
 
+use super::options::{MethodConfig, method_config};
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
 use crate::energy::{
     SpringGather, SpringSums, add_damping_force, elastic_gradient, elastic_gradient_measuring, max_stretch,
@@ -20,7 +21,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "symplectic-euler",
     summary: "explicit symplectic Euler (velocity first), stable only for dt < 2/omega_max",
     reference: "e.g. Hairer, Lubich, Wanner 2006, Geometric numerical integration, §I.1",
-    options: &[],
+    options: <NoOptions as MethodConfig>::OPTIONS,
     study: Some(&[]),
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -32,9 +33,10 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-#[derive(serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct NoOptions {}
+method_config! {
+    /// Symplectic Euler has no options.
+    pub struct NoOptions {}
+}
 
 /// What a run needs (see [`super::Resources`]): nothing beyond the scene's estimate;
 /// one force evaluation a step.

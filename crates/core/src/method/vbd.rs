@@ -43,15 +43,13 @@ use nalgebra::SMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::acceleration::{
-    Acceleration, Accelerator, check_gamma, check_rho, check_rho_needs_chebyshev, estimate_spectral_radius, pack_free,
-    unpack_free,
-};
+use super::acceleration::{Acceleration, Accelerator, ChebyshevConfig, estimate_spectral_radius, pack_free, unpack_free};
+pub use super::options::InitialGuess;
+use super::options::{MethodConfig, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
-    parse_config,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step, parse_config,
 };
-use crate::energy::{damping_block, max_stretch, spring_hessian, spring_terms};
+use crate::energy::{NodeSprings, damping_block, max_stretch, spring_hessian, spring_terms};
 use crate::error::Error;
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
 use crate::scene::{Rayleigh, Scene, State, Vector};
@@ -61,46 +59,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "vbd",
     summary: "vertex block descent: Gauss-Seidel Newton steps per vertex on implicit Euler, graph-coloured",
     reference: "Chen, Liu, Yang, Yuksel 2024, Vertex Block Descent",
-    options: &[
-        OptionInfo { name: "iterations", default: "20", unit: "1", doc: "sweeps over all vertices per step" },
-        OptionInfo {
-            name: "initial_guess",
-            default: "adaptive",
-            unit: "-",
-            doc: "x0: adaptive (the paper's, gravity-projected previous acceleration), inertial (y) or previous (x_n)",
-        },
-        OptionInfo {
-            name: "acceleration",
-            default: "none",
-            unit: "-",
-            doc: "none (plain Gauss-Seidel sweeps) or chebyshev (the paper's, after Wang 2015)",
-        },
-        OptionInfo {
-            name: "chebyshev_rho",
-            default: "0",
-            unit: "1",
-            doc: "Chebyshev spectral radius in [0, 1); 0 estimates it from the scene's first step",
-        },
-        OptionInfo { name: "chebyshev_gamma", default: "1", unit: "1", doc: "Chebyshev under-relaxation in (0, 1]" },
-        OptionInfo {
-            name: "chebyshev_delay",
-            default: "10",
-            unit: "1",
-            doc: "plain sweeps before Chebyshev starts (Wang's S; the VBD paper's Alg. 1 is 1)",
-        },
-        OptionInfo {
-            name: "damping_form",
-            default: "relative",
-            unit: "-",
-            doc: "damping force of an element on a vertex: relative (its damping matrix times the element's relative motion, converges to damped backward Euler) or paper (times the vertex's own displacement, as the paper and warp; damps rigid motion)",
-        },
-        OptionInfo {
-            name: "parallel_threshold",
-            default: "2048",
-            unit: "1",
-            doc: "colours with at least this many vertices are updated in parallel (results are identical)",
-        },
-    ],
+    options: <VbdConfig as MethodConfig>::OPTIONS,
     study: None,
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -112,17 +71,8 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: Some(&[1, 20, 50]),
 };
 
-/// How the iterations of a step are started.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum InitialGuess {
-    /// The paper's: xₙ + dt·vₙ + dt²·ã, ã the previous acceleration along gravity, clamped.
-    Adaptive,
-    /// x⁰ = y, the inertial prediction.
-    Inertial,
-    /// x⁰ = xₙ.
-    Previous,
-}
+/// The initial guesses VBD implements: the paper's adaptive one, y and xₙ.
+const GUESSES: [InitialGuess; 3] = [InitialGuess::Adaptive, InitialGuess::Inertial, InitialGuess::Previous];
 
 /// Which motion an element's damping matrix multiplies in a vertex's damping force
 /// (module docs).
@@ -137,40 +87,19 @@ pub enum DampingForm {
     Paper,
 }
 
-/// Configuration of [`Vbd`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VbdConfig {
-    /// Sweeps over all vertices per step (default 20).
-    pub iterations: usize,
-    /// First iterate (default adaptive).
-    pub initial_guess: InitialGuess,
-    /// Acceleration: none (default) or chebyshev.
-    pub acceleration: Acceleration,
-    /// Chebyshev spectral radius ρ ∈ [0, 1) (default 0: estimated).
-    pub chebyshev_rho: f64,
-    /// The damping force's form (default relative).
-    pub damping_form: DampingForm,
-    /// Chebyshev under-relaxation γ ∈ (0, 1] (default 1).
-    pub chebyshev_gamma: f64,
-    /// Plain sweeps before Chebyshev starts (default 10).
-    pub chebyshev_delay: usize,
-    /// Colours with at least this many vertices run in parallel (default 2048).
-    pub parallel_threshold: usize,
-}
-
-impl Default for VbdConfig {
-    fn default() -> Self {
-        Self {
-            iterations: 20,
-            initial_guess: InitialGuess::Adaptive,
-            acceleration: Acceleration::None,
-            chebyshev_rho: 0.0,
-            damping_form: DampingForm::Relative,
-            chebyshev_gamma: 1.0,
-            chebyshev_delay: 10,
-            parallel_threshold: 2048,
-        }
+method_config! {
+    /// Configuration of [`Vbd`].
+    pub struct VbdConfig {
+        iterations: usize = "20", "1", "sweeps over all vertices per step";
+        initial_guess: InitialGuess = "adaptive", "-",
+            "x0: adaptive (the paper's, gravity-projected previous acceleration), inertial (y) or previous (x_n)";
+        acceleration: Acceleration = "none", "-",
+            "none (plain Gauss-Seidel sweeps) or chebyshev (the paper's, after Wang 2015)";
+        damping_form: DampingForm = "relative", "-",
+            "damping force of an element on a vertex: relative (its damping matrix times the element's relative motion, converges to damped backward Euler) or paper (times the vertex's own displacement, as the paper and warp; damps rigid motion)";
+        parallel_threshold: usize = "2048", "1",
+            "colours with at least this many vertices are updated in parallel (results are identical)";
+        ..chebyshev: ChebyshevConfig;
     }
 }
 
@@ -188,9 +117,8 @@ pub fn resources<const D: usize>(fp: &Footprint<D>, _dt: f64, options: &MethodOp
 pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions) -> Result<Vbd<D>, Error> {
     let config: VbdConfig = parse_config(INFO.name, options)?;
     at_least_one(INFO.name, "iterations", config.iterations)?;
-    check_rho(INFO.name, config.chebyshev_rho)?;
-    check_rho_needs_chebyshev(INFO.name, config.acceleration, config.chebyshev_rho)?;
-    check_gamma(INFO.name, config.chebyshev_gamma)?;
+    config.initial_guess.check(INFO.name, "initial_guess", &GUESSES)?;
+    config.chebyshev.check(INFO.name, config.acceleration)?;
     if config.acceleration == Acceleration::Anderson {
         return Err(Error::MethodOption {
             method: INFO.name.to_string(),
@@ -232,9 +160,8 @@ pub struct Vbd<const D: usize> {
     config: VbdConfig,
     /// Free vertices grouped by colour.
     colours: Vec<Vec<usize>>,
-    /// Springs of each node (CSR: `adjacency[start[n]..start[n + 1]]`).
-    start: Vec<usize>,
-    adjacency: Vec<usize>,
+    /// Springs of each node, ascending (the table the spring gathers share).
+    springs: NodeSprings,
     x: Vec<Vector<D>>,
     y: Vec<Vector<D>>,
     /// The shared Chebyshev extrapolation (or none) and its packed free positions.
@@ -267,22 +194,6 @@ impl<const D: usize> Vbd<D> {
     /// The integrator for `scene` with time step `dt` (s); colours the vertices once.
     pub fn new(scene: &Scene<D>, dt: f64, config: VbdConfig) -> Self {
         let n = scene.len();
-        let mut count = vec![0usize; n + 1];
-        for s in scene.springs() {
-            count[s.i + 1] += 1;
-            count[s.j + 1] += 1;
-        }
-        for k in 0..n {
-            count[k + 1] += count[k];
-        }
-        let mut fill = count.clone();
-        let mut adjacency = vec![0; 2 * scene.springs().len()];
-        for (k, s) in scene.springs().iter().enumerate() {
-            for end in [s.i, s.j] {
-                adjacency[fill[end]] = k;
-                fill[end] += 1;
-            }
-        }
         let colours = colour_vertices(scene);
         let largest = colours.iter().map(Vec::len).max().unwrap_or(0);
         let zeros = vec![Vector::<D>::zeros(); n];
@@ -291,8 +202,7 @@ impl<const D: usize> Vbd<D> {
             dt,
             config,
             colours,
-            start: count,
-            adjacency,
+            springs: NodeSprings::new(scene),
             x: zeros.clone(),
             y: zeros.clone(),
             accelerator: Accelerator::None,
@@ -304,10 +214,10 @@ impl<const D: usize> Vbd<D> {
             xn: zeros,
         };
         let c = &vbd.config;
-        let (acceleration, chebyshev) = (c.acceleration, (c.chebyshev_rho, c.chebyshev_gamma, c.chebyshev_delay));
+        let (acceleration, chebyshev) = (c.acceleration, c.chebyshev.clone());
         let len = vbd.q.len();
         // Anderson is refused by `build`; its window is unused here.
-        vbd.accelerator = Accelerator::new(acceleration, chebyshev, 1, len, || vbd.estimate_rho());
+        vbd.accelerator = Accelerator::new(acceleration, &chebyshev, 1, len, || vbd.estimate_rho());
         vbd
     }
 
@@ -322,13 +232,13 @@ impl<const D: usize> Vbd<D> {
         });
         let mut residual = 0.0f64;
         for colour in &self.colours {
-            let (scene, start, adjacency, x, y) = (&self.scene, &self.start, &self.adjacency, &self.x, &self.y);
+            let (scene, springs, x, y) = (&self.scene, &self.springs, &self.x, &self.y);
             let out = &mut self.updates[..colour.len()];
             if colour.len() >= self.config.parallel_threshold {
                 crate::cpu::parallel(|t| {
                     out.par_iter_mut().zip(colour.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
                         || t.clock(),
-                        |_, (o, &i)| *o = vertex_update(scene, start, adjacency, x, y, inv_dt2, damping, i),
+                        |_, (o, &i)| *o = vertex_update(scene, springs, x, y, inv_dt2, damping, i),
                     )
                 });
                 // The writes in parallel too (a serial write-back would cap the speed-up):
@@ -358,7 +268,7 @@ impl<const D: usize> Vbd<D> {
                 continue;
             } else {
                 for (o, &i) in out.iter_mut().zip(colour) {
-                    *o = vertex_update(scene, start, adjacency, x, y, inv_dt2, damping, i);
+                    *o = vertex_update(scene, springs, x, y, inv_dt2, damping, i);
                 }
             }
             for (o, &i) in self.updates.iter().zip(colour) {
@@ -405,8 +315,7 @@ impl<const D: usize> Vbd<D> {
 #[allow(clippy::too_many_arguments)]
 fn vertex_update<const D: usize>(
     scene: &Scene<D>,
-    start: &[usize],
-    adjacency: &[usize],
+    springs: &NodeSprings,
     x: &[Vector<D>],
     y: &[Vector<D>],
     inv_dt2: f64,
@@ -424,10 +333,10 @@ fn vertex_update<const D: usize>(
             h += SMatrix::<f64, D, D>::identity() * a;
         }
     }
-    for &k in &adjacency[start[i]..start[i + 1]] {
+    for &(k, is_i) in springs.of(i) {
         let s = &scene.springs()[k];
         // The spring's terms with this vertex first: the gradient is then ∂Eₛ/∂xᵢ.
-        let other = if s.i == i { s.j } else { s.i };
+        let other = if is_i { s.j } else { s.i };
         f -= spring_terms(s, &x[i], &x[other]).gradient;
         h += spring_hessian(s, &x[i], &x[other], true);
         if let Some(d) = damping {
@@ -470,7 +379,8 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
             self.y[n] = xn + vn * dt + g * (dt * dt);
             self.x[n] = match self.config.initial_guess {
                 InitialGuess::Previous => xn,
-                InitialGuess::Inertial => self.y[n],
+                // `build` refuses extrapolated (not the paper's; VBD starts from y or xₙ).
+                InitialGuess::Inertial | InitialGuess::Extrapolated => self.y[n],
                 InitialGuess::Adaptive => {
                     let a =
                         if self.has_previous { (vn - self.previous_velocity[n]) / dt } else { Vector::<D>::zeros() };

@@ -33,13 +33,13 @@
 //!   it, and on the hanging rope that part carries 96 % (k = 1e3) to all but 6e-6
 //!   (k = 1e6) of the second mode's β-damping. Use `damping` = β·k for the axial part.
 
-use serde::{Deserialize, Serialize};
 
 use super::constraint::{
     Order, SpringColouring, SweepDamping, coloured_sweep, project_distance, project_distance_damped,
 };
+use super::options::{MethodConfig, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, OptionInfo, Resources, StepReport, at_least_one, finish_step,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,
 };
 use crate::energy::max_stretch;
@@ -51,21 +51,7 @@ pub const INFO: MethodInfo = MethodInfo {
     name: "xpbd",
     summary: "extended PBD: compliant constraints with accumulated Lagrange multipliers",
     reference: "Macklin, Müller, Chentanez 2016, XPBD: position-based simulation of compliant constrained dynamics",
-    options: &[
-        OptionInfo { name: "iterations", default: "20", unit: "1", doc: "Gauss-Seidel sweeps per substep" },
-        OptionInfo {
-            name: "substeps",
-            default: "1",
-            unit: "1",
-            doc: "split each step into this many substeps (Macklin et al. 2019, Small steps)",
-        },
-        OptionInfo {
-            name: "order",
-            default: "auto",
-            unit: "-",
-            doc: "projection order: serial (spring index, the paper's), coloured (colour by colour, each colour in parallel; same result on any thread count) or auto (coloured from 10000 springs)",
-        },
-    ],
+    options: <XpbdConfig as MethodConfig>::OPTIONS,
     study: Some(&[1, 20, 50]),
     role: super::Role::Integrator,
     uses_stiffness: true,
@@ -77,21 +63,13 @@ pub const INFO: MethodInfo = MethodInfo {
     extended: None,
 };
 
-/// Configuration of [`Xpbd`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct XpbdConfig {
-    /// Gauss–Seidel sweeps per substep (default 20).
-    pub iterations: usize,
-    /// Substeps per step (default 1).
-    pub substeps: usize,
-    /// Projection order (default auto: coloured from 10 000 springs).
-    pub order: Order,
-}
-
-impl Default for XpbdConfig {
-    fn default() -> Self {
-        Self { iterations: 20, substeps: 1, order: Order::Auto }
+method_config! {
+    /// Configuration of [`Xpbd`].
+    pub struct XpbdConfig {
+        iterations: usize = "20", "1", "Gauss-Seidel sweeps per substep";
+        substeps: usize = "1", "1", "split each step into this many substeps (Macklin et al. 2019, Small steps)";
+        order: Order = "auto", "-",
+            "projection order: serial (spring index, the paper's), coloured (colour by colour, each colour in parallel; same result on any thread count) or auto (coloured from 10000 springs)";
     }
 }
 

@@ -563,7 +563,8 @@ impl StepCheck {
     ) -> Result<Energies, Divergence> {
         // One pass over the nodes for finiteness, Ek, gravity and the box (same bits),
         // unless the method's update summed them.
-        let nodes = nodes.unwrap_or_else(|| crate::physics::energy::node_sums(scene, &state.positions, &state.velocities));
+        let nodes =
+            nodes.unwrap_or_else(|| crate::physics::energy::node_sums(scene, &state.positions, &state.velocities));
         if !nodes.finite {
             return Err(Divergence::NonFinite);
         }

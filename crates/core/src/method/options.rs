@@ -1,6 +1,6 @@
 //! Typed method options, each declared once.
 //!
-//! A method's configuration is declared with [`method_config!`]: every field names its
+//! A method's configuration is declared with `method_config!`: every field names its
 //! type, its default (as the text a user would type), its unit and one line of doc. From
 //! that one declaration come the struct with its rustdoc, its `Default`, the registry's
 //! [`OptionInfo`] table (`springbench methods`, the Python `methods()`, the docs) and the
@@ -14,7 +14,7 @@ use super::{MethodOptions, OptionInfo, OptionValue};
 use crate::error::Error;
 
 /// A method's configuration: its options and their parser (implemented by
-/// [`method_config!`]).
+/// `method_config!`).
 pub trait MethodConfig: Sized {
     /// Every option the configuration reads, its shared parts' included, in order.
     const OPTIONS: &'static [OptionInfo];
@@ -67,7 +67,7 @@ pub fn read_option<T: DeserializeOwned>(method: &str, info: &OptionInfo, options
     value.to_toml().try_into().map_err(|e: toml::de::Error| error(format!("{} in `{}`", e.message().trim(), info.name)))
 }
 
-/// The number of `names` (a configuration's own fields, in [`method_config!`]).
+/// The number of `names` (a configuration's own fields, in `method_config!`).
 pub const fn count(names: &[&str]) -> usize {
     names.len()
 }

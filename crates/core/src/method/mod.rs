@@ -99,34 +99,9 @@ pub struct Resources {
     pub work_per_step: f64,
 }
 
-/// A scene and the sizes of the sparse factorisations a method may build for it,
-/// computed on first use (a symbolic analysis each) and shared by every method and time
-/// step estimated on the same scene.
-pub struct Footprint<'a, const D: usize> {
-    /// The scene.
-    pub scene: &'a Scene<D>,
-    newton: std::cell::OnceCell<f64>,
-    laplacian: std::cell::OnceCell<f64>,
-}
-
-impl<'a, const D: usize> Footprint<'a, D> {
-    /// The footprint of `scene` (nothing computed yet).
-    pub fn new(scene: &'a Scene<D>) -> Self {
-        Self { scene, newton: Default::default(), laplacian: Default::default() }
-    }
-
-    /// Bytes of Newton's D × D-block system over the free nodes and its factor
-    /// (backward Euler, the exact equilibrium).
-    pub fn newton_factor_bytes(&self) -> f64 {
-        *self.newton.get_or_init(|| crate::linsys::factor_bytes(self.scene, D, 1))
-    }
-
-    /// Bytes of the scalar (Laplacian-pattern) system with D right-hand sides and its
-    /// factor (fast mass-spring, ADMM-PD, quasi-Newton's initial Hessian).
-    pub fn laplacian_factor_bytes(&self) -> f64 {
-        *self.laplacian.get_or_init(|| crate::linsys::factor_bytes(self.scene, 1, D))
-    }
-}
+/// The scene's factorisation sizes, shared by the resource estimates (defined in the
+/// physics layer, where the equilibrium's memory check reads it too).
+pub use crate::physics::linsys::Footprint;
 
 /// A method option's value.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -104,7 +104,7 @@ pub fn equilibrium_cancellable<const D: usize>(
     options: &EquilibriumOptions,
     cancel: &crate::cancel::Cancel,
 ) -> Result<Equilibrium<D>, Error> {
-    check_equilibrium_memory(&crate::method::Footprint::new(scene), &options.limits)?;
+    check_equilibrium_memory(&crate::physics::linsys::Footprint::new(scene), &options.limits)?;
     cancel.check("equilibrium")?;
     let free = scene.free_nodes();
     let (mut system, slots) = BlockSlots::build(scene, D, 1);
@@ -298,7 +298,7 @@ fn unanchored_node<const D: usize>(scene: &Scene<D>) -> Option<usize> {
 /// Refuses, before it is built, an exact equilibrium (Newton on the D × D-block system,
 /// its factor with fill-in) above `limits`' memory.
 pub fn check_equilibrium_memory<const D: usize>(
-    footprint: &crate::method::Footprint<D>,
+    footprint: &crate::physics::linsys::Footprint<D>,
     limits: &crate::model::limits::Limits,
 ) -> Result<(), Error> {
     let scene = footprint.scene;

@@ -162,9 +162,8 @@ impl<const D: usize> AdmmPd<D> {
             fallback: vec![0.0; len],
         };
         let c = method.config.clone();
-        method.accelerator = Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || {
-            method.estimate_rho()
-        });
+        method.accelerator =
+            Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || method.estimate_rho());
         Ok(method)
     }
 

@@ -160,9 +160,8 @@ impl<const D: usize> FastMassSpring<D> {
             trial: vec![Vector::<D>::zeros(); n],
         };
         let c = method.config.clone();
-        method.accelerator = Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || {
-            method.estimate_rho()
-        });
+        method.accelerator =
+            Accelerator::new(c.acceleration, &c.chebyshev, c.anderson.anderson_window, len, || method.estimate_rho());
         Ok(method)
     }
 

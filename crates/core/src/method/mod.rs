@@ -310,15 +310,28 @@ pub(crate) fn non_negative(method: &str, name: &str, value: f64) -> Result<f64, 
     }
 }
 
+// The method files (declared here, not by `registry!`, so that rustfmt and other tools
+// see them); each also needs its name in the `registry!` list below.
+pub mod admm_pd;
+pub mod backward_euler;
+pub mod bdf2;
+pub mod fast_mass_spring;
+pub mod implicit_midpoint;
+pub mod newmark;
 pub mod newton;
+pub mod pbd;
+pub mod quasi_newton;
+pub mod reference;
+pub mod substep_euler;
+pub mod symplectic_euler;
+pub mod vbd;
+pub mod xpbd;
 
-/// Declares the method modules (one file each, with an `INFO`, a `resources` and a
-/// `build`) and builds from them the table of methods and the dispatch of
-/// [`build_integrator`] and [`resources`].
+/// Builds the table of methods and the dispatch of [`build_integrator`] and
+/// [`resources`] from the method modules (one file each, with an `INFO`, a `resources`
+/// and a `build`), declared above.
 macro_rules! registry {
     ($($module:ident),* $(,)?) => {
-        $(pub mod $module;)*
-
         static METHODS: &[MethodInfo] = &[$($module::INFO),*];
 
         /// Builds the integrator `name` for `scene` with time step `time_step` (s).
@@ -355,7 +368,8 @@ macro_rules! registry {
     };
 }
 
-// The registry: adding a method is one file in this directory and its name here.
+// The registry: adding a method is one file in this directory, its `pub mod` line above
+// and its name here.
 registry!(
     backward_euler,
     pbd,

@@ -27,12 +27,9 @@
 //! 2β ≥ γ; β = 0 is the explicit central-difference method (no Newton) and is refused.
 //! Accepted: 0 < β ≤ ½, ½ ≤ γ ≤ 1.
 
-
 use super::newton::{self, Newton, NewtonConfig};
 use super::options::{MethodConfig, method_config};
-use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config, write_state,
-};
+use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config, write_state};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::physics::energy::{add_damping_force, elastic_gradient, max_stretch};

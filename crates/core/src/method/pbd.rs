@@ -27,8 +27,8 @@
 //! (c·Ċ, β·K(x)·v), and PBD's projection has no force or stiffness model to carry them (its
 //! s ignores k); XPBD models dashpots.
 
-use super::options::{MethodConfig, method_config};
 use super::constraint::{Order, SpringColouring, coloured_sweep, project_distance};
+use super::options::{MethodConfig, method_config};
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
     inertial_prediction, parse_config,

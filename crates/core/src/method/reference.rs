@@ -50,8 +50,7 @@ use serde::{Deserialize, Serialize};
 use super::dop853::Dop853;
 use super::options::{MethodConfig, method_config};
 use super::{
-    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, non_negative,
-    parse_config,
+    Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, non_negative, parse_config,
 };
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};

@@ -7,8 +7,8 @@
 //! nodes keep their positions and zero velocity in every substep; physical damping enters
 //! through the force as in [`super::symplectic_euler`].
 
-use super::symplectic_euler::{self, SymplecticEuler};
 use super::options::{MethodConfig, method_config};
+use super::symplectic_euler::{self, SymplecticEuler};
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config};
 use crate::error::Error;
 use crate::model::scene::{Scene, State};

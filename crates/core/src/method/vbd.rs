@@ -43,7 +43,9 @@ use nalgebra::SMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::acceleration::{Acceleration, Accelerator, ChebyshevConfig, estimate_spectral_radius, pack_free, unpack_free};
+use super::acceleration::{
+    Acceleration, Accelerator, ChebyshevConfig, estimate_spectral_radius, pack_free, unpack_free,
+};
 pub use super::options::InitialGuess;
 use super::options::{MethodConfig, method_config};
 use super::{

@@ -33,7 +33,6 @@
 //!   it, and on the hanging rope that part carries 96 % (k = 1e3) to all but 6e-6
 //!   (k = 1e6) of the second mode's β-damping. Use `damping` = β·k for the axial part.
 
-
 use super::constraint::{
     Order, SpringColouring, SweepDamping, coloured_sweep, project_distance, project_distance_damped,
 };

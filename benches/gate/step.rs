@@ -83,6 +83,8 @@ fn case(label: &str, scene: &str) -> Result<(), String> {
     let result = match scene {
         "rope-1000" => run_case(label, &Rope::with_nodes(1000).build::<2>().map_err(|e| e.to_string())?),
         "cloth-10x10" => run_case(label, &Cloth::default().build().map_err(|e| e.to_string())?),
+        // The study's rope, for measuring by hand (docs/performance.md), not gated.
+        "rope-10" => run_case(label, &Rope::default().build::<2>().map_err(|e| e.to_string())?),
         other => return Err(format!("scene = {other:?}: not one of {}", SCENES.join(", "))),
     };
     result.map_err(|e| format!("{label} on {scene}: {e}"))

@@ -33,6 +33,24 @@ pub(crate) struct GlobalStep<const D: usize> {
     /// ascending, with whether the node is the spring's `i` end), so that each free node
     /// gathers its right-hand side in parallel, in the serial scatter's order and bits.
     gather: Option<NodeSprings>,
+    /// Small scenes: each free node's (node, row of the permuted system), so that the
+    /// right-hand side is assembled where the factor's solve reads it
+    /// ([`SparseCholesky::solve_permuted_in_place`]), sparing two copies a solve.
+    rows: Vec<(usize, usize)>,
+    /// Small scenes: each spring's (i, j) rows in the permuted system, [`PINNED`] for a
+    /// pinned end.
+    ends: Vec<(usize, usize)>,
+}
+
+/// The row of a pinned spring end in [`GlobalStep::ends`]: none.
+const PINNED: usize = usize::MAX;
+
+/// [`GlobalStep::rows`] and [`GlobalStep::ends`] of `scene` on its factored `system`.
+fn layout<const D: usize>(scene: &Scene<D>, system: &SparseCholesky) -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
+    let row = |f: usize| system.positions().map_or(f, |p| p[f]);
+    let rows = scene.free_nodes().iter().enumerate().map(|(f, &n)| (n, row(f))).collect();
+    let end = |n: usize| scene.free_index(n).map_or(PINNED, row);
+    (rows, scene.springs().iter().map(|s| (end(s.i), end(s.j))).collect())
 }
 
 impl<const D: usize> GlobalStep<D> {
@@ -73,12 +91,15 @@ impl<const D: usize> GlobalStep<D> {
         }
         system.factorize(context)?;
         let gather = crate::parallel::is_large(scene.len()).then(|| NodeSprings::new(scene));
+        let (rows, ends) = if gather.is_some() { (Vec::new(), Vec::new()) } else { layout(scene, &system) };
         Ok(Self {
             system,
             pinned_rhs,
             dt2_weight: weights.iter().map(|w| w * dt2).collect(),
             rhs: vec![0.0; nf * D],
             gather,
+            rows,
+            ends,
         })
     }
 
@@ -91,29 +112,32 @@ impl<const D: usize> GlobalStep<D> {
             self.gather = Some(gather);
             return;
         }
-        for (f, &n) in scene.free_nodes().iter().enumerate() {
-            let b = y[n] * scene.mass(n) + self.pinned_rhs[f];
+        // Assembled in the factor's row order; the additions are the scatter's, in
+        // spring order, whatever the rows.
+        let rhs = &mut self.rhs;
+        for (&(n, r), pinned) in self.rows.iter().zip(&self.pinned_rhs) {
+            let b = y[n] * scene.mass(n) + pinned;
             for a in 0..D {
-                self.rhs[a * nf + f] = b[a];
+                rhs[a * nf + r] = b[a];
             }
         }
-        for (k, s) in scene.springs().iter().enumerate() {
-            let t = targets[k] * self.dt2_weight[k];
-            if let Some(f) = scene.free_index(s.i) {
+        for ((&(ri, rj), t), w) in self.ends.iter().zip(targets).zip(&self.dt2_weight) {
+            let t = t * *w;
+            if ri != PINNED {
                 for a in 0..D {
-                    self.rhs[a * nf + f] += t[a];
+                    rhs[a * nf + ri] += t[a];
                 }
             }
-            if let Some(f) = scene.free_index(s.j) {
+            if rj != PINNED {
                 for a in 0..D {
-                    self.rhs[a * nf + f] -= t[a];
+                    rhs[a * nf + rj] -= t[a];
                 }
             }
         }
-        self.system.solve_in_place(&mut self.rhs, D);
-        for (f, &n) in scene.free_nodes().iter().enumerate() {
+        self.system.solve_permuted_in_place(rhs, D);
+        for &(n, r) in &self.rows {
             for a in 0..D {
-                x[n][a] = self.rhs[a * nf + f];
+                x[n][a] = rhs[a * nf + r];
             }
         }
     }
@@ -134,6 +158,9 @@ impl<const D: usize> GlobalStep<D> {
         use rayon::prelude::*;
         let nf = scene.free_nodes().len();
         let (pinned_rhs, w) = (&self.pinned_rhs, &self.dt2_weight);
+        // Gathered straight into the factor's row order, as the small path assembles.
+        let positions = self.system.positions();
+        let row = |f: usize| positions.map_or(f, |p| p[f]);
         let rhs = Disjoint::new(&mut self.rhs);
         crate::cpu::parallel(|clock| {
             scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
@@ -149,14 +176,18 @@ impl<const D: usize> GlobalStep<D> {
                             b -= t;
                         }
                     }
+                    let r = row(f);
                     for a in 0..D {
-                        // SAFETY: entry a·nf + f belongs to free node f alone.
-                        unsafe { rhs.set(a * nf + f, b[a]) };
+                        // SAFETY: entry a·nf + r belongs to free node f alone (rows are a
+                        // permutation of the free nodes).
+                        unsafe { rhs.set(a * nf + r, b[a]) };
                     }
                 },
             )
         });
-        self.system.solve_in_place(&mut self.rhs, D);
+        self.system.solve_permuted_in_place(&mut self.rhs, D);
+        let positions = self.system.positions();
+        let row = |f: usize| positions.map_or(f, |p| p[f]);
         let rhs = &self.rhs;
         let free = scene.free_nodes();
         let out = Disjoint::new(x);
@@ -164,9 +195,9 @@ impl<const D: usize> GlobalStep<D> {
             free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
                 || t.clock(),
                 |_, (f, &n)| {
-                    let mut v = Vector::<D>::zeros();
+                    let (mut v, r) = (Vector::<D>::zeros(), row(f));
                     for a in 0..D {
-                        v[a] = rhs[a * nf + f];
+                        v[a] = rhs[a * nf + r];
                     }
                     // SAFETY: free nodes are distinct, so node n is written by this task only.
                     unsafe { out.set(n, v) };
@@ -331,6 +362,7 @@ mod tests {
         let mut serial = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
         assert!(parallel.gather.is_some());
         serial.gather = None;
+        (serial.rows, serial.ends) = layout(&scene, &serial.system);
         let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
         let targets: Vec<Vector<2>> = (0..scene.springs().len())
             .map(|k| Vector::<2>::new(1e-4 * (k as f64).cos(), 1e-4 * (k as f64).sin()))

@@ -9,7 +9,8 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -28,11 +29,106 @@ pub struct SparseCholesky {
     factor: Vec<f64>,
     scratch: MemBuffer,
     factored: bool,
+    /// The solve of a simplicial factor, done here ([`Simplicial`]); `None` for a
+    /// supernodal one, which faer solves.
+    simplicial: Option<Simplicial>,
 }
 
-impl std::fmt::Debug for SparseCholesky {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SparseCholesky").field("n", &self.n).field("nnz", &self.values.len()).finish()
+/// faer's simplicial LLᵀ solve (`LltRef::solve_in_place_with_conj` on a simplicial
+/// factor: permute, L·y = P·b column by column, Lᵀ·z = y, unpermute), the same
+/// operations in the same order — each column's updates `x[i] -= l·xⱼ` after
+/// `xⱼ = xⱼ·(1/d)`, the transpose's dot products accumulated from the last row up — so
+/// the same bits, without faer's generic dispatch and matrix views, which on a small
+/// scene's system (the rope's 8 unknowns) cost more than the arithmetic
+/// (docs/performance.md). `1/d` is computed once per factorisation: the same value
+/// faer computes at every use. Tests: bit-equal to faer's on random patterns.
+struct Simplicial {
+    /// L's pattern (CSC, the diagonal first in each column).
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// 1/Lⱼⱼ of the current factor.
+    inv_diag: Vec<f64>,
+    /// The fill-reducing permutation (forward, inverse), if any.
+    perm: Option<(Vec<usize>, Vec<usize>)>,
+    /// The permuted right-hand sides (n × max_rhs).
+    work: Vec<f64>,
+}
+
+impl Simplicial {
+    fn of(symbolic: &SymbolicCholesky<usize>, max_rhs: usize) -> Option<Self> {
+        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else { return None };
+        let perm = symbolic.perm().map(|p| {
+            let (fwd, inv) = p.arrays();
+            (fwd.to_vec(), inv.to_vec())
+        });
+        let n = s.nrows();
+        let work = if perm.is_some() { vec![0.0; n * max_rhs.max(1)] } else { Vec::new() };
+        Some(Self { col_ptr: s.col_ptr().to_vec(), row_idx: s.row_idx().to_vec(), inv_diag: vec![0.0; n], perm, work })
+    }
+
+    /// Takes the reciprocals of the new factor `l`'s diagonal.
+    fn factored(&mut self, l: &[f64]) {
+        for (d, &start) in self.inv_diag.iter_mut().zip(&self.col_ptr) {
+            *d = l[start].recip();
+        }
+    }
+
+    /// Solves L·Lᵀ·x = b in place for each of the `ncols` columns of `rhs` (length n each).
+    fn solve(&mut self, l: &[f64], rhs: &mut [f64], ncols: usize) {
+        let n = self.inv_diag.len();
+        match &self.perm {
+            Some((fwd, inv)) => {
+                let work = &mut self.work[..n * ncols];
+                for (x, b) in work.chunks_exact_mut(n).zip(rhs.chunks_exact(n)) {
+                    for (xi, &f) in x.iter_mut().zip(fwd) {
+                        *xi = b[f];
+                    }
+                }
+                for x in work.chunks_exact_mut(n) {
+                    solve_column(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
+                }
+                for (b, x) in rhs.chunks_exact_mut(n).zip(work.chunks_exact(n)) {
+                    for (bi, &v) in b.iter_mut().zip(inv) {
+                        *bi = x[v];
+                    }
+                }
+            }
+            None => self.solve_permuted(l, rhs),
+        }
+    }
+
+    /// Solves the permuted system for each column of `x` (length n each), in place.
+    fn solve_permuted(&self, l: &[f64], x: &mut [f64]) {
+        for x in x.chunks_exact_mut(self.inv_diag.len()) {
+            solve_column(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
+        }
+    }
+}
+
+/// One column of [`Simplicial`]'s solve, in the permuted order: L·y = x, then Lᵀ·z = y.
+#[inline]
+fn solve_column(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
+    let n = inv_diag.len();
+    assert!(x.len() == n && col_ptr.len() == n + 1 && l.len() == row_idx.len() && col_ptr[n] <= l.len());
+    // Entries k of column j: col_ptr[j] (the diagonal) .. col_ptr[j + 1].
+    let mut k = 0;
+    for j in 0..n {
+        let xj = x[j] * inv_diag[j];
+        x[j] = xj;
+        k += 1;
+        while k < col_ptr[j + 1] {
+            x[row_idx[k]] -= l[k] * xj;
+            k += 1;
+        }
+    }
+    for j in (0..n).rev() {
+        let (diagonal, mut k) = (col_ptr[j], col_ptr[j + 1]);
+        let mut acc = 0.0;
+        while k > diagonal + 1 {
+            k -= 1;
+            acc += l[k] * x[row_idx[k]];
+        }
+        x[j] = (x[j] - acc) * inv_diag[j];
     }
 }
 
@@ -55,8 +151,18 @@ impl SparseCholesky {
         ]);
         let factor = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
-        let this =
-            Self { n, col_ptr, row_idx, values, symbolic, factor, scratch: MemBuffer::new(req), factored: false };
+        let simplicial = Simplicial::of(&symbolic, max_rhs);
+        let this = Self {
+            n,
+            col_ptr,
+            row_idx,
+            values,
+            symbolic,
+            factor,
+            scratch: MemBuffer::new(req),
+            factored: false,
+            simplicial,
+        };
         (this, slots)
     }
 
@@ -87,6 +193,9 @@ impl SparseCholesky {
                 Default::default(),
             )
             .map_err(|_| Error::NotPositiveDefinite { context })?;
+        if let Some(s) = &mut self.simplicial {
+            s.factored(&self.factor);
+        }
         self.factored = true;
         Ok(())
     }
@@ -95,6 +204,35 @@ impl SparseCholesky {
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
         assert!(self.factored, "solve before factorize");
         assert_eq!(rhs.len(), self.n * ncols);
+        if let Some(simplicial) = self.simplicial.as_mut().filter(|s| s.perm.is_none() || s.work.len() >= rhs.len()) {
+            simplicial.solve(&self.factor, rhs, ncols);
+            return;
+        }
+        self.faer_solve(rhs, ncols);
+    }
+
+    /// Where unknown `i` sits in the factor's permuted order, `positions()[i]`, for
+    /// [`Self::solve_permuted_in_place`]; `None` when the solve takes the unknowns in
+    /// their own order (no permutation, or a supernodal factor, which faer permutes).
+    pub fn positions(&self) -> Option<&[usize]> {
+        self.simplicial.as_ref()?.perm.as_ref().map(|(_, inv)| inv.as_slice())
+    }
+
+    /// [`Self::solve_in_place`] on right-hand sides assembled in the factor's permuted
+    /// order — `x[positions()[i]]` holds unknown i's entry, and holds its solution on
+    /// return — so that a caller that assembles every step spares two copies; the same
+    /// bits as [`Self::solve_in_place`]. Without [`Self::positions`] it is that solve.
+    pub fn solve_permuted_in_place(&mut self, x: &mut [f64], ncols: usize) {
+        assert!(self.factored, "solve before factorize");
+        assert_eq!(x.len(), self.n * ncols);
+        match &self.simplicial {
+            Some(s) if s.perm.is_some() => s.solve_permuted(&self.factor, x),
+            _ => self.solve_in_place(x, ncols),
+        }
+    }
+
+    /// faer's own solve (supernodal factors; and the tests' check of [`Simplicial`]).
+    fn faer_solve(&mut self, rhs: &mut [f64], ncols: usize) {
         let stack = MemStack::new(&mut self.scratch);
         let b = MatMut::from_column_major_slice_mut(rhs, self.n, ncols);
         LltRef::new(&self.symbolic, &self.factor).solve_in_place_with_conj(Conj::No, b, Par::Seq, stack);
@@ -307,5 +445,80 @@ mod tests {
         // Not positive definite: a clear error, not a panic.
         sys.values_mut()[slots[0]] = -4.0;
         assert!(sys.factorize("test").is_err());
+    }
+
+    /// The simplicial solve done here gives faer's bits, on random SPD matrices of random
+    /// patterns (permuted by AMD or not), 1 to 4 right-hand sides.
+    #[test]
+    fn simplicial_solve_is_bit_equal_to_faers() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let (mut simplicial, mut permuted) = (0, 0);
+        for case in 0..60 {
+            let n = 2 + (next() % 60) as usize;
+            // A path (the rope's pattern) in the first cases, random extra entries after.
+            let mut entries: Vec<(usize, usize)> = (1..n).map(|i| (i, i - 1)).collect();
+            for _ in 0..(case % 4) * n / 2 {
+                let (a, b) = ((next() % n as u64) as usize, (next() % n as u64) as usize);
+                if a != b {
+                    entries.push((a.max(b), a.min(b)));
+                }
+            }
+            let (mut sys, slots) = SparseCholesky::new(n, &entries, 4);
+            let mut degree = vec![0.0; n];
+            for (k, &(r, c)) in entries.iter().enumerate() {
+                let v = -((next() % 1000) as f64 + 1.0) / 997.0;
+                sys.values_mut()[slots[k]] += v;
+                degree[r] += v.abs();
+                degree[c] += v.abs();
+            }
+            for (i, d) in degree.iter().enumerate() {
+                let slot = sys.col_ptr[i] + sys.row_idx[sys.col_ptr[i]..sys.col_ptr[i + 1]].binary_search(&i).unwrap();
+                sys.values_mut()[slot] += d + 1.0 + (next() % 100) as f64 / 50.0;
+            }
+            sys.factorize("test").unwrap();
+            let Some(s) = &sys.simplicial else { continue };
+            simplicial += 1;
+            permuted += usize::from(s.perm.is_some());
+            let ncols = 1 + case % 4;
+            let b: Vec<f64> = (0..n * ncols).map(|_| (next() % 20001) as f64 / 1e4 - 1.0).collect();
+            let (mut ours, mut faers) = (b.clone(), b);
+            let mut permuted = ours.clone();
+            sys.solve_in_place(&mut ours, ncols);
+            sys.faer_solve(&mut faers, ncols);
+            // Assembled in the permuted order, solved there, read back.
+            if let Some(pos) = sys.positions().map(<[usize]>::to_vec) {
+                let mut x = vec![0.0; n * ncols];
+                for c in 0..ncols {
+                    for i in 0..n {
+                        x[c * n + pos[i]] = permuted[c * n + i];
+                    }
+                }
+                sys.solve_permuted_in_place(&mut x, ncols);
+                for c in 0..ncols {
+                    for i in 0..n {
+                        permuted[c * n + i] = x[c * n + pos[i]];
+                    }
+                }
+            } else {
+                sys.solve_permuted_in_place(&mut permuted, ncols);
+            }
+            assert_eq!(
+                permuted.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                faers.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "case {case}, permuted: n = {n}, {ncols} columns"
+            );
+            assert_eq!(
+                ours.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                faers.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "case {case}: n = {n}, {ncols} columns"
+            );
+        }
+        assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
     }
 }

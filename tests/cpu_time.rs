@@ -82,3 +82,55 @@ fn a_runs_cpu_time_is_its_own_work_on_every_thread() {
     assert!(small_sum > 3.0 * alone, "the small runs ({small_sum} s) are too short to tell");
     assert!(together < alone * 2.0 + 0.05, "large run {together} s beside small runs, {alone} s alone");
 }
+
+/// About `us` microseconds of this thread's time (a busy loop on the wall clock).
+fn burn(us: f64) {
+    let until = std::time::Instant::now() + std::time::Duration::from_secs_f64(us * 1e-6);
+    let mut x = 1u64;
+    while std::time::Instant::now() < until {
+        for _ in 0..10 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+    }
+}
+
+/// A probe's time (what a sweep spends comparing each state with the reference) is left
+/// out of the run's CPU time (as out of its wall time, not checked here: wall times
+/// under load are noise): on a small scene, where it is taken
+/// off as its share of the wall time rather than paused out with two clock reads a step,
+/// and on a large one, where it is paused out. The probe costs several times the step, so
+/// a run that charged it would show it. Each time is the least of five runs (interference
+/// only adds time; on a small scene a preemption between two probes is charged in full to
+/// the steps, one inside a probe not at all: zero on average, not on every run).
+#[test]
+fn a_probes_time_is_not_the_runs() {
+    fn check<const D: usize>(scene: &Scene<D>, method: &str, dt: f64, steps: usize, probe_us: f64) {
+        let options = RunOptions { horizon: steps as f64 * dt, stop_at_rest: false, ..RunOptions::default() };
+        let least = |probe: bool| {
+            (0..5)
+                .map(|_| {
+                    let mut integrator = build_integrator(method, scene, dt, &MethodOptions::new()).unwrap();
+                    let r = if probe {
+                        springbench::run::run_probed(scene, integrator.as_mut(), None, &options, &mut |_| {
+                            burn(probe_us)
+                        })
+                    } else {
+                        run(scene, integrator.as_mut(), None, &options)
+                    };
+                    r.unwrap()
+                })
+                .map(|r| r.cpu_s)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (alone, cpu) = (least(false), least(true));
+        let probe_s = (steps + 1) as f64 * probe_us * 1e-6;
+        assert!(probe_s > 4.0 * alone, "the probe ({probe_s:.3e} s) must dwarf the run ({alone:.3e} s)");
+        assert!(
+            cpu < 2.0 * alone,
+            "{} nodes: cpu_s {cpu:.3e} s with a probe of {probe_s:.3e} s in all, {alone:.3e} s without it",
+            scene.len()
+        );
+    }
+    check(&Rope::with_nodes(10).build::<2>().unwrap(), "xpbd", 1e-3, 2000, 20.0);
+    check(&Rope::with_nodes(PARALLEL_MIN_ITEMS + 1).build::<2>().unwrap(), "symplectic-euler", 1e-4, 20, 2_000.0);
+}

@@ -22,7 +22,9 @@
 //! scheduling on helper threads between tasks, and threads idling or spinning for work
 //! (a few µs per loop); custom methods' own threads (a Python method using a threaded
 //! library) are not seen either. The probe of [`crate::run::run_probed`] is left out as
-//! it is from the wall time. Off Unix there is no per-thread clock in `libc`: the clock
+//! it is from the wall time: paused out on large scenes, its share of the wall time taken
+//! off the loop thread's serial CPU time on small ones (two clock reads a step would cost
+//! more than their steps). Off Unix there is no per-thread clock in `libc`: the clock
 //! falls back to the monotonic wall clock, so `cpu_s` is then a wall time.
 //!
 //! [`RunResult::cpu_s`]: crate::RunResult::cpu_s
@@ -123,6 +125,20 @@ impl CpuMeter {
     /// The run's CPU time (s), ending the measurement.
     pub(crate) fn stop(self) -> f64 {
         self.seconds()
+    }
+
+    /// The run's CPU time (s), ending the measurement, with the fraction `share` (0 to 1)
+    /// of the loop thread's own serial CPU time left out: the share of the wall time a
+    /// probe took, for a run whose probe was not [paused](Self::pause) out (pausing reads
+    /// the thread clock twice a step, a system call each, ~1 µs: more than a small
+    /// scene's whole step). The probe runs on the loop's thread, serially, so its CPU
+    /// time is its wall time times the thread's on-CPU fraction, which is the run's own.
+    pub(crate) fn stop_without_share(self, share: f64) -> f64 {
+        let own = self.own + self.since.map_or(0, |s| thread_ns().saturating_sub(s));
+        let sections = self.account.sections.load(Ordering::Relaxed);
+        let tasks = self.account.tasks.load(Ordering::Relaxed);
+        let serial = own.saturating_sub(sections) as f64 * (1.0 - share.clamp(0.0, 1.0));
+        (serial + tasks as f64) * 1e-9
     }
 }
 

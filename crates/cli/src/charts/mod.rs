@@ -364,9 +364,11 @@ fn convergence_studies(
         let scene = dynamics::scene_at(rows, options, k)?;
         jobs.extend(dts.iter().map(|&dt| (k, scene.clone(), dt)));
     }
-    // One study after another: each times its methods' steps, and a study running beside
-    // another would time them under changing interference (as the sweep's short rows).
-    jobs.into_iter()
+    // The studies on both cores, one whole study per thread: each times its methods'
+    // steps single-threaded (the minimum of repeats), and a study on the other core,
+    // as light as itself, does not change those minima measurably (as the sweep's short
+    // rows, re-timed side by side).
+    jobs.into_par_iter()
         .map(|(k, scene, dt)| {
             let (n, state) = (SWEEP_CONVERGENCE_ITERATIONS, StartState::MidFall);
             let study = match &scene {

@@ -840,8 +840,17 @@ fn run_inner<const D: usize>(
     }
     let rest = RestClock::new(scene, &current, options, check.exact_potential);
     result.rest_threshold_j = rest.threshold;
-    let mut books =
-        Books { options, probe, probe_s: 0.0, rest, record_every, max_steps, progress, cpu: CpuMeter::start() };
+    let mut books = Books {
+        options,
+        probe,
+        probe_s: 0.0,
+        rest,
+        record_every,
+        max_steps,
+        progress,
+        cpu: CpuMeter::start(),
+        pause_probe: crate::parallel::is_large(scene.len().max(scene.springs().len())),
+    };
     // A method that measures its input in its force pass is judged one step late, with
     // those sums: the loop then never passes over the springs itself (docs/performance.md).
     let lagged = integrator.measure_input(true);
@@ -860,9 +869,13 @@ fn run_inner<const D: usize>(
         integrator.measure_output(false);
     }
     ended?;
-    let probe_s = books.probe_s;
-    result.wall_s = (start.elapsed().as_secs_f64() - probe_s).max(0.0);
-    result.cpu_s = books.cpu.stop();
+    let (probe_s, elapsed) = (books.probe_s, start.elapsed().as_secs_f64());
+    result.wall_s = (elapsed - probe_s).max(0.0);
+    result.cpu_s = if books.pause_probe || probe_s == 0.0 {
+        books.cpu.stop()
+    } else {
+        books.cpu.stop_without_share(probe_s / elapsed.max(f64::MIN_POSITIVE))
+    };
     if result.outcome == Outcome::Horizon && result.time_to_rest.is_some() {
         result.outcome = Outcome::Rest;
     }
@@ -885,8 +898,12 @@ struct Books<'a, 'p, const D: usize> {
     record_every: usize,
     max_steps: usize,
     progress: &'a mut dyn FnMut(usize, usize),
-    /// The run's CPU time (the probe paused out of it, as out of the wall time).
+    /// The run's CPU time (the probe left out of it, as out of the wall time).
     cpu: CpuMeter,
+    /// Whether the probe is paused out of the CPU time exactly (large scenes, whose probe
+    /// dwarfs two reads of the thread clock) or its share of the wall time is taken off
+    /// at the end ([`CpuMeter::stop_without_share`]; small scenes).
+    pause_probe: bool,
 }
 
 impl<const D: usize> Books<'_, '_, D> {
@@ -935,9 +952,13 @@ impl<const D: usize> Books<'_, '_, D> {
         let mut go_on = true;
         if let Some(p) = self.probe.as_mut() {
             let probe_start = Instant::now();
-            self.cpu.pause();
-            go_on = p(&state.positions);
-            self.cpu.resume();
+            if self.pause_probe {
+                self.cpu.pause();
+                go_on = p(&state.positions);
+                self.cpu.resume();
+            } else {
+                go_on = p(&state.positions);
+            }
             self.probe_s += probe_start.elapsed().as_secs_f64();
         }
         if options.record_frames && step.is_multiple_of(self.record_every) {

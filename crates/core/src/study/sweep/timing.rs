@@ -1,6 +1,8 @@
 //! The timing of rows: a row's run timed in rounds, short rows timed again
 //! ([`TIMING_ROUNDS`], [`TIMING_BUDGET_S`]).
 
+use rayon::prelude::*;
+
 use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::model::scene::Scene;
@@ -69,9 +71,9 @@ pub(super) fn time_once<const D: usize>(
 /// many passes through all of them.
 pub const TIMING_ROUNDS: usize = 8;
 
-/// Times the short rows of a local plan again, after every cell has run: serially (no
-/// other row running beside them, so no row is timed while sharing the machine with a
-/// heavy one) and interleaved — [`TIMING_ROUNDS`] passes over all short rows, each row
+/// Times the short rows of a local plan again, after every cell has run: only short
+/// rows running beside each other (on the pool's threads, one row per thread at a time,
+/// so no row is timed while sharing the machine with a heavy one) and interleaved — [`TIMING_ROUNDS`] passes over all short rows, each row
 /// run a share of its repetitions per pass ([`TIMING_BUDGET_S`] in all, at most
 /// [`TIMING_MAX_RUNS`]) — so a slow spell of the machine falls on every row alike rather
 /// than on whichever row was being timed; each row keeps its minimum (interference only
@@ -102,13 +104,17 @@ pub(crate) fn retime_short_rows(
         if cancelled() {
             break;
         }
-        for (c, runs, best) in &mut short {
+        // The rows of a round on the pool's threads, a whole row per task: the default
+        // cost, CPU time, counts only the thread that ran a row, and two short rows (a
+        // few kB of state each) on two cores do not slow each other measurably.
+        short.par_iter_mut().try_for_each(|(c, runs, best)| -> Result<(), Error> {
             let cell = &plan.cells[*c];
             let ctx = contexts[cell.context].as_ref().expect("filtered above");
             for _ in 0..*runs {
                 *best = best.min(one_timing(ctx, cell, methods)?);
             }
-        }
+            Ok(())
+        })?;
     }
     let mut changed = Vec::new();
     for (c, _, best) in short {
@@ -132,8 +138,8 @@ pub const TIMING_MAX_RUNS: usize = 1000;
 /// (a fresh integrator each, built outside the timing as in [`run`]), repeated until
 /// they total [`TIMING_BUDGET_S`] or number [`TIMING_MAX_RUNS`]. Runs are deterministic,
 /// so every repetition does the same work, and interference only ever adds time. A local
-/// plan ([`run_plan`]) times its short rows after all cells instead, serially and
-/// interleaved ([`retime_short_rows`]), so that the cost-accuracy front stays the same on
+/// plan ([`run_plan`]) times its short rows after all cells instead, beside short
+/// rows only and interleaved ([`retime_short_rows`]), so that the cost-accuracy front stays the same on
 /// a rerun (tests/cost_front.rs). Longer runs are timed once: their noise is a small
 /// fraction of them.
 pub(super) fn timed_wall<const D: usize>(

@@ -84,9 +84,7 @@ impl Simplicial {
                         *xi = b[f];
                     }
                 }
-                for x in work.chunks_exact_mut(n) {
-                    solve_column(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
-                }
+                solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, work);
                 for (b, x) in rhs.chunks_exact_mut(n).zip(work.chunks_exact(n)) {
                     for (bi, &v) in b.iter_mut().zip(inv) {
                         *bi = x[v];
@@ -99,36 +97,65 @@ impl Simplicial {
 
     /// Solves the permuted system for each column of `x` (length n each), in place.
     fn solve_permuted(&self, l: &[f64], x: &mut [f64]) {
-        for x in x.chunks_exact_mut(self.inv_diag.len()) {
-            solve_column(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
-        }
+        solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
     }
 }
 
-/// One column of [`Simplicial`]'s solve, in the permuted order: L·y = x, then Lᵀ·z = y.
+/// `C` columns of [`Simplicial`]'s solve at once, in the permuted order (column c is
+/// `x[c·n..(c + 1)·n]`): L·y = x, then Lᵀ·z = y. Each column's operations are those of
+/// its own solve; interleaving the columns overlaps their dependency chains (a rope's
+/// solve is one long chain per column), as faer's own solve interleaves up to four.
 #[inline]
-fn solve_column(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
+fn solve_columns<const C: usize>(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
     let n = inv_diag.len();
-    assert!(x.len() == n && col_ptr.len() == n + 1 && l.len() == row_idx.len() && col_ptr[n] <= l.len());
+    assert!(x.len() == C * n && col_ptr.len() == n + 1 && l.len() == row_idx.len() && col_ptr[n] <= l.len());
     // Entries k of column j: col_ptr[j] (the diagonal) .. col_ptr[j + 1].
     let mut k = 0;
     for j in 0..n {
-        let xj = x[j] * inv_diag[j];
-        x[j] = xj;
+        let mut xj = [0.0; C];
+        for c in 0..C {
+            xj[c] = x[c * n + j] * inv_diag[j];
+            x[c * n + j] = xj[c];
+        }
         k += 1;
         while k < col_ptr[j + 1] {
-            x[row_idx[k]] -= l[k] * xj;
+            let (i, lij) = (row_idx[k], l[k]);
+            for c in 0..C {
+                x[c * n + i] -= lij * xj[c];
+            }
             k += 1;
         }
     }
     for j in (0..n).rev() {
         let (diagonal, mut k) = (col_ptr[j], col_ptr[j + 1]);
-        let mut acc = 0.0;
+        let mut acc = [0.0; C];
         while k > diagonal + 1 {
             k -= 1;
-            acc += l[k] * x[row_idx[k]];
+            let (i, lij) = (row_idx[k], l[k]);
+            for c in 0..C {
+                acc[c] += lij * x[c * n + i];
+            }
         }
-        x[j] = (x[j] - acc) * inv_diag[j];
+        for c in 0..C {
+            x[c * n + j] = (x[c * n + j] - acc[c]) * inv_diag[j];
+        }
+    }
+}
+
+/// [`solve_columns`] on every column of `x` (length n each): three, two or one at a time.
+fn solve_all(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
+    let n = inv_diag.len();
+    let mut rest = x;
+    while !rest.is_empty() {
+        let columns = rest.len() / n;
+        let take = if columns >= 3 { 3 } else { columns };
+        let (now, later) = rest.split_at_mut(take * n);
+        match take {
+            3 => solve_columns::<3>(col_ptr, row_idx, inv_diag, l, now),
+            2 => solve_columns::<2>(col_ptr, row_idx, inv_diag, l, now),
+            _ => solve_columns::<1>(col_ptr, row_idx, inv_diag, l, now),
+        }
+        rest = later;
     }
 }
 

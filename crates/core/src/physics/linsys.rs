@@ -15,6 +15,8 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+use rayon::prelude::*;
+
 use crate::error::Error;
 use crate::model::scene::Scene;
 
@@ -77,6 +79,25 @@ impl Simplicial {
     fn solve(&mut self, l: &[f64], rhs: &mut [f64], ncols: usize) {
         let n = self.inv_diag.len();
         match &self.perm {
+            Some((fwd, inv)) if parallel_columns(n, ncols) => {
+                // Each column permuted, solved and permuted back by its own task.
+                let (col_ptr, row_idx, inv_diag) = (&self.col_ptr, &self.row_idx, &self.inv_diag);
+                let work = &mut self.work[..n * ncols];
+                crate::cpu::parallel(|t| {
+                    work.par_chunks_exact_mut(n).zip(rhs.par_chunks_exact_mut(n)).for_each_init(
+                        || t.clock(),
+                        |_, (x, b)| {
+                            for (xi, &f) in x.iter_mut().zip(fwd) {
+                                *xi = b[f];
+                            }
+                            solve_columns::<1>(col_ptr, row_idx, inv_diag, l, x);
+                            for (bi, &v) in b.iter_mut().zip(inv) {
+                                *bi = x[v];
+                            }
+                        },
+                    )
+                });
+            }
             Some((fwd, inv)) => {
                 let work = &mut self.work[..n * ncols];
                 for (x, b) in work.chunks_exact_mut(n).zip(rhs.chunks_exact(n)) {
@@ -142,9 +163,24 @@ fn solve_columns<const C: usize>(col_ptr: &[usize], row_idx: &[usize], inv_diag:
     }
 }
 
-/// [`solve_columns`] on every column of `x` (length n each): three, two or one at a time.
+/// Whether a solve of `ncols` columns of length `n` gives each column its own task: on
+/// large scenes, where a column's solve (a chain through the whole factor) dwarfs a
+/// task's cost; the columns are independent, so the bits do not depend on the threads.
+fn parallel_columns(n: usize, ncols: usize) -> bool {
+    ncols > 1 && crate::parallel::is_large(n)
+}
+
+/// [`solve_columns`] on every column of `x` (length n each): three, two or one at a time,
+/// or one per task on large scenes ([`parallel_columns`]).
 fn solve_all(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
     let n = inv_diag.len();
+    if parallel_columns(n, x.len() / n.max(1)) {
+        crate::cpu::parallel(|t| {
+            x.par_chunks_exact_mut(n)
+                .for_each_init(|| t.clock(), |_, x| solve_columns::<1>(col_ptr, row_idx, inv_diag, l, x))
+        });
+        return;
+    }
     let mut rest = x;
     while !rest.is_empty() {
         let columns = rest.len() / n;
@@ -547,5 +583,44 @@ mod tests {
             );
         }
         assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
+    }
+
+    /// On a large system each column is solved by its own task: faer's bits still, on
+    /// two threads, for two and three columns, permuted in place or assembled permuted.
+    #[test]
+    fn parallel_columns_are_bit_equal_to_faers() {
+        let n = crate::parallel::PARALLEL_MIN_ITEMS + 5;
+        // A path with a few long-range entries (so that AMD permutes).
+        let mut entries: Vec<(usize, usize)> = (1..n).map(|i| (i, i - 1)).collect();
+        entries.extend((0..n / 2).step_by(997).map(|i| (n - 1 - i, i)));
+        let (mut sys, slots) = SparseCholesky::new(n, &entries, 3);
+        for (k, _) in entries.iter().enumerate() {
+            sys.values_mut()[slots[k]] -= 1.0 + (k % 7) as f64 / 7.0;
+        }
+        for i in 0..n {
+            let slot = sys.col_ptr[i];
+            sys.values_mut()[slot] += 6.0 + (i % 5) as f64;
+        }
+        sys.factorize("test").unwrap();
+        assert!(sys.simplicial.as_ref().is_some_and(|s| s.perm.is_some()), "a permuted simplicial factor");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        for ncols in [2, 3] {
+            let b: Vec<f64> = (0..n * ncols).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
+            let (mut ours, mut faers) = (b.clone(), b.clone());
+            pool.install(|| sys.solve_in_place(&mut ours, ncols));
+            sys.faer_solve(&mut faers, ncols);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ours), bits(&faers), "{ncols} columns");
+            let pos = sys.positions().unwrap().to_vec();
+            let mut x = vec![0.0; n * ncols];
+            for c in 0..ncols {
+                for i in 0..n {
+                    x[c * n + pos[i]] = b[c * n + i];
+                }
+            }
+            pool.install(|| sys.solve_permuted_in_place(&mut x, ncols));
+            let back: Vec<f64> = (0..n * ncols).map(|k| x[(k / n) * n + pos[k % n]]).collect();
+            assert_eq!(bits(&back), bits(&faers), "{ncols} columns, assembled permuted");
+        }
     }
 }

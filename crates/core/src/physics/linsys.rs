@@ -34,6 +34,9 @@ pub struct SparseCholesky {
     /// The solve of a simplicial factor, done here ([`Simplicial`]); `None` for a
     /// supernodal one, which faer solves.
     simplicial: Option<Simplicial>,
+    /// The stored matrix is `P·A·Pᵀ` in its upper triangle ([`permuted_upper`]), not A's
+    /// lower triangle: `fwd[i]` is the unknown at permuted row i.
+    permuted: Option<Vec<usize>>,
 }
 
 /// faer's simplicial LLᵀ solve (`LltRef::solve_in_place_with_conj` on a simplicial
@@ -200,21 +203,42 @@ impl SparseCholesky {
     /// duplicates allowed) of an `n × n` matrix, for solves with up to `max_rhs`
     /// right-hand sides. Returns the system and, for each entry, its value slot.
     pub fn new(n: usize, entries: &[(usize, usize)], max_rhs: usize) -> (Self, Vec<usize>) {
-        let (col_ptr, row_idx, symbolic) = analyse(n, entries);
-        let slots = entries
-            .iter()
-            .map(|&(r, c)| {
-                let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
-                col_ptr[c] + rows.binary_search(&r).expect("entry is in the pattern")
-            })
-            .collect();
+        Self::with_storage(n, entries, max_rhs, true)
+    }
+
+    /// [`Self::new`], the matrix stored permuted where possible ([`permuted_upper`]) or
+    /// always as A's lower triangle, which faer permutes itself (the tests' reference).
+    fn with_storage(n: usize, entries: &[(usize, usize)], max_rhs: usize, permute: bool) -> (Self, Vec<usize>) {
+        let (col_ptr, row_idx, amd) = analyse(n, entries);
+        let lower_slots = entries.iter().map(|&(r, c)| {
+            let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
+            col_ptr[c] + rows.binary_search(&r).expect("entry is in the pattern")
+        });
+        let stored = if permute { permuted_upper(&col_ptr, &row_idx, &amd) } else { None };
+        let (col_ptr, row_idx, symbolic, permutation, slots) = match stored {
+            Some((new_col_ptr, new_row_idx, symbolic, perm, place)) => {
+                let slots = lower_slots.map(|k| place[k]).collect();
+                (new_col_ptr, new_row_idx, symbolic, Some(perm), slots)
+            }
+            None => {
+                let slots = lower_slots.collect();
+                (col_ptr, row_idx, amd, None, slots)
+            }
+        };
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(max_rhs.max(1), Par::Seq),
         ]);
         let factor = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
-        let simplicial = Simplicial::of(&symbolic, max_rhs);
+        let mut simplicial = Simplicial::of(&symbolic, max_rhs);
+        let permuted = permutation.map(|(fwd, inv)| {
+            // The solve permutes around the factor as faer would have.
+            let s = simplicial.as_mut().expect("permuted_upper keeps simplicial factors only");
+            s.work = vec![0.0; n * max_rhs.max(1)];
+            s.perm = Some((fwd.clone(), inv));
+            fwd
+        });
         let this = Self {
             n,
             col_ptr,
@@ -225,6 +249,7 @@ impl SparseCholesky {
             scratch: MemBuffer::new(req),
             factored: false,
             simplicial,
+            permuted,
         };
         (this, slots)
     }
@@ -234,7 +259,9 @@ impl SparseCholesky {
         self.n
     }
 
-    /// The stored values (lower triangle, CSC order), to refill before [`Self::factorize`].
+    /// The stored values, to refill before [`Self::factorize`] through the slots
+    /// [`Self::new`] returned (the storage is A's lower triangle or, for a permuted
+    /// simplicial factor, P·A·Pᵀ's upper one; CSC order either way).
     pub fn values_mut(&mut self) -> &mut [f64] {
         self.factored = false;
         &mut self.values
@@ -242,14 +269,16 @@ impl SparseCholesky {
 
     /// Numeric Cholesky factorisation of the current values, in place.
     pub fn factorize(&mut self, context: &'static str) -> Result<(), Error> {
-        let pattern = SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
+        // The permuted storage keeps faer's row order within a column, unsorted.
+        let pattern = SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
         let matrix = SparseColMatRef::new(pattern, &self.values);
         let stack = MemStack::new(&mut self.scratch);
+        let side = if self.permuted.is_some() { Side::Upper } else { Side::Lower };
         self.symbolic
             .factorize_numeric_llt(
                 &mut self.factor,
                 matrix,
-                Side::Lower,
+                side,
                 LltRegularization::default(),
                 Par::Seq,
                 stack,
@@ -267,7 +296,11 @@ impl SparseCholesky {
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) {
         assert!(self.factored, "solve before factorize");
         assert_eq!(rhs.len(), self.n * ncols);
-        if let Some(simplicial) = self.simplicial.as_mut().filter(|s| s.perm.is_none() || s.work.len() >= rhs.len()) {
+        if let Some(simplicial) = &mut self.simplicial {
+            assert!(
+                simplicial.perm.is_none() || simplicial.work.len() >= rhs.len(),
+                "more right-hand sides than max_rhs"
+            );
             simplicial.solve(&self.factor, rhs, ncols);
             return;
         }
@@ -294,7 +327,8 @@ impl SparseCholesky {
         }
     }
 
-    /// faer's own solve (supernodal factors; and the tests' check of [`Simplicial`]).
+    /// faer's own solve (supernodal factors; and the tests' check of [`Simplicial`] on
+    /// a system stored unpermuted, [`Self::with_storage`]).
     fn faer_solve(&mut self, rhs: &mut [f64], ncols: usize) {
         let stack = MemStack::new(&mut self.scratch);
         let b = MatMut::from_column_major_slice_mut(rhs, self.n, ncols);
@@ -304,9 +338,12 @@ impl SparseCholesky {
     /// y = A·x for the stored (symmetric) matrix; `x` and `y` have length n.
     pub fn multiply(&self, x: &[f64], y: &mut [f64]) {
         y.fill(0.0);
-        for c in 0..self.n {
-            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
-                let r = self.row_idx[k];
+        // A stored entry (r, c) of P·A·Pᵀ is A's (fwd[r], fwd[c]).
+        let unknown = |i: usize| self.permuted.as_ref().map_or(i, |fwd| fwd[i]);
+        for stored in 0..self.n {
+            let c = unknown(stored);
+            for k in self.col_ptr[stored]..self.col_ptr[stored + 1] {
+                let r = unknown(self.row_idx[k]);
                 let a = self.values[k];
                 y[r] += a * x[c];
                 if r != c {
@@ -321,26 +358,96 @@ impl SparseCholesky {
 /// duplicates allowed, every diagonal added) of an `n × n` matrix and faer's symbolic
 /// Cholesky analysis of it (AMD ordering, supernodal structure): no numeric work.
 fn analyse(n: usize, entries: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>, SymbolicCholesky<usize>) {
-    let mut sorted: Vec<(usize, usize)> = entries.iter().map(|&(r, c)| (c, r)).collect();
-    // Every diagonal entry must exist for a positive definite matrix.
+    let (col_ptr, row_idx) = csc_pattern(n, entries.iter().map(|&(r, c)| (c, r)));
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+    let symbolic =
+        factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
+            .expect("symbolic Cholesky of a valid pattern");
+    (col_ptr, row_idx, symbolic)
+}
+
+/// The CSC pattern (`col_ptr`, `row_idx`, rows ascending) of the entries `(col, row)`
+/// (duplicates allowed) of an `n × n` matrix, every diagonal entry added: a positive
+/// definite matrix has them all.
+fn csc_pattern(n: usize, entries: impl Iterator<Item = (usize, usize)>) -> (Vec<usize>, Vec<usize>) {
+    let mut sorted: Vec<(usize, usize)> = entries.collect();
     sorted.extend((0..n).map(|i| (i, i)));
     sorted.sort_unstable();
     sorted.dedup();
     let mut col_ptr = vec![0usize; n + 1];
     let mut row_idx = Vec::with_capacity(sorted.len());
     for &(c, r) in &sorted {
-        debug_assert!(r >= c && r < n);
+        debug_assert!(r < n);
         col_ptr[c + 1] += 1;
         row_idx.push(r);
     }
     for c in 0..n {
         col_ptr[c + 1] += col_ptr[c];
     }
-    let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-    let symbolic =
-        factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
-            .expect("symbolic Cholesky of a valid pattern");
-    (col_ptr, row_idx, symbolic)
+    (col_ptr, row_idx)
+}
+
+/// A simplicial factor's matrix stored already permuted, as its numeric factorisation
+/// reads it: `P·A·Pᵀ` (AMD's P, from `amd`) in the upper triangle, in exactly the layout
+/// faer's own permutation (`permute_self_adjoint_to_unsorted`) produces at every
+/// factorisation, analysed again with the identity ordering — so that the numeric
+/// factorisation neither permutes nor transposes the whole matrix each time (a third of a
+/// backward-Euler step on the study's rope, docs/performance.md) and computes the same
+/// bits (the entries' order within a column steers its sparse triangular solves; a test
+/// checks the factor against faer's permuting one). The layout is learnt by permuting
+/// the slot numbers once. Returns the pattern (column pointers, row indices in faer's
+/// order), the identity-ordered analysis, AMD's (forward, inverse) permutation and each
+/// stored slot of A's lower triangle's new place; `None` when `amd` is supernodal or
+/// unpermuted (kept as it is) or the second analysis differs.
+#[allow(clippy::type_complexity)]
+fn permuted_upper(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    amd: &SymbolicCholesky<usize>,
+) -> Option<(Vec<usize>, Vec<usize>, SymbolicCholesky<usize>, (Vec<usize>, Vec<usize>), Vec<usize>)> {
+    let SymbolicCholeskyRaw::Simplicial(_) = amd.raw() else { return None };
+    let perm = amd.perm()?;
+    let (n, nnz) = (col_ptr.len() - 1, row_idx.len());
+    // Slot numbers as values: exact in f64 far beyond any pattern that fits in memory.
+    let numbers: Vec<f64> = (0..nnz).map(|k| k as f64).collect();
+    let lower = SparseColMatRef::new(SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx), &numbers);
+    let (mut moved, mut new_col_ptr, mut new_row_idx) = (vec![0.0; nnz], vec![0usize; n + 1], vec![0usize; nnz]);
+    let mut scratch = MemBuffer::new(faer::sparse::utils::permute_self_adjoint_scratch::<usize>(n));
+    faer::sparse::utils::permute_self_adjoint_to_unsorted(
+        &mut moved,
+        &mut new_col_ptr,
+        &mut new_row_idx,
+        lower,
+        perm,
+        Side::Lower,
+        Side::Upper,
+        MemStack::new(&mut scratch),
+    );
+    let mut place = vec![usize::MAX; nnz];
+    for (p, &k) in moved.iter().enumerate() {
+        place[k as usize] = p;
+    }
+    if place.contains(&usize::MAX) {
+        return None;
+    }
+    // The analysis reads the structure only; faer's symbolic routines take sorted rows.
+    let mut sorted_rows = new_row_idx.clone();
+    for c in 0..n {
+        sorted_rows[new_col_ptr[c]..new_col_ptr[c + 1]].sort_unstable();
+    }
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, &new_col_ptr, None, &sorted_rows);
+    let symbolic = factorize_symbolic_cholesky(
+        pattern,
+        Side::Upper,
+        SymmetricOrdering::Identity,
+        CholeskySymbolicParams::default(),
+    )
+    .ok()?;
+    let same = matches!(symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_))
+        && symbolic.perm().is_none()
+        && symbolic.len_val() == amd.len_val();
+    let (fwd, inv) = perm.arrays();
+    same.then(|| (new_col_ptr, new_row_idx, symbolic, (fwd.to_vec(), inv.to_vec()), place))
 }
 
 /// Bytes a [`SparseCholesky`] of `scene`'s pattern with `block × block` blocks (see
@@ -510,8 +617,28 @@ mod tests {
         assert!(sys.factorize("test").is_err());
     }
 
-    /// The simplicial solve done here gives faer's bits, on random SPD matrices of random
-    /// patterns (permuted by AMD or not), 1 to 4 right-hand sides.
+    /// Two systems of the same entries and values: stored as [`SparseCholesky::new`] stores
+    /// it, and as A's lower triangle that faer permutes itself (the reference).
+    fn pair(n: usize, entries: &[(usize, usize)], values: &[f64], max_rhs: usize) -> (SparseCholesky, SparseCholesky) {
+        let (mut ours, ours_slots) = SparseCholesky::new(n, entries, max_rhs);
+        let (mut reference, reference_slots) = SparseCholesky::with_storage(n, entries, max_rhs, false);
+        for (k, v) in values.iter().enumerate() {
+            ours.values_mut()[ours_slots[k]] += v;
+            reference.values_mut()[reference_slots[k]] += v;
+        }
+        ours.factorize("test").unwrap();
+        reference.factorize("test").unwrap();
+        (ours, reference)
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The factor of the permuted storage and the simplicial solve done here give faer's
+    /// bits (faer's factorisation and solve of A's lower triangle, which it permutes
+    /// itself), on random SPD matrices of random patterns, 1 to 4 right-hand sides; the
+    /// product A·x too.
     #[test]
     fn simplicial_solve_is_bit_equal_to_faers() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -532,55 +659,54 @@ mod tests {
                     entries.push((a.max(b), a.min(b)));
                 }
             }
-            let (mut sys, slots) = SparseCholesky::new(n, &entries, 4);
+            let mut values: Vec<f64> = entries.iter().map(|_| -((next() % 1000) as f64 + 1.0) / 997.0).collect();
             let mut degree = vec![0.0; n];
-            for (k, &(r, c)) in entries.iter().enumerate() {
-                let v = -((next() % 1000) as f64 + 1.0) / 997.0;
-                sys.values_mut()[slots[k]] += v;
+            for (&(r, c), v) in entries.iter().zip(&values) {
                 degree[r] += v.abs();
                 degree[c] += v.abs();
             }
+            // Diagonally dominant: positive definite.
             for (i, d) in degree.iter().enumerate() {
-                let slot = sys.col_ptr[i] + sys.row_idx[sys.col_ptr[i]..sys.col_ptr[i + 1]].binary_search(&i).unwrap();
-                sys.values_mut()[slot] += d + 1.0 + (next() % 100) as f64 / 50.0;
+                entries.push((i, i));
+                values.push(d + 1.0 + (next() % 100) as f64 / 50.0);
             }
-            sys.factorize("test").unwrap();
-            let Some(s) = &sys.simplicial else { continue };
+            let (mut ours, mut reference) = pair(n, &entries, &values, 4);
+            let Some(s) = &ours.simplicial else { continue };
             simplicial += 1;
             permuted += usize::from(s.perm.is_some());
+            assert_eq!(ours.permuted.is_some(), s.perm.is_some(), "case {case}: permuted storage iff permuted");
+            assert_eq!(bits(&ours.factor), bits(&reference.factor), "case {case}: the factor, n = {n}");
             let ncols = 1 + case % 4;
             let b: Vec<f64> = (0..n * ncols).map(|_| (next() % 20001) as f64 / 1e4 - 1.0).collect();
-            let (mut ours, mut faers) = (b.clone(), b);
-            let mut permuted = ours.clone();
-            sys.solve_in_place(&mut ours, ncols);
-            sys.faer_solve(&mut faers, ncols);
+            let (mut mine, mut faers) = (b.clone(), b.clone());
+            ours.solve_in_place(&mut mine, ncols);
+            reference.faer_solve(&mut faers, ncols);
+            assert_eq!(bits(&mine), bits(&faers), "case {case}: n = {n}, {ncols} columns");
             // Assembled in the permuted order, solved there, read back.
-            if let Some(pos) = sys.positions().map(<[usize]>::to_vec) {
+            let mut assembled = b.clone();
+            if let Some(pos) = ours.positions().map(<[usize]>::to_vec) {
                 let mut x = vec![0.0; n * ncols];
                 for c in 0..ncols {
                     for i in 0..n {
-                        x[c * n + pos[i]] = permuted[c * n + i];
+                        x[c * n + pos[i]] = b[c * n + i];
                     }
                 }
-                sys.solve_permuted_in_place(&mut x, ncols);
+                ours.solve_permuted_in_place(&mut x, ncols);
                 for c in 0..ncols {
                     for i in 0..n {
-                        permuted[c * n + i] = x[c * n + pos[i]];
+                        assembled[c * n + i] = x[c * n + pos[i]];
                     }
                 }
             } else {
-                sys.solve_permuted_in_place(&mut permuted, ncols);
+                ours.solve_permuted_in_place(&mut assembled, ncols);
             }
-            assert_eq!(
-                permuted.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                faers.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                "case {case}, permuted: n = {n}, {ncols} columns"
-            );
-            assert_eq!(
-                ours.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                faers.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                "case {case}: n = {n}, {ncols} columns"
-            );
+            assert_eq!(bits(&assembled), bits(&faers), "case {case}, assembled permuted: n = {n}, {ncols} columns");
+            let (mut y, mut z) = (vec![0.0; n], vec![0.0; n]);
+            ours.multiply(&b[..n], &mut y);
+            reference.multiply(&b[..n], &mut z);
+            for (u, v) in y.iter().zip(&z) {
+                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "case {case}: A·x {u} against {v}");
+            }
         }
         assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
     }
@@ -590,26 +716,20 @@ mod tests {
     #[test]
     fn parallel_columns_are_bit_equal_to_faers() {
         let n = crate::parallel::PARALLEL_MIN_ITEMS + 5;
-        // A path with a few long-range entries (so that AMD permutes).
+        // A path with a few long-range entries (so that AMD permutes), diagonally dominant.
         let mut entries: Vec<(usize, usize)> = (1..n).map(|i| (i, i - 1)).collect();
         entries.extend((0..n / 2).step_by(997).map(|i| (n - 1 - i, i)));
-        let (mut sys, slots) = SparseCholesky::new(n, &entries, 3);
-        for (k, _) in entries.iter().enumerate() {
-            sys.values_mut()[slots[k]] -= 1.0 + (k % 7) as f64 / 7.0;
-        }
-        for i in 0..n {
-            let slot = sys.col_ptr[i];
-            sys.values_mut()[slot] += 6.0 + (i % 5) as f64;
-        }
-        sys.factorize("test").unwrap();
+        let mut values: Vec<f64> = (0..entries.len()).map(|k| -1.0 - (k % 7) as f64 / 7.0).collect();
+        entries.extend((0..n).map(|i| (i, i)));
+        values.extend((0..n).map(|i| 6.0 + (i % 5) as f64));
+        let (mut sys, mut reference) = pair(n, &entries, &values, 3);
         assert!(sys.simplicial.as_ref().is_some_and(|s| s.perm.is_some()), "a permuted simplicial factor");
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         for ncols in [2, 3] {
             let b: Vec<f64> = (0..n * ncols).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
             let (mut ours, mut faers) = (b.clone(), b.clone());
             pool.install(|| sys.solve_in_place(&mut ours, ncols));
-            sys.faer_solve(&mut faers, ncols);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            reference.faer_solve(&mut faers, ncols);
             assert_eq!(bits(&ours), bits(&faers), "{ncols} columns");
             let pos = sys.positions().unwrap().to_vec();
             let mut x = vec![0.0; n * ncols];

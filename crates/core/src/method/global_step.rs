@@ -42,11 +42,14 @@ pub(crate) struct GlobalStep<const D: usize> {
     ends: Vec<(usize, usize)>,
 }
 
+/// Two indices: (node, row) in [`GlobalStep::rows`], (row of i, row of j) in [`GlobalStep::ends`].
+type Pair = (usize, usize);
+
 /// The row of a pinned spring end in [`GlobalStep::ends`]: none.
 const PINNED: usize = usize::MAX;
 
 /// [`GlobalStep::rows`] and [`GlobalStep::ends`] of `scene` on its factored `system`.
-fn layout<const D: usize>(scene: &Scene<D>, system: &SparseCholesky) -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
+fn layout<const D: usize>(scene: &Scene<D>, system: &SparseCholesky) -> (Vec<Pair>, Vec<Pair>) {
     let row = |f: usize| system.positions().map_or(f, |p| p[f]);
     let rows = scene.free_nodes().iter().enumerate().map(|(f, &n)| (n, row(f))).collect();
     let end = |n: usize| scene.free_index(n).map_or(PINNED, row);

@@ -69,8 +69,8 @@ fn estimate_steps_follow_the_plan() {
     use springbench::estimate::{REST_FRACTION, StageKind, probe};
     use springbench::sweep::{SweepGrid, SweepPlan};
     let grid = SweepGrid::default();
-    let plan = SweepPlan::new(&grid, None).unwrap();
-    let e = probe(&plan, &springbench::MethodSet::registry(), 2).unwrap();
+    let plan = SweepPlan::new(&grid, None, &springbench::Methods::builtin()).unwrap();
+    let e = probe(&plan, &springbench::Methods::builtin(), 2).unwrap();
     let stage = |k| e.stage(k).unwrap();
     // One reference run per context at the finest step, shared by the others: 10 s / 0.001 s.
     assert_eq!(stage(StageKind::Reference).jobs, 2);

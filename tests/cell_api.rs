@@ -35,8 +35,8 @@ fn without_wall(r: &SweepRow) -> SweepRow {
 #[test]
 fn cells_and_contexts_through_json_give_the_local_rows() {
     let g = grid();
-    let local = sweep(&g, None, Some(2), &|_, _| {}).expect("local sweep");
-    let plan = SweepPlan::new(&g, None).expect("plan");
+    let local = sweep(&g, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).expect("local sweep");
+    let plan = SweepPlan::new(&g, None, &springbench::Methods::builtin()).expect("plan");
     assert_eq!(plan.cells.len(), local.len());
     let plan: SweepPlan = serde_json::from_str(&serde_json::to_string(&plan).unwrap()).unwrap();
     let contexts: Vec<String> =
@@ -45,21 +45,23 @@ fn cells_and_contexts_through_json_give_the_local_rows() {
         assert_eq!(cell.index, i);
         let ctx: SweepContext = serde_json::from_str(&contexts[cell.context]).expect("context JSON");
         let cell: Cell = serde_json::from_str(&serde_json::to_string(cell).unwrap()).unwrap();
-        let row = run_cell(&ctx.prepare().expect("prepare"), &cell).expect("row");
+        let row = run_cell(&ctx.prepare().expect("prepare"), &cell, &springbench::Methods::builtin()).expect("row");
         let row: SweepRow = serde_json::from_str(&serde_json::to_string(&row).unwrap()).unwrap();
         assert_eq!(without_wall(&row), without_wall(&local[i]), "cell {i}");
     }
     // A cell run against another context is refused, not silently compared with it.
     let other = plan.cells.iter().find(|c| c.context == 1).expect("a cell of context 1");
     let ctx0: SweepContext = serde_json::from_str(&contexts[0]).unwrap();
-    let err = run_cell(&ctx0.prepare().unwrap(), other).map(|_| ()).expect_err("wrong context");
+    let err = run_cell(&ctx0.prepare().unwrap(), other, &springbench::Methods::builtin())
+        .map(|_| ())
+        .expect_err("wrong context");
     assert!(err.to_string().contains("cell.context"), "{err}");
 }
 
 #[test]
 fn run_plan_skips_done_cells_and_stops_on_cancel() {
     let g = grid();
-    let plan = SweepPlan::new(&g, None).expect("plan");
+    let plan = SweepPlan::new(&g, None, &springbench::Methods::builtin()).expect("plan");
     let n = plan.cells.len();
     let done: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
     let seen = Mutex::new(Vec::new());
@@ -72,7 +74,7 @@ fn run_plan_skips_done_cells_and_stops_on_cancel() {
         on_row: &on_row,
         progress: &|_, _| {},
     };
-    let rows = run_plan(&plan, &local).expect("run");
+    let rows = run_plan(&plan, &local, &springbench::Methods::builtin()).expect("run");
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(r.is_some(), !done[i], "cell {i}");
     }
@@ -91,7 +93,7 @@ fn run_plan_skips_done_cells_and_stops_on_cancel() {
         on_row: &|_, _| {},
         progress: &|_, _| {},
     };
-    assert!(run_plan(&plan, &local).expect("run").iter().all(Option::is_none));
+    assert!(run_plan(&plan, &local, &springbench::Methods::builtin()).expect("run").iter().all(Option::is_none));
     let local = LocalRun {
         jobs: Some(2),
         done: &[true],
@@ -100,5 +102,8 @@ fn run_plan_skips_done_cells_and_stops_on_cancel() {
         on_row: &|_, _| {},
         progress: &|_, _| {},
     };
-    assert!(run_plan(&plan, &local).is_err(), "a done mask of the wrong length is refused");
+    assert!(
+        run_plan(&plan, &local, &springbench::Methods::builtin()).is_err(),
+        "a done mask of the wrong length is refused"
+    );
 }

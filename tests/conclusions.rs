@@ -401,7 +401,7 @@ fn every_conclusion_is_checked_on_a_real_small_sweep() {
         reference_window: 2.0,
         ..SweepGrid::default()
     };
-    let rows = sweep(&grid, None, Some(2), &|_, _| {}).unwrap();
+    let rows = sweep(&grid, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let all = check_all(&rows);
     assert_eq!(all.iter().map(|c| c.number).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
     // This grid has every method the rules compare: none is left untested.

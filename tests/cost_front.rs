@@ -153,11 +153,11 @@ fn fixed_work() -> (f64, f64) {
 #[test]
 fn the_cpu_time_front_is_the_same_under_load() {
     let grid = load_grid();
-    let quiet = sweep(&grid, None, None, &|_, _| {}).unwrap();
+    let quiet = sweep(&grid, None, None, &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let (cpu_quiet, wall_quiet) = fixed_work();
     let (busy, (cpu_loaded, wall_loaded)) = {
         let _load = Load::start(4);
-        (sweep(&grid, None, None, &|_, _| {}).unwrap(), fixed_work())
+        (sweep(&grid, None, None, &|_, _| {}, &springbench::Methods::builtin()).unwrap(), fixed_work())
     };
     eprintln!(
         "fixed work (vbd, 1000 steps): cpu {cpu_quiet:.4} s -> {cpu_loaded:.4} s under load, wall \

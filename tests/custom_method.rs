@@ -5,9 +5,9 @@
 
 use std::sync::Arc;
 
-use springbench::custom::{CustomMethod, Factory, MethodSet};
-use springbench::stability::{StabilityGrid, stability_map, stability_map_with};
-use springbench::sweep::{SweepGrid, SweepRow, sweep, sweep_with};
+use springbench::custom::{CustomMethod, Factory, Methods};
+use springbench::stability::{StabilityGrid, stability_map};
+use springbench::sweep::{SweepGrid, SweepRow, sweep};
 use springbench::{Error, Integrator, MethodOptions, Scene, State, StepReport, build_integrator};
 
 /// A registry method under another name: the name is all that differs.
@@ -57,7 +57,7 @@ fn without_wall(mut r: SweepRow) -> SweepRow {
 
 #[test]
 fn a_wrapped_method_sweeps_like_the_registry_one() {
-    let set = MethodSet::registry().with(renamed("symplectic-euler", "my-euler", true)).unwrap();
+    let set = Methods::builtin().with(renamed("symplectic-euler", "my-euler", true)).unwrap();
     let grid = SweepGrid {
         methods: vec!["my-euler".into()],
         iterations: Default::default(),
@@ -67,21 +67,29 @@ fn a_wrapped_method_sweeps_like_the_registry_one() {
         reference_window: 1.0,
         ..SweepGrid::default()
     };
-    let mine = sweep_with(&grid, None, Some(2), &|_, _| {}, &set).unwrap();
-    let builtin =
-        sweep(&SweepGrid { methods: vec!["symplectic-euler".into()], ..grid.clone() }, None, Some(1), &|_, _| {})
-            .unwrap();
+    let mine = sweep(&grid, None, Some(2), &|_, _| {}, &set).unwrap();
+    let builtin = sweep(
+        &SweepGrid { methods: vec!["symplectic-euler".into()], ..grid.clone() },
+        None,
+        Some(1),
+        &|_, _| {},
+        &springbench::Methods::builtin(),
+    )
+    .unwrap();
     assert!(mine.iter().all(|r| r.method == "my-euler"));
     let (mine, builtin): (Vec<_>, Vec<_>) =
         (mine.into_iter().map(without_wall).collect(), builtin.into_iter().map(without_wall).collect());
     assert_eq!(format!("{mine:?}"), format!("{builtin:?}")); // NaN-proof equality
     // The registry alone does not know it.
-    assert!(matches!(sweep(&grid, None, Some(1), &|_, _| {}), Err(Error::UnknownMethod { .. })));
+    assert!(matches!(
+        sweep(&grid, None, Some(1), &|_, _| {}, &springbench::Methods::builtin()),
+        Err(Error::UnknownMethod { .. })
+    ));
 }
 
 #[test]
 fn a_wrapped_method_maps_like_the_registry_one() {
-    let set = MethodSet::registry().with(renamed("xpbd", "my-xpbd", true)).unwrap();
+    let set = Methods::builtin().with(renamed("xpbd", "my-xpbd", true)).unwrap();
     let grid = StabilityGrid {
         methods: vec!["my-xpbd".into()],
         time_steps: vec![1e-2],
@@ -89,12 +97,13 @@ fn a_wrapped_method_maps_like_the_registry_one() {
         horizon: 2.0,
         ..StabilityGrid::default()
     };
-    let mine = stability_map_with(&grid, Some(2), &|_, _| {}, &set).unwrap();
+    let mine = stability_map(&grid, Some(2), &|_, _| {}, &set).unwrap();
     // A custom method has no iterations: the registry's xpbd at its default count.
     let builtin = stability_map(
         &StabilityGrid { methods: vec!["xpbd".into()], iterations: vec![20], ..grid },
         Some(1),
         &|_, _| {},
+        &springbench::Methods::builtin(),
     )
     .unwrap();
     assert_eq!(mine.len(), builtin.len());
@@ -109,11 +118,11 @@ fn a_wrapped_method_maps_like_the_registry_one() {
 
 #[test]
 fn names_are_checked() {
-    let clash = MethodSet::registry().with(renamed("xpbd", "xpbd", false));
+    let clash = Methods::builtin().with(renamed("xpbd", "xpbd", false));
     assert!(matches!(clash, Err(Error::MethodOption { .. })), "{clash:?}");
-    let twice = MethodSet::registry().with(renamed("xpbd", "a", false)).unwrap().with(renamed("pbd", "a", false));
+    let twice = Methods::builtin().with(renamed("xpbd", "a", false)).unwrap().with(renamed("pbd", "a", false));
     assert!(twice.is_err());
-    let set = MethodSet::registry().with(renamed("xpbd", "a", false)).unwrap();
+    let set = Methods::builtin().with(renamed("xpbd", "a", false)).unwrap();
     let unknown = set.check("b").unwrap_err().to_string();
     assert!(unknown.contains("and the custom a"), "{unknown}");
     let scene: Scene<2> = springbench::Rope::default().build().unwrap();
@@ -175,7 +184,7 @@ fn core_checks_the_step_contract_of_every_custom_method() {
         let seen: Arc<Mutex<Vec<String>>> = Arc::default();
         let log = seen.clone();
         let hook = Arc::new(move |m: &str| log.lock().unwrap().push(m.to_string()));
-        let set = MethodSet::registry().with(breaking(breach, hook)).unwrap();
+        let set = Methods::builtin().with(breaking(breach, hook)).unwrap();
         let mut it = set.build("breaking", &scene, 0.01, &MethodOptions::new()).unwrap();
         let mut next = state.clone();
         match it.step(&state, &mut next) {
@@ -189,7 +198,7 @@ fn core_checks_the_step_contract_of_every_custom_method() {
         assert_eq!(seen.len(), usize::from(hooked), "the hook hears pin violations only: {seen:?}");
     }
     // The same method without a breach steps as the registry's does.
-    let set = MethodSet::registry().with(renamed("symplectic-euler", "fine", true)).unwrap();
+    let set = Methods::builtin().with(renamed("symplectic-euler", "fine", true)).unwrap();
     let mut it = set.build("fine", &scene, 0.01, &MethodOptions::new()).unwrap();
     let mut next = state.clone();
     assert!(it.step(&state, &mut next).is_ok());

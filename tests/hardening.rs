@@ -87,7 +87,7 @@ fn stability_classes_read_the_rest_shape_not_the_leftover_swing() {
         stiffnesses: vec![1e8],
         ..StabilityGrid::default()
     };
-    let rows = stability_map(&grid, Some(1), &|_, _| {}).unwrap();
+    let rows = stability_map(&grid, Some(1), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let r = &rows[0];
     assert_eq!(r.class, Class::Ok, "{r:?}");
     assert!(r.static_bias_max_m.unwrap() < 1e-9, "{:?}", r.static_bias_max_m);
@@ -137,8 +137,16 @@ fn pbd_critical_time_step_does_not_fall_with_the_stiffness_it_ignores() {
     let found: Vec<_> = [1e2, 1e5, 1e8]
         .iter()
         .map(|&k| {
-            springbench::stability::critical_time_step(&rope(k), "pbd", &iterations(1, &[]), (1e-3, 10.0), 500, 1e-3)
-                .unwrap()
+            springbench::stability::critical_time_step(
+                &rope(k),
+                "pbd",
+                &iterations(1, &[]),
+                (1e-3, 10.0),
+                500,
+                1e-3,
+                &springbench::Methods::builtin(),
+            )
+            .unwrap()
         })
         .collect();
     for c in &found[1..] {

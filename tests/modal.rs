@@ -66,7 +66,7 @@ fn the_damping_preset_has_the_three_ropes_every_method_and_the_study_axes() {
     for m in springbench::methods() {
         assert!(grid.methods.iter().any(|n| n == m.name), "{} missing", m.name);
     }
-    grid.validate().unwrap();
+    grid.validate(&springbench::Methods::builtin()).unwrap();
 }
 
 /// Backward Euler on ẍ = −ω²x has the step map eigenvalues 1/(1 ± iωdt): per step the

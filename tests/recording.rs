@@ -32,7 +32,7 @@ fn grid() -> SweepGrid {
 }
 
 fn rows(record: bool) -> Vec<SweepRow> {
-    let mut plan = SweepPlan::new(&grid(), None).unwrap();
+    let mut plan = SweepPlan::new(&grid(), None, &springbench::Methods::builtin()).unwrap();
     if record {
         let shown = plan.shown_counts();
         plan.record(RecordingSpec { stiffness: K, time_step: DT, seconds: SECONDS, shown, frames: true }).unwrap();
@@ -45,7 +45,7 @@ fn rows(record: bool) -> Vec<SweepRow> {
         on_row: &|_, _| {},
         progress: &|_, _| {},
     };
-    run_plan(&plan, &local).unwrap().into_iter().map(Option::unwrap).collect()
+    run_plan(&plan, &local, &springbench::Methods::builtin()).unwrap().into_iter().map(Option::unwrap).collect()
 }
 
 fn options(iterations: Option<usize>) -> MethodOptions {
@@ -129,7 +129,7 @@ fn recording_changes_no_row() {
 
 #[test]
 fn a_recording_spec_is_validated() {
-    let mut plan = SweepPlan::new(&grid(), None).unwrap();
+    let mut plan = SweepPlan::new(&grid(), None, &springbench::Methods::builtin()).unwrap();
     let e = plan
         .record(RecordingSpec { stiffness: K, time_step: DT, seconds: 0.0, shown: vec![], frames: true })
         .unwrap_err();
@@ -146,12 +146,12 @@ fn positions_are_kept_only_where_they_fit_in_a_quarter_of_the_memory_limit() {
         frames: true,
     };
     // 3 shown rows × 302 frames × 10 nodes × 3 coordinates × 8 B ≈ 217 kB.
-    let mut plan = SweepPlan::new(&grid(), None).unwrap();
+    let mut plan = SweepPlan::new(&grid(), None, &springbench::Methods::builtin()).unwrap();
     plan.record(spec(&plan)).unwrap();
     assert!(plan.contexts.iter().all(|c| c.settings.recording.as_ref().is_some_and(|r| r.frames)));
     let mut small = grid();
     small.limits.max_memory = 800e3;
-    let mut plan = SweepPlan::new(&small, None).unwrap();
+    let mut plan = SweepPlan::new(&small, None, &springbench::Methods::builtin()).unwrap();
     plan.record(spec(&plan)).unwrap();
     assert!(plan.contexts.iter().all(|c| c.settings.recording.as_ref().is_some_and(|r| !r.frames)));
 }

@@ -53,7 +53,7 @@ fn the_sweeps_shared_reference_agrees_with_independent_finer_runs() {
     use springbench::metrics::{energy_loss_per_oscillation, mean_period, peaks};
     use springbench::sweep::{LOSS_PERIODS, PEAK_PROMINENCE, SweepGrid, SweepPlan, compute_context};
     use springbench::{AnyScene, OptionValue, RunOptions, run};
-    let plan = SweepPlan::new(&SweepGrid::default(), None).unwrap();
+    let plan = SweepPlan::new(&SweepGrid::default(), None, &springbench::Methods::builtin()).unwrap();
     let (mut worst_period, mut worst_peak, mut worst_loss) = (0.0f64, 0.0f64, 0.0f64);
     for spec in &plan.contexts {
         let context = compute_context(spec).unwrap();

@@ -25,8 +25,16 @@ fn symplectic_euler_fails_at_two_over_omega_max_and_the_map_agrees() {
     for k in [1e2, 1e4, 1e6] {
         let scene = rope(k);
         let limit = explicit_limit(&scene);
-        let c = critical_time_step(&scene, "symplectic-euler", &MethodOptions::new(), (0.05 * limit, 10.0), 2000, 1e-3)
-            .unwrap();
+        let c = critical_time_step(
+            &scene,
+            "symplectic-euler",
+            &MethodOptions::new(),
+            (0.05 * limit, 10.0),
+            2000,
+            1e-3,
+            &springbench::Methods::builtin(),
+        )
+        .unwrap();
         let critical = (c.stable_s * c.diverged_s.unwrap()).sqrt();
         eprintln!("k = {k:e}: critical dt {critical:.6e} s, 2/ω_max {limit:.6e} s, ratio {:.4}", critical / limit);
         // The limit 2/ω_max is that of the linearisation at the exact equilibrium. The stiff
@@ -50,7 +58,7 @@ fn symplectic_euler_fails_at_two_over_omega_max_and_the_map_agrees() {
             horizon: if k < 1e3 { 1800.0 * critical } else { StabilityGrid::default().horizon },
             ..StabilityGrid::default()
         };
-        let rows = stability_map(&grid, Some(2), &|_, _| {}).unwrap();
+        let rows = stability_map(&grid, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
         assert_ne!(rows[0].class, Class::Diverged, "k = {k}: 0.9 × critical diverged on the map");
         assert_eq!(rows[1].class, Class::Diverged, "k = {k}: 1.1 × critical did not diverge on the map");
         assert!((rows[0].explicit_limit_dt_s - limit).abs() <= 1e-12 * limit);

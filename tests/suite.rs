@@ -5,7 +5,7 @@
 //! closed form, the bundled mesh against the spec read from the repository's OBJ file,
 //! and the cost-to-accuracy rule on hand-made budgets.
 
-use springbench::MethodSet;
+use springbench::Methods;
 use springbench::run::{Limits, OutcomeKind};
 use springbench::suite::{
     Budget, BudgetResult, Critical, Machine, SuiteMethod, SuiteResult, SuiteScene, SuiteSettings, cheapest_reaching,
@@ -21,7 +21,7 @@ fn scene(name: &str) -> SuiteScene {
 /// critical dt and the damping are read here).
 fn small_suite(scenes: &[SuiteScene], methods: &[SuiteMethod], critical_precision: f64) -> SuiteResult {
     let settings = SuiteSettings { critical_steps: 500, critical_precision, ..SuiteSettings::quick() };
-    run_suite(scenes, methods, &MethodSet::registry(), &settings, Machine::default(), None, &|_, _| {}).unwrap()
+    run_suite(scenes, methods, &Methods::builtin(), &settings, Machine::default(), None, &|_, _| {}).unwrap()
 }
 
 #[test]
@@ -55,7 +55,7 @@ fn static_errors_equal_the_sweeps_for_the_same_cells() {
             static_bias: true,
             ..SweepGrid::default()
         };
-        let rows = sweep(&grid, None, None, &|_, _| {}).unwrap();
+        let rows = sweep(&grid, None, None, &|_, _| {}, &springbench::Methods::builtin()).unwrap();
         for m in &s.methods {
             for b in &m.budgets {
                 let row = rows.iter().find(|r| r.method == m.method && r.iterations == b.iterations).unwrap();
@@ -150,7 +150,7 @@ fn cost_to_accuracy_is_the_cheapest_budget_within_the_target() {
 fn bad_suites_are_errors_naming_the_field() {
     let settings = SuiteSettings::quick();
     let none = |methods: &[SuiteMethod]| {
-        run_suite(&suite_scenes(true), methods, &MethodSet::registry(), &settings, Machine::default(), None, &|_, _| {})
+        run_suite(&suite_scenes(true), methods, &Methods::builtin(), &settings, Machine::default(), None, &|_, _| {})
             .unwrap_err()
             .to_string()
     };

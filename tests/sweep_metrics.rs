@@ -40,9 +40,9 @@ fn without_wall(rows: &[SweepRow]) -> Vec<String> {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let grid = small_grid();
-    let a = sweep(&grid, None, Some(1), &|_, _| {}).unwrap();
-    let b = sweep(&grid, None, Some(2), &|_, _| {}).unwrap();
-    let c = sweep(&grid, None, Some(2), &|_, _| {}).unwrap();
+    let a = sweep(&grid, None, Some(1), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
+    let b = sweep(&grid, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
+    let c = sweep(&grid, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     assert_eq!(without_wall(&a), without_wall(&b));
     assert_eq!(without_wall(&b), without_wall(&c));
     assert_eq!(a.len(), 6);
@@ -51,7 +51,7 @@ fn results_do_not_depend_on_the_thread_count() {
 
 #[test]
 fn static_bias_separates_methods() {
-    let rows = sweep(&small_grid(), None, Some(2), &|_, _| {}).unwrap();
+    let rows = sweep(&small_grid(), None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let bias = |m: &str| rows.iter().find(|r| r.method == m).unwrap().static_bias_max_m.unwrap();
     assert!(bias("backward-euler") <= 1e-12, "{}", bias("backward-euler"));
     assert!(bias("xpbd") > 1e-6 && bias("pbd") > 1e-6, "xpbd {} pbd {}", bias("xpbd"), bias("pbd"));
@@ -59,7 +59,7 @@ fn static_bias_separates_methods() {
 
 #[test]
 fn reference_row_has_no_period_error_and_no_energy_loss() {
-    let rows = sweep(&small_grid(), None, Some(2), &|_, _| {}).unwrap();
+    let rows = sweep(&small_grid(), None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let r = rows.iter().find(|r| r.method == "reference").unwrap();
     assert!(r.period_error.unwrap().abs() <= 1e-12, "{:?}", r.period_error);
     assert!(r.energy_loss_per_oscillation.unwrap().abs() <= 1e-9, "{:?}", r.energy_loss_per_oscillation);
@@ -82,7 +82,7 @@ fn diverged_runs_are_finite_rows() {
         reference_window: 0.0,
         ..SweepGrid::default()
     };
-    let rows = sweep(&grid, None, Some(1), &|_, _| {}).unwrap();
+    let rows = sweep(&grid, None, Some(1), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
     let r = &rows[0];
     assert_eq!(r.outcome, springbench::OutcomeKind::Diverged);
     assert!(r.diverged_at_s.unwrap() > 0.0);
@@ -113,7 +113,9 @@ fn bad_grids_are_refused_before_running() {
         ),
     ];
     for (grid, needle) in cases {
-        let e = sweep(&grid, None, Some(1), &|_, _| panic!("ran a bad grid")).unwrap_err().to_string();
+        let e = sweep(&grid, None, Some(1), &|_, _| panic!("ran a bad grid"), &springbench::Methods::builtin())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(needle), "expected `{needle}` in: {e}");
     }
     assert!(SweepGrid::from_toml_str("time_steps = [0.1]\nbogus = 1").unwrap_err().to_string().contains("bogus"));

@@ -57,7 +57,8 @@ fn oscillator_rows(dt: f64, window: f64) -> Vec<SweepRow> {
     };
     grid.iterations.retain(|m, _| m == "backward-euler");
     grid.iterations.insert("backward-euler".into(), vec![1]);
-    sweep(&grid, Some(&AnyScene::Planar(oscillator())), Some(2), &|_, _| {}).expect("sweep")
+    sweep(&grid, Some(&AnyScene::Planar(oscillator())), Some(2), &|_, _| {}, &springbench::Methods::builtin())
+        .expect("sweep")
 }
 
 fn row<'a>(rows: &'a [SweepRow], method: &str) -> &'a SweepRow {
@@ -137,7 +138,7 @@ fn rope_errors(method: &str, iterations: Option<usize>, dts: &[f64], window: f64
     if let Some(n) = iterations {
         grid.iterations.insert(method.into(), vec![n]);
     }
-    let rows = sweep(&grid, None, Some(2), &|_, _| {}).expect("sweep");
+    let rows = sweep(&grid, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).expect("sweep");
     rows.iter().map(|r| r.trajectory_error_max_m.expect("trajectory error")).collect()
 }
 

@@ -11,7 +11,7 @@ fuzz_target!(|data: &[u8]| {
     };
     match SweepGrid::from_toml_str(text) {
         Ok(grid) => {
-            if let Err(e) = grid.validate() {
+            if let Err(e) = grid.validate(&springbench_core::Methods::builtin()) {
                 assert!(!e.to_string().is_empty());
             } else {
                 // A valid grid must also expand into its cells without trouble; the

@@ -178,7 +178,8 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
             iterations.insert(m.clone(), vec![n]);
         }
     }
-    let panels = animation::panels(&methods, &iterations, None, &[options.dynamics_dt])?;
+    let panels =
+        animation::panels(&methods, &iterations, None, &[options.dynamics_dt], &springbench_core::Methods::builtin())?;
     let fps = 25.0;
     let anim = AnimationOptions {
         duration: options.dynamics_seconds,
@@ -203,7 +204,8 @@ fn player_for<const D: usize>(scene: &Scene<D>, rows: &[SweepRow], options: &Cha
     let (lo, hi) = ([lo[0] - 0.05 * span, lo[1] - 0.05 * span], [hi[0] + 0.05 * span, hi[1] + 0.05 * span]);
     let springs: Vec<String> = scene.springs().iter().map(|s| format!("[{},{}]", s.i, s.j)).collect();
     let methods: Vec<&str> = tracks.iter().map(|t| t.method.as_str()).collect();
-    let colors: Vec<[u8; 3]> = methods.iter().map(|m| method_color(m, &methods)).collect();
+    let colors: Vec<[u8; 3]> =
+        methods.iter().map(|m| method_color(m, &methods, &springbench_core::Methods::builtin())).collect();
     let mut data = format!(
         "{{\"frames\":{frames},\"frame_dt\":{},\"nodes\":{},\"springs\":[{}],\"lo\":[{},{}],\"hi\":[{},{}],\"tracks\":[{}]",
         1.0 / fps,
@@ -324,10 +326,20 @@ fn tracks_of<const D: usize>(
             options: springbench_core::MethodOptions::new(),
             time_step: panels.iter().map(|p| p.time_step).fold(f64::INFINITY, f64::min).min(0.01),
         };
-        let (mut t, _) = animation::tracks(scene, &[spec], &AnimationOptions { ghost: false, ..anim.clone() })?;
+        let (mut t, _) = animation::tracks(
+            scene,
+            &[spec],
+            &AnimationOptions { ghost: false, ..anim.clone() },
+            &springbench_core::Methods::builtin(),
+        )?;
         (Vec::new(), t.pop())
     } else {
-        animation::tracks(scene, &missing, &AnimationOptions { ghost: need_ghost, ..anim.clone() })?
+        animation::tracks(
+            scene,
+            &missing,
+            &AnimationOptions { ghost: need_ghost, ..anim.clone() },
+            &springbench_core::Methods::builtin(),
+        )?
     };
     made.reverse();
     let tracks = recorded.into_iter().map(|r| r.or_else(|| made.pop()).expect("one made per missing panel")).collect();

@@ -185,7 +185,7 @@ fn the_climb_gives_the_full_ladders_answer_on_the_rope() {
     g.methods = vec!["backward-euler".into(), "pbd".into(), "vbd".into(), "symplectic-euler".into()];
     g.iterations.retain(|m, _| g.methods.contains(m));
     g.static_bias = true;
-    let plan = SweepPlan::new(&g, None).unwrap();
+    let plan = SweepPlan::new(&g, None, &springbench_core::Methods::builtin()).unwrap();
     let full: Vec<SweepRow> = run_plan(
         &plan,
         &LocalRun {
@@ -196,6 +196,7 @@ fn the_climb_gives_the_full_ladders_answer_on_the_rope() {
             on_row: &|_, _| {},
             progress: &|_, _| {},
         },
+        &springbench_core::Methods::builtin(),
     )
     .unwrap()
     .into_iter()

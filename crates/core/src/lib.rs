@@ -39,7 +39,7 @@ pub use study::{advise, analysis, animation, conclusions, convergence, estimate,
 pub use analysis::{AccuracyMeasure, CostMeasure};
 pub use builders::{Block, Cloth, ClothPins};
 pub use cancel::Cancel;
-pub use custom::{CustomMethod, MethodSet};
+pub use custom::{CustomMethod, Method, Methods};
 pub use equilibrium::{Equilibrium, EquilibriumOptions, equilibrium};
 pub use error::{Error, SceneError};
 pub use mesh::{Mesh, MeshMass, MeshPins, ObjMesh};
@@ -49,4 +49,4 @@ pub use method::{
 };
 pub use run::{Divergence, Limits, Outcome, OutcomeKind, RunOptions, RunResult, StepCheck, run};
 pub use scene::{AnyScene, Node, Rayleigh, Rope, Scene, Spring, State, Vector};
-pub use simulation::{simulate, simulate_integrator, simulate_with};
+pub use simulation::{simulate, simulate_integrator};

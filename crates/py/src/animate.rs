@@ -8,7 +8,7 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use springbench_core::animation::{self, AnimationOptions};
 use springbench_core::{AnyScene, Rope};
-use springbench_render::animation::{Format, animate_with};
+use springbench_render::animation::Format;
 
 use crate::convert::Int;
 use crate::custom::{Fatal, method_args, method_set};
@@ -97,14 +97,18 @@ pub(crate) fn animate(
     let fatal = Arc::new(Fatal::default());
     let set = method_set(&python, &fatal)?;
     let time_steps = time_steps.unwrap_or_else(|| vec![0.01]);
-    let panels = check(animation::panels_with(&methods, &per_method, None, &time_steps, &set))?;
+    let panels = check(animation::panels(&methods, &per_method, None, &time_steps, &set))?;
     let scene = match scene {
         Some(s) => s.get().inner.clone(),
         None => AnyScene::Planar(check(Rope::default().build())?),
     };
     let bytes = interruptible(py, |cancel| {
         let options = AnimationOptions { cancel: cancel.clone(), ..options.clone() };
-        guard(|| Ok(with_scene!(&scene, s => animate_with(s, &panels, &options, format, &|_, _| {}, &set))?))
+        guard(|| {
+            Ok(
+                with_scene!(&scene, s => springbench_render::animation::animate(s, &panels, &options, format, &|_, _| {}, &set))?,
+            )
+        })
     })?;
     if let Some(e) = fatal.take() {
         return Err(e);

@@ -24,7 +24,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use springbench_core::custom::{Factory, ViolationHook};
 use springbench_core::energy::max_stretch;
-use springbench_core::{AnyScene, CustomMethod, Error, Integrator, MethodSet, Scene, State, StepReport, Vector};
+use springbench_core::{AnyScene, CustomMethod, Error, Integrator, Methods, Scene, State, StepReport, Vector};
 
 use crate::convert::shape_text;
 use crate::errors::{Kind, option_error, raise};
@@ -126,8 +126,8 @@ impl Fatal {
 
 /// The registry plus `python`'s methods, their failures reported to `fatal`. Raises
 /// OptionError for a name that is a registry name or given twice.
-pub(crate) fn method_set(python: &[PythonMethod], fatal: &Arc<Fatal>) -> PyResult<MethodSet> {
-    let mut set = MethodSet::registry();
+pub(crate) fn method_set(python: &[PythonMethod], fatal: &Arc<Fatal>) -> PyResult<Methods> {
+    let mut set = Methods::builtin();
     for m in python {
         if set.is_custom(&m.name) {
             continue; // the same class listed twice: one method

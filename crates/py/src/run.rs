@@ -8,7 +8,7 @@ use springbench_core::modal::{Solver, modal_analysis};
 use std::sync::Arc;
 
 use springbench_core::equilibrium::{equilibrium, equilibrium_cancellable};
-use springbench_core::{EquilibriumOptions, Error, MethodOptions, MethodSet, RunOptions, Scene, method_info};
+use springbench_core::{EquilibriumOptions, Error, MethodOptions, Methods, RunOptions, Scene, method_info};
 
 use crate::convert::{Int, cube, matrix, method_options, vector};
 use crate::custom::{Fatal, MethodArg, method_set};
@@ -30,32 +30,18 @@ struct Recorded {
     nodes: usize,
 }
 
-/// Exactly what `springbench run` does: build, run, exact equilibrium, summary.
+/// Exactly what `springbench run` does: build `method` (one of `methods`), run, exact
+/// equilibrium, summary.
 fn simulate<const D: usize>(
     scene: &Scene<D>,
     method: &str,
     dt: f64,
     options: &MethodOptions,
     run_options: &RunOptions,
+    methods: &Methods,
 ) -> Result<Recorded, Error> {
-    let (result, summary) = springbench_core::simulate(scene, method, dt, options, run_options, &mut |_, _| {})?;
-    Ok(record(result, summary))
-}
-
-/// [`simulate`] for a method of `methods` (a custom one), built without options.
-fn simulate_custom<const D: usize>(
-    scene: &Scene<D>,
-    methods: &MethodSet,
-    method: &str,
-    dt: f64,
-    run_options: &RunOptions,
-) -> Result<Recorded, Error> {
-    let footprint = springbench_core::Footprint::new(scene);
-    methods.check_run(run_options, &footprint, method, dt, &MethodOptions::new())?;
-    springbench_core::simulation::check_equilibrium_memory(&footprint, &run_options.limits)?;
-    let mut integrator = methods.build(method, scene, dt, &MethodOptions::new())?;
     let (result, summary) =
-        springbench_core::simulate_integrator(scene, integrator.as_mut(), None, run_options, &mut |_, _| {})?;
+        springbench_core::simulate(scene, method, dt, options, run_options, true, &mut |_, _| {}, methods)?;
     Ok(record(result, summary))
 }
 
@@ -148,14 +134,14 @@ pub(crate) fn run(
     let recorded = match &method {
         MethodArg::Name(name) => interruptible(py, |cancel| {
             let run_options = RunOptions { cancel: cancel.clone(), ..run_options.clone() };
-            guard(|| Ok(with_scene!(scene, s => simulate(s, name, dt, &options, &run_options))?))
+            guard(|| Ok(with_scene!(scene, s => simulate(s, name, dt, &options, &run_options, &Methods::builtin()))?))
         })??,
         MethodArg::Python(m) => {
             let fatal = Arc::new(Fatal::default());
             let methods = method_set(std::slice::from_ref(m), &fatal)?;
             let recorded = interruptible(py, |cancel| {
                 let run_options = RunOptions { cancel: cancel.clone(), ..run_options.clone() };
-                guard(|| Ok(with_scene!(scene, s => simulate_custom(s, &methods, &m.name, dt, &run_options))?))
+                guard(|| Ok(with_scene!(scene, s => simulate(s, &m.name, dt, &options, &run_options, &methods))?))
             });
             // Ctrl-C wins over whatever the stopped method reported.
             let recorded = recorded?;

@@ -9,13 +9,11 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::{Map, Value};
-use springbench_core::MethodSet;
-use springbench_core::stability::{
-    StabilityGrid, StabilityRow, classify_rows, classify_rows_with, stability_map_cancellable,
-};
+use springbench_core::Methods;
+use springbench_core::stability::{StabilityGrid, StabilityRow, classify_rows, stability_map_cancellable};
 use springbench_core::sweep::{
-    Cell, GridOverrides, LocalRun, SweepContext, SweepGrid, SweepPlan, SweepRow, compute_context, run_cell,
-    run_plan_with, sweep_cancellable,
+    Cell, GridOverrides, LocalRun, SweepContext, SweepGrid, SweepPlan, SweepRow, compute_context, run_cell, run_plan,
+    sweep_cancellable,
 };
 
 use crate::convert::Int;
@@ -108,7 +106,7 @@ fn rows_to_py<'py, T: serde::Serialize>(py: Python<'py>, rows: &[T]) -> PyResult
 fn rows_to_py_marked<'py, T: serde::Serialize>(
     py: Python<'py>,
     rows: &[T],
-    methods: Option<&MethodSet>,
+    methods: Option<&Methods>,
 ) -> PyResult<Bound<'py, PyList>> {
     let list = PyList::empty(py);
     let mut numeric = None;
@@ -140,7 +138,7 @@ fn run_with_python(
     py: Python<'_>,
     plan: &SweepPlan,
     jobs: Option<usize>,
-    methods: &MethodSet,
+    methods: &Methods,
     fatal: &Fatal,
 ) -> PyResult<Vec<SweepRow>> {
     let rows = interruptible(py, |abort| {
@@ -153,7 +151,7 @@ fn run_with_python(
                 on_row: &|_, _| {},
                 progress: &|_, _| {},
             };
-            Ok(run_plan_with(plan, &local, methods)?)
+            Ok(run_plan(plan, &local, methods)?)
         })
     })?;
     if let Some(e) = fatal.take() {
@@ -319,18 +317,18 @@ pub(crate) fn sweep<'py>(
         no_dask(if dask.is_some() { &python } else { &[] })?;
         let fatal = Arc::new(Fatal::default());
         let set = method_set(&python, &fatal)?;
-        let plan = py.detach(|| guard(|| Ok(SweepPlan::new_with(&grid, scene.as_ref(), &set)?)))?;
+        let plan = py.detach(|| guard(|| Ok(SweepPlan::new(&grid, scene.as_ref(), &set)?)))?;
         let rows = run_with_python(py, &plan, jobs, &set, &fatal)?;
         return rows_to_py_marked(py, &rows, Some(&set));
     }
     let rows = match dask {
         Some(client) => {
-            let plan = py.detach(|| guard(|| Ok(SweepPlan::new(&grid, scene.as_ref())?)))?;
+            let plan = py.detach(|| guard(|| Ok(SweepPlan::new(&grid, scene.as_ref(), &Methods::builtin())?)))?;
             run_on_dask(py, &plan, client)?
         }
         None => interruptible(py, |abort| {
             guard(|| {
-                let registry = MethodSet::registry();
+                let registry = Methods::builtin();
                 Ok(sweep_cancellable(&grid, scene.as_ref(), jobs, &|_, _| {}, &registry, abort)?)
             })
         })??,
@@ -427,28 +425,28 @@ pub(crate) fn stability_map<'py>(
         let set = method_set(&python, &fatal)?;
         let plan = py.detach(|| {
             guard(|| {
-                grid.validate_with(&set)?;
-                Ok(SweepPlan::new_with(&grid.sweep_grid(), grid.given.as_ref(), &set)?)
+                grid.validate(&set)?;
+                Ok(SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref(), &set)?)
             })
         })?;
         let rows = run_with_python(py, &plan, jobs, &set, &fatal)?;
-        let rows = py.detach(|| guard(|| Ok(classify_rows_with(&grid, rows, &set)?)))?;
+        let rows = py.detach(|| guard(|| Ok(classify_rows(&grid, rows, &set)?)))?;
         return rows_to_py_marked(py, &rows, Some(&set));
     }
     let rows: Vec<StabilityRow> = match dask {
         Some(client) => {
             let plan = py.detach(|| {
                 guard(|| {
-                    grid.validate()?;
-                    Ok(SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref())?)
+                    grid.validate(&Methods::builtin())?;
+                    Ok(SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref(), &Methods::builtin())?)
                 })
             })?;
             let rows = run_on_dask(py, &plan, client)?;
-            py.detach(|| guard(|| Ok(classify_rows(&grid, rows)?)))?
+            py.detach(|| guard(|| Ok(classify_rows(&grid, rows, &Methods::builtin())?)))?
         }
         _ => interruptible(py, |abort| {
             guard(|| {
-                let registry = MethodSet::registry();
+                let registry = Methods::builtin();
                 Ok(stability_map_cancellable(&grid, jobs, &|_, _| {}, &registry, abort)?)
             })
         })??,
@@ -472,7 +470,7 @@ pub(crate) fn _sweep_context(py: Python<'_>, spec: &str) -> PyResult<String> {
 pub(crate) fn _sweep_cell(py: Python<'_>, context: &str, cell: &str) -> PyResult<String> {
     let context: SweepContext = serde_json::from_str(context).map_err(|e| json_error("context", e))?;
     let cell: Cell = serde_json::from_str(cell).map_err(|e| json_error("cell", e))?;
-    let row = py.detach(|| guard(|| Ok(run_cell(&context.prepare()?, &cell)?)))?;
+    let row = py.detach(|| guard(|| Ok(run_cell(&context.prepare()?, &cell, &Methods::builtin())?)))?;
     Ok(serde_json::to_string(&row).expect("JSON of plain data"))
 }
 
@@ -503,7 +501,7 @@ pub(crate) fn _advise(
     };
     let q = Question { scene, dt, stiffness, accuracy };
     let mut grid = grid(&q, reference_window);
-    let plan = guard(|| Ok(SweepPlan::new(&grid, None)?))?;
+    let plan = guard(|| Ok(SweepPlan::new(&grid, None, &Methods::builtin())?))?;
     guard(|| Ok(springbench_core::Limits::check_jobs(jobs)?))?;
     let climbed = interruptible(py, |abort| guard(|| Ok(climb(&plan, accuracy, jobs, abort, &|_| {})?)))??;
     // The grid of the rungs run: the sweep that gives these rows.

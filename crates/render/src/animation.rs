@@ -11,14 +11,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use rayon::prelude::*;
 
-use springbench_core::animation::{AnimationOptions, PanelSpec, Track, tracks_with};
-use springbench_core::{Error, MethodSet, Scene, Vector};
+use springbench_core::animation::{AnimationOptions, PanelSpec, Track, tracks};
+use springbench_core::{Error, Methods, Scene, Vector};
 
-/// The colour of `method` among the tracks' `methods`: the catalogue's
-/// ([`springbench_core::method::catalogue::color`]), the same as the CLI's charts (so a
-/// method looks the same in a chart, an animation and the player).
-pub fn method_color<S: AsRef<str>>(method: &str, methods: &[S]) -> [u8; 3] {
-    springbench_core::method::catalogue::color(method, methods)
+/// The colour of `method` among the tracks' `methods`, asked of `set` ([`Methods::color`]:
+/// a built-in label's catalogue colour, the same as the CLI's charts, so that a method
+/// looks the same in a chart, an animation and the player; an added method's declared one).
+pub fn method_color<S: AsRef<str>>(method: &str, methods: &[S], set: &Methods) -> [u8; 3] {
+    set.color(method, methods)
 }
 
 const RED: [u8; 3] = [200, 0, 0];
@@ -58,7 +58,7 @@ fn parameter(name: &str, value: impl std::fmt::Display, reason: &str) -> Error {
     Error::Parameter { name: name.to_string(), value: value.to_string(), reason: reason.to_string() }
 }
 
-/// Runs `panels` on `scene` and renders them in `format`:
+/// Runs `panels` (their methods those of `set`) on `scene` and renders them in `format`:
 /// [`springbench_core::animation::tracks`] then [`render`].
 pub fn animate<const D: usize>(
     scene: &Scene<D>,
@@ -66,18 +66,7 @@ pub fn animate<const D: usize>(
     options: &AnimationOptions,
     format: Format,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<u8>, Error> {
-    animate_with(scene, panels, options, format, progress, &MethodSet::registry())
-}
-
-/// [`animate`] for panels whose methods may be custom ones of `set`.
-pub fn animate_with<const D: usize>(
-    scene: &Scene<D>,
-    panels: &[PanelSpec],
-    options: &AnimationOptions,
-    format: Format,
-    progress: &(dyn Fn(usize, usize) + Sync),
-    set: &MethodSet,
+    set: &Methods,
 ) -> Result<Vec<u8>, Error> {
     options.validate()?;
     if panels.is_empty() {
@@ -94,8 +83,8 @@ pub fn animate_with<const D: usize>(
             ),
         ));
     }
-    let (tracks, reference) = tracks_with(scene, panels, options, set)?;
-    render(scene, &tracks, reference.as_ref(), options, format, progress)
+    let (tracks, reference) = tracks(scene, panels, options, set)?;
+    render(scene, &tracks, reference.as_ref(), options, format, progress, set)
 }
 
 /// A 2-D drawing position of a point and its depth: the plane itself for `D = 2`; for
@@ -257,7 +246,8 @@ fn sci(v: f64) -> String {
 }
 
 /// Renders `tracks` (one panel each, with `reference` as a ghost) and encodes them in
-/// `format`; `progress` is told (frames drawn, frames) as each frame is done.
+/// `format`; `progress` is told (frames drawn, frames) as each frame is done. The tracks'
+/// colours are asked of `set` (see [`method_color`]).
 pub fn render<const D: usize>(
     scene: &Scene<D>,
     tracks: &[Track<D>],
@@ -265,6 +255,7 @@ pub fn render<const D: usize>(
     options: &AnimationOptions,
     format: Format,
     progress: &(dyn Fn(usize, usize) + Sync),
+    set: &Methods,
 ) -> Result<Vec<u8>, Error> {
     options.validate()?;
     if tracks.is_empty() {
@@ -308,7 +299,7 @@ pub fn render<const D: usize>(
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
 
     let methods: Vec<&str> = tracks.iter().map(|t| t.method.as_str()).collect();
-    let colors: Vec<[u8; 3]> = methods.iter().map(|m| method_color(m, &methods)).collect();
+    let colors: Vec<[u8; 3]> = methods.iter().map(|m| method_color(m, &methods, set)).collect();
     let palette = palette(&colors);
     let table = lookup(&palette);
     let springs: Vec<(usize, usize)> = scene.springs().iter().map(|s| (s.i, s.j)).collect();
@@ -524,12 +515,22 @@ mod tests {
     #[test]
     fn same_inputs_same_bytes_and_frames_change() {
         let scene: Scene<2> = Rope::default().build().unwrap();
-        let panels = panels(&["xpbd".into(), "symplectic-euler".into()], &BTreeMap::new(), None, &[0.01]).unwrap();
-        let a = animate(&scene, &panels, &small(), Format::Gif, &|_, _| {}).unwrap();
-        let b = animate(&scene, &panels, &small(), Format::Gif, &|_, _| {}).unwrap();
+        let panels = panels(
+            &["xpbd".into(), "symplectic-euler".into()],
+            &BTreeMap::new(),
+            None,
+            &[0.01],
+            &springbench_core::Methods::builtin(),
+        )
+        .unwrap();
+        let a =
+            animate(&scene, &panels, &small(), Format::Gif, &|_, _| {}, &springbench_core::Methods::builtin()).unwrap();
+        let b =
+            animate(&scene, &panels, &small(), Format::Gif, &|_, _| {}, &springbench_core::Methods::builtin()).unwrap();
         assert_eq!(a, b);
         assert_eq!(&a[..6], b"GIF89a");
-        let png = animate(&scene, &panels, &small(), Format::Png, &|_, _| {}).unwrap();
+        let png =
+            animate(&scene, &panels, &small(), Format::Png, &|_, _| {}, &springbench_core::Methods::builtin()).unwrap();
         assert_eq!(&png[1..4], b"PNG");
         assert!(png.windows(4).any(|w| w == b"acTL"), "an animated PNG has an acTL chunk");
     }

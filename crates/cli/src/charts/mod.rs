@@ -488,7 +488,7 @@ pub fn estimate(
         return Ok(());
     }
     let style = Style::new(rows);
-    let registry = springbench_core::MethodSet::registry();
+    let registry = springbench_core::Methods::builtin();
     let mut scenes: Vec<String> = Vec::new();
     for r in rows {
         let s = scene_label(r);

@@ -10,7 +10,7 @@ use std::time::Instant;
 use clap::Args as ClapArgs;
 use springbench_core::animation::{self, AnimationOptions, PanelSpec};
 use springbench_core::estimate::StageKind;
-use springbench_core::{AnyScene, Scene};
+use springbench_core::{AnyScene, Methods, Scene};
 use springbench_render::animation::{Format, render};
 
 use crate::Failure;
@@ -85,13 +85,13 @@ fn estimate<const D: usize>(
     options: &AnimationOptions,
     targets: &[(PathBuf, Format)],
 ) -> Result<springbench_core::estimate::Estimate, Failure> {
-    use springbench_core::estimate::{Estimate, StageKind, probe_method_with};
+    use springbench_core::estimate::{Estimate, StageKind, probe_method};
     let start = Instant::now();
     let mut e = Estimate::new(rayon::current_num_threads());
-    let methods = springbench_core::MethodSet::registry();
+    let methods = springbench_core::Methods::builtin();
     let seconds = options.simulated_seconds();
     for p in panels {
-        let probe = probe_method_with(scene, &methods, &p.method, &p.options, p.time_step, None)?;
+        let probe = probe_method(scene, &p.method, &p.options, p.time_step, None, &methods)?;
         let steps = (seconds / p.time_step).floor().max(1.0);
         e.add(StageKind::Panels, steps, probe.build_s + steps * probe.step_s);
     }
@@ -99,16 +99,16 @@ fn estimate<const D: usize>(
         // The ghost's time step, as animation::tracks picks it.
         let dt = panels.iter().map(|p| p.time_step).fold(f64::INFINITY, f64::min).min(0.01);
         let none = springbench_core::MethodOptions::new();
-        let probe = probe_method_with(scene, &methods, "reference", &none, dt, None)?;
+        let probe = probe_method(scene, "reference", &none, dt, None, &methods)?;
         let steps = (seconds / dt).floor().max(1.0);
         e.add(StageKind::Reference, steps, probe.build_s + steps * probe.step_s);
     }
     let frames = options.frame_count() as f64;
     let two = AnimationOptions { duration: 2.0 / options.fps, ..options.clone() };
-    let (tracks, reference) = animation::tracks(scene, panels, &two)?;
+    let (tracks, reference) = animation::tracks(scene, panels, &two, &methods)?;
     for (_, format) in targets {
         let t = Instant::now();
-        render(scene, &tracks, reference.as_ref(), &two, *format, &|_, _| {})?;
+        render(scene, &tracks, reference.as_ref(), &two, *format, &|_, _| {}, &methods)?;
         let per = t.elapsed().as_secs_f64() / two.frame_count() as f64;
         e.add(StageKind::Frames, 0.0, per * frames);
     }
@@ -157,7 +157,7 @@ fn panels(args: &Args) -> Result<Vec<PanelSpec>, Failure> {
         Some(m) => m.iter().map(|s| s.trim().to_string()).collect(),
         None => springbench_core::study_methods().map(|m| m.name.to_string()).collect::<Vec<_>>(),
     };
-    Ok(animation::panels(&methods, &per_method, all.as_deref(), &args.dt)?)
+    Ok(animation::panels(&methods, &per_method, all.as_deref(), &args.dt, &Methods::builtin())?)
 }
 
 /// The files to write: (path, format).
@@ -298,7 +298,7 @@ fn render_all<const D: usize>(
         Some((steps.clone(), expected)),
     );
     let counting = AnimationOptions { cancel: options.cancel.clone().counting(steps), ..options.clone() };
-    let tracks = animation::tracks(scene, panels, &counting);
+    let tracks = animation::tracks(scene, panels, &counting, &Methods::builtin());
     drop(line);
     let (tracks, reference) = tracks?;
     let mut out = Vec::new();
@@ -316,7 +316,7 @@ fn render_all<const D: usize>(
                 bar.set_position(done as u64);
             }
         };
-        out.push(render(scene, &tracks, reference.as_ref(), options, *format, &progress)?);
+        out.push(render(scene, &tracks, reference.as_ref(), options, *format, &progress, &Methods::builtin())?);
         if let Some(bar) = &bar {
             bar.finish_and_clear();
         }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
-use springbench_core::{AnyScene, RunOptions, Scene, simulate_with};
+use springbench_core::{AnyScene, RunOptions, Scene, simulate};
 
 use super::MethodArgs;
 use crate::Failure;
@@ -81,7 +81,7 @@ fn estimate<const D: usize>(
     options: &springbench_core::MethodOptions,
     run_options: &RunOptions,
 ) -> Result<springbench_core::estimate::Estimate, Failure> {
-    use springbench_core::estimate::{Estimate, REST_FRACTION, StageKind, probe_method_with};
+    use springbench_core::estimate::{Estimate, REST_FRACTION, StageKind, probe_method};
     let start = std::time::Instant::now();
     let mut e = Estimate::new(1);
     if !args.no_equilibrium {
@@ -96,9 +96,9 @@ fn estimate<const D: usize>(
         let _ = springbench_core::equilibrium(scene);
         e.add(StageKind::Equilibrium, 0.0, t.elapsed().as_secs_f64());
     }
-    let methods = springbench_core::MethodSet::registry();
+    let methods = springbench_core::Methods::builtin();
     let method = args.method.method.as_str();
-    let p = probe_method_with(scene, &methods, method, options, args.dt, None)?;
+    let p = probe_method(scene, method, options, args.dt, None, &methods)?;
     let full = run_options.max_steps(args.dt);
     let conserves = method == "reference" && !scene.is_damped();
     let steps = if run_options.stop_at_rest && !conserves { (full * REST_FRACTION).max(1.0) } else { full };
@@ -161,7 +161,9 @@ fn run_scene<const D: usize>(scene: &Scene<D>, args: &Args) -> Result<(), Failur
         }
     };
     let compare = !args.no_equilibrium;
-    let outcome = simulate_with(scene, &args.method.method, args.dt, &options, &run_options, compare, &mut progress);
+    let methods = springbench_core::Methods::builtin();
+    let outcome =
+        simulate(scene, &args.method.method, args.dt, &options, &run_options, compare, &mut progress, &methods);
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }

@@ -110,8 +110,12 @@ pub struct Args {
 fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estimate::Estimate, Failure> {
     use springbench_core::estimate::{StageKind, critical_runs, probe, probe_method};
     let threads = args.jobs.unwrap_or_else(rayon::current_num_threads);
-    let methods = springbench_core::MethodSet::registry();
-    let plan = springbench_core::sweep::SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref())?;
+    let methods = springbench_core::Methods::builtin();
+    let plan = springbench_core::sweep::SweepPlan::new(
+        &grid.sweep_grid(),
+        grid.given.as_ref(),
+        &springbench_core::Methods::builtin(),
+    )?;
     let mut e = probe(&plan, &methods, threads)?;
     if !args.critical_dt {
         return Ok(e);
@@ -122,7 +126,7 @@ fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estim
         grid: &StabilityGrid,
         steps: f64,
     ) -> Result<(), Failure> {
-        let methods = springbench_core::MethodSet::registry();
+        let methods = springbench_core::Methods::builtin();
         // Within the map's memory limit: refused here, before the factor is built.
         springbench_core::simulation::check_equilibrium_memory(&springbench_core::Footprint::new(scene), &grid.limits)?;
         let exact = springbench_core::equilibrium(scene)?.positions;
@@ -135,7 +139,8 @@ fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estim
                 vec![None]
             };
             for n in counts {
-                let p = probe_method(scene, &methods, method, n, limit, None)?;
+                let options = methods.iteration_options(method, n)?;
+                let p = probe_method(scene, method, &options, limit, None, &methods)?;
                 e.add(StageKind::CriticalDt, runs * steps, runs * (p.build_s + steps * p.step_s));
             }
         }
@@ -209,7 +214,7 @@ impl Args {
         g.rest_threshold = self.rest_threshold.or(g.rest_threshold);
         g.settle = self.settle.unwrap_or(g.settle);
         g.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?;
-        g.validate()?;
+        g.validate(&springbench_core::Methods::builtin())?;
         springbench_core::Limits::check_jobs(self.jobs)?;
         if self.critical_steps == 0 {
             return Err(Failure::input("--critical-steps 0: must be at least 1"));
@@ -248,7 +253,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     };
     let start = Instant::now();
     let counting = springbench_core::Cancel::never().counting(steps.clone());
-    let registry = springbench_core::MethodSet::registry();
+    let registry = springbench_core::Methods::builtin();
     let follower = crate::estimate::follow_steps(bar.as_ref(), steps, None);
     let rows = stability_map_cancellable(&grid, args.jobs, &progress, &registry, &counting);
     drop(follower);
@@ -280,7 +285,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
             estimate.stage(StageKind::CriticalDt).map(|s| s.seconds),
             None,
         );
-        let critical = critical_time_steps(&grid, args.critical_steps);
+        let critical = critical_time_steps(&grid, args.critical_steps, &springbench_core::Methods::builtin());
         drop(line);
         let critical = critical?;
         out.write("critical_dt.csv", &csv_bytes(&critical)?)?;

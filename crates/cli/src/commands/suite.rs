@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
-use springbench_core::MethodSet;
+use springbench_core::Methods;
 use springbench_core::suite::{Machine, SuiteSettings, leaderboard_html, run_suite, suite_methods, suite_scenes};
 
 use crate::Failure;
@@ -106,8 +106,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
     };
     let scenes = suite_scenes(args.quick);
     let methods = suite_methods(args.quick);
-    let result = match run_suite(&scenes, &methods, &MethodSet::registry(), &settings, machine(), args.jobs, &progress)
-    {
+    let result = match run_suite(&scenes, &methods, &Methods::builtin(), &settings, machine(), args.jobs, &progress) {
         Err(springbench_core::Error::Cancelled { .. }) => {
             return Err(Failure::interrupted("interrupted: the suite stopped; nothing was written"));
         }

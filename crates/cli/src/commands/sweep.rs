@@ -222,7 +222,7 @@ impl Args {
         };
         let mut grid = file.then(flags).apply(SweepGrid::preset(&self.preset)?);
         grid.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?;
-        grid.validate()?;
+        grid.validate(&springbench_core::Methods::builtin())?;
         springbench_core::Limits::check_jobs(self.jobs)?;
         Ok(grid)
     }
@@ -288,7 +288,7 @@ fn run_streamed(
         on_row: &on_row,
         progress,
     };
-    let fresh = run_plan(plan, &local)?;
+    let fresh = run_plan(plan, &local, &springbench_core::Methods::builtin())?;
     if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
     }
@@ -332,7 +332,7 @@ fn estimate(
 ) -> Result<springbench_core::estimate::Estimate, Failure> {
     use springbench_core::estimate::{PlannedRun, StageKind, probe, probe_runs};
     let threads = args.jobs.unwrap_or_else(rayon::current_num_threads);
-    let methods = springbench_core::MethodSet::registry();
+    let methods = springbench_core::Methods::builtin();
     let mut e = probe(plan, &methods, threads)?;
     let Some(options) = options else { return Ok(e) };
     let (k, dt) = (options.dynamics_stiffness, options.dynamics_dt);
@@ -396,7 +396,7 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         }
     }
     let scenes = resolve_scenes(&grid)?;
-    let mut plan = SweepPlan::with_scenes(&grid, &scenes)?;
+    let mut plan = SweepPlan::with_scenes(&grid, &scenes, &springbench_core::Methods::builtin())?;
     // The charts re-run a file's scene as given; specs and ropes are rebuilt from the rows.
     let scene = match scenes.as_slice() {
         [given @ SweepScene::Given { .. }] => Some(given.clone()),

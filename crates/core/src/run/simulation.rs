@@ -6,27 +6,18 @@ use crate::error::Error;
 // Moved to the physics layer (the equilibrium solver checks it); the old path still resolves.
 use crate::model::scene::Scene;
 pub use crate::physics::equilibrium::check_equilibrium_memory;
+use crate::run::custom::Methods;
 use crate::run::metrics::RunSummary;
 use crate::run::{RunOptions, RunResult, run_observed};
 
-/// Build `method` for `scene` and `dt`, run it from the initial state (calling
-/// `progress(steps, max steps)` now and then), and summarise it against the exact
-/// equilibrium. A scene whose equilibrium cannot be found (none exists when nothing is
-/// pinned) still runs: its error columns are empty and `equilibrium_error` says why.
+/// Build `method` (a built-in or added method of `methods`) for `scene` and `dt`, run it
+/// from the initial state (calling `progress(steps, max steps)` now and then), and, if
+/// `compare` is set, summarise it against the exact equilibrium. A scene whose
+/// equilibrium cannot be found (none exists when nothing is pinned) still runs: its error
+/// columns are empty and `equilibrium_error` says why; without `compare` it says the
+/// comparison was skipped.
+#[allow(clippy::too_many_arguments)] // a run's independent inputs
 pub fn simulate<const D: usize>(
-    scene: &Scene<D>,
-    method: &str,
-    time_step: f64,
-    options: &crate::MethodOptions,
-    run_options: &RunOptions,
-    progress: &mut dyn FnMut(usize, usize),
-) -> Result<(RunResult<D>, RunSummary), Error> {
-    simulate_with(scene, method, time_step, options, run_options, true, progress)
-}
-
-/// [`simulate`], computing the exact equilibrium (and the error columns) only if
-/// `compare` is set; otherwise `equilibrium_error` says it was skipped.
-pub fn simulate_with<const D: usize>(
     scene: &Scene<D>,
     method: &str,
     time_step: f64,
@@ -34,13 +25,14 @@ pub fn simulate_with<const D: usize>(
     run_options: &RunOptions,
     compare: bool,
     progress: &mut dyn FnMut(usize, usize),
+    methods: &Methods,
 ) -> Result<(RunResult<D>, RunSummary), Error> {
     let footprint = crate::method::Footprint::new(scene);
-    run_options.check_method_on(&footprint, method, time_step, options)?;
+    methods.check_run(run_options, &footprint, method, time_step, options)?;
     if compare {
         check_equilibrium_memory(&footprint, &run_options.limits)?;
     }
-    let mut integrator = crate::build_integrator(method, scene, time_step, options)?;
+    let mut integrator = methods.build(method, scene, time_step, options)?;
     let iterations = crate::method::iterations_in_effect(method, options);
     run_integrator(scene, integrator.as_mut(), iterations, run_options, compare, progress)
 }

@@ -12,7 +12,7 @@ use std::sync::{Mutex, OnceLock};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::{Limits, OutcomeKind};
 use crate::study::analysis::{AccuracyMeasure, CostMeasure};
 use crate::study::sweep::{PreparedContext, SweepGrid, SweepPlan, SweepRow, compute_context};
@@ -67,7 +67,7 @@ pub fn methods() -> Vec<(String, Option<Vec<usize>>)> {
         .into_iter()
         .filter(|m| m != "reference")
         .map(|m| {
-            let iterative = crate::run::custom::MethodSet::registry().has_iterations(&m);
+            let iterative = crate::run::custom::Methods::builtin().has_iterations(&m);
             (m, iterative.then(|| LADDER.to_vec()))
         })
         .collect()
@@ -212,7 +212,7 @@ pub fn climb(
         return Err(Error::parameter("accuracy", accuracy, "must be finite and > 0 (m)"));
     }
     Limits::check_jobs(jobs)?;
-    let methods = MethodSet::registry();
+    let methods = Methods::builtin();
     // Chains: the cells of one (context, method, time step), fewest iterations first.
     let mut chains: Vec<Vec<usize>> = Vec::new();
     for (c, cell) in plan.cells.iter().enumerate() {

@@ -11,9 +11,9 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 
 use crate::error::Error;
-use crate::method::{MethodOptions, method_info};
+use crate::method::MethodOptions;
 use crate::model::scene::{Scene, Vector};
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::{Outcome, RunOptions, run};
 
 /// One panel: a method with its options at one time step.
@@ -36,24 +36,14 @@ impl PanelSpec {
 
 /// Panels for every method × its iteration counts × every time step, in that order. A
 /// method's counts are `iterations[method]`, else `all_iterations` (for methods that take
-/// iterations), else the study's middle count. `options` go to every method that has them.
+/// iterations), else the study's middle count. The methods are those of `set`; one without
+/// iterations (a custom one among them) gets one panel per time step, without options.
 pub fn panels(
     methods: &[String],
     iterations: &BTreeMap<String, Vec<usize>>,
     all_iterations: Option<&[usize]>,
     time_steps: &[f64],
-) -> Result<Vec<PanelSpec>, Error> {
-    panels_with(methods, iterations, all_iterations, time_steps, &MethodSet::registry())
-}
-
-/// [`panels`] with methods that may be custom ones of `set` (one panel per time step,
-/// without options or iteration counts).
-pub fn panels_with(
-    methods: &[String],
-    iterations: &BTreeMap<String, Vec<usize>>,
-    all_iterations: Option<&[usize]>,
-    time_steps: &[f64],
-    set: &MethodSet,
+    set: &Methods,
 ) -> Result<Vec<PanelSpec>, Error> {
     if methods.is_empty() {
         return Err(parameter("methods", "[]", "give at least one method"));
@@ -73,7 +63,9 @@ pub fn panels_with(
     }
     let mut out = Vec::new();
     for name in methods {
-        if set.is_custom(name) {
+        set.check(name)?;
+        let Some(info) = set.info(name) else {
+            // A custom method with a name only: no options, no iteration count.
             if iterations.contains_key(name) {
                 return Err(parameter("iterations", name, "this method takes no iteration count"));
             }
@@ -81,8 +73,7 @@ pub fn panels_with(
                 out.push(PanelSpec { method: name.clone(), options: MethodOptions::new(), time_step: dt });
             }
             continue;
-        }
-        let info = method_info(name)?;
+        };
         let takes_iterations = info.default_iterations().is_some();
         let counts: Vec<Option<usize>> = match (iterations.get(name), all_iterations) {
             (Some(c), _) if takes_iterations => c.iter().copied().map(Some).collect(),
@@ -96,7 +87,7 @@ pub fn panels_with(
         for n in counts {
             let mut options = MethodOptions::new();
             if let Some(n) = n.filter(|_| takes_iterations) {
-                crate::method::set_iterations(info.name, n, &mut options)?;
+                set.set_iterations(info.name, n, &mut options)?;
             }
             for &dt in time_steps {
                 out.push(PanelSpec { method: info.name.to_string(), options: options.clone(), time_step: dt });
@@ -110,7 +101,7 @@ pub fn panels_with(
 /// count, the reference among them, at `time_step`.
 pub fn study_panels(time_step: f64) -> Result<Vec<PanelSpec>, Error> {
     let methods: Vec<String> = crate::method::study_methods().map(|m| m.name.to_string()).collect();
-    panels(&methods, &BTreeMap::new(), None, &[time_step])
+    panels(&methods, &BTreeMap::new(), None, &[time_step], &Methods::builtin())
 }
 
 /// How long and how large an animation is, and how its runs are made (the file format is
@@ -266,37 +257,27 @@ fn label(spec: &PanelSpec, with_dt: bool) -> String {
     s
 }
 
-/// Runs one panel for `seconds` of simulated time (not stopping at rest).
+/// Runs one panel, its method one of `set`, for `seconds` of simulated time (not stopping
+/// at rest).
 pub fn track<const D: usize>(
     scene: &Scene<D>,
     spec: &PanelSpec,
     seconds: f64,
     with_dt: bool,
     limits: crate::model::limits::Limits,
-) -> Result<Track<D>, Error> {
-    track_with(scene, spec, seconds, with_dt, limits, &MethodSet::registry())
-}
-
-/// [`track`] for a panel whose method may be a custom one of `set`.
-pub fn track_with<const D: usize>(
-    scene: &Scene<D>,
-    spec: &PanelSpec,
-    seconds: f64,
-    with_dt: bool,
-    limits: crate::model::limits::Limits,
-    set: &MethodSet,
+    set: &Methods,
 ) -> Result<Track<D>, Error> {
     track_cancellable(scene, spec, seconds, with_dt, limits, set, &crate::Cancel::never())
 }
 
-/// [`track_with`], stopped with [`Error::Cancelled`] once `cancel` is set.
+/// [`track`], stopped with [`Error::Cancelled`] once `cancel` is set.
 fn track_cancellable<const D: usize>(
     scene: &Scene<D>,
     spec: &PanelSpec,
     seconds: f64,
     with_dt: bool,
     limits: crate::model::limits::Limits,
-    set: &MethodSet,
+    set: &Methods,
     cancel: &crate::Cancel,
 ) -> Result<Track<D>, Error> {
     let options = RunOptions {
@@ -333,23 +314,14 @@ fn track_cancellable<const D: usize>(
 }
 
 /// Runs every panel for `options`' simulated seconds (in parallel, results in order) and,
-/// if `options.ghost`, the reference at the smallest time step of the panels (10 ms at most).
+/// if `options.ghost`, the reference at the smallest time step of the panels (10 ms at most);
+/// the panels' methods are those of `set`.
 #[allow(clippy::type_complexity)]
 pub fn tracks<const D: usize>(
     scene: &Scene<D>,
     panels: &[PanelSpec],
     options: &AnimationOptions,
-) -> Result<(Vec<Track<D>>, Option<Track<D>>), Error> {
-    tracks_with(scene, panels, options, &MethodSet::registry())
-}
-
-/// [`tracks`] for panels whose methods may be custom ones of `set`.
-#[allow(clippy::type_complexity)]
-pub fn tracks_with<const D: usize>(
-    scene: &Scene<D>,
-    panels: &[PanelSpec],
-    options: &AnimationOptions,
-    set: &MethodSet,
+    set: &Methods,
 ) -> Result<(Vec<Track<D>>, Option<Track<D>>), Error> {
     options.validate()?;
     if panels.is_empty() {
@@ -365,7 +337,7 @@ pub fn tracks_with<const D: usize>(
     let reference = if ghost {
         let dt = panels.iter().map(|p| p.time_step).fold(f64::INFINITY, f64::min).min(0.01);
         let spec = PanelSpec { method: "reference".into(), options: MethodOptions::new(), time_step: dt };
-        Some(track_cancellable(scene, &spec, seconds, false, limits, &MethodSet::registry(), &options.cancel)?)
+        Some(track_cancellable(scene, &spec, seconds, false, limits, &Methods::builtin(), &options.cancel)?)
     } else {
         None
     };
@@ -391,7 +363,7 @@ mod tests {
             let e = o.validate().unwrap_err().to_string();
             assert!(e.contains(field), "{e}");
         }
-        assert!(panels(&["nope".into()], &BTreeMap::new(), None, &[0.01]).is_err());
+        assert!(panels(&["nope".into()], &BTreeMap::new(), None, &[0.01], &Methods::builtin()).is_err());
     }
 
     #[test]

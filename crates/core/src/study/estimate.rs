@@ -17,7 +17,7 @@ use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::run::RunOptions;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::metrics::shape_error;
 use crate::study::sweep::{ContextSpec, SweepPlan, TIMING_BUDGET_S};
 
@@ -204,34 +204,19 @@ pub fn fixed_point_applications(plain: f64, cost: f64) -> f64 {
     (crate::run::fixed_point::WARM_UP as f64 + ANDERSON_PER_SQRT * plain.sqrt()).min(plain)
 }
 
-/// Probes `method` (with `iterations`) on `scene` at `dt`: times its build, [`PROBE_STEPS`]
-/// steps from the initial state and, if `exact` is given, [`PROBE_STEPS`] steps of its
-/// static fixed point from there (whose position changes give [`fixed_point_steps`]). A
-/// method that fails to build is an error; a probe step that fails (a method diverging at
-/// once) ends the probe with the steps it has.
+/// Probes `method` (one of `methods`, with its `options`) on `scene` at `dt`: times its
+/// build, [`PROBE_STEPS`] steps from the initial state and, if `exact` is given,
+/// [`PROBE_STEPS`] steps of its static fixed point from there (whose position changes give
+/// [`fixed_point_steps`]). A method that fails to build is an error; a probe step that
+/// fails (a method diverging at once) ends the probe with the steps it has. Options for an
+/// iteration count alone: [`Methods::iteration_options`].
 pub fn probe_method<const D: usize>(
     scene: &Scene<D>,
-    methods: &MethodSet,
-    method: &str,
-    iterations: Option<usize>,
-    dt: f64,
-    exact: Option<&[Vector<D>]>,
-) -> Result<StepProbe, Error> {
-    let mut options = MethodOptions::new();
-    if let Some(n) = iterations {
-        crate::method::set_iterations(method, n, &mut options)?;
-    }
-    probe_method_with(scene, methods, method, &options, dt, exact)
-}
-
-/// [`probe_method`] with the method's full `options` (a `run`'s or an animation panel's).
-pub fn probe_method_with<const D: usize>(
-    scene: &Scene<D>,
-    methods: &MethodSet,
     method: &str,
     options: &MethodOptions,
     dt: f64,
     exact: Option<&[Vector<D>]>,
+    methods: &Methods,
 ) -> Result<StepProbe, Error> {
     let options = options.clone();
     let t = Instant::now();
@@ -335,7 +320,7 @@ pub fn reference_runs(time_steps: &[f64], window: f64) -> Vec<(f64, f64)> {
 /// of every fixed-point probe), study base and reference runs, and every cell's method at
 /// its time step (with its fixed point when the plan computes static bias). `threads` is
 /// the number of workers the sweep will use.
-pub fn probe(plan: &SweepPlan, methods: &MethodSet, threads: usize) -> Result<Estimate, Error> {
+pub fn probe(plan: &SweepPlan, methods: &Methods, threads: usize) -> Result<Estimate, Error> {
     let start = Instant::now();
     let mut estimate = Estimate::new(threads);
     for spec in &plan.contexts {
@@ -353,21 +338,22 @@ fn probe_context<const D: usize>(
     plan: &SweepPlan,
     spec: &ContextSpec,
     scene: &Scene<D>,
-    methods: &MethodSet,
+    methods: &Methods,
 ) -> Result<(), Error> {
     let settings = &spec.settings;
     let options = settings.run_options();
     let t = Instant::now();
     let exact = crate::equilibrium(scene)?.positions;
     estimate.add(StageKind::Equilibrium, 0.0, t.elapsed().as_secs_f64());
-    let registry = MethodSet::registry();
+    let registry = Methods::builtin();
     if settings.study_base {
-        let p = probe_method(scene, &registry, "backward-euler", Some(5), 0.001, None)?;
+        let five = registry.iteration_options("backward-euler", Some(5))?;
+        let p = probe_method(scene, "backward-euler", &five, 0.001, None, &registry)?;
         let steps = expected_rest_steps(&options, 0.001);
         estimate.add(StageKind::StudyBase, steps, p.build_s + steps * p.step_s);
     }
     for (dt, steps) in reference_runs(&settings.time_steps, settings.reference_window) {
-        let p = probe_method(scene, &registry, "reference", None, dt, None)?;
+        let p = probe_method(scene, "reference", &MethodOptions::new(), dt, None, &registry)?;
         estimate.add(StageKind::Reference, steps, p.build_s + steps * p.step_s);
     }
     for cell in plan.cells.iter().filter(|c| c.context == spec.index) {
@@ -376,7 +362,8 @@ fn probe_context<const D: usize>(
             continue;
         }
         let fixed = settings.static_bias.then_some(&exact[..]);
-        let p = probe_method(scene, methods, &cell.method, cell.iterations, cell.time_step, fixed)?;
+        let method_options = methods.iteration_options(&cell.method, cell.iterations)?;
+        let p = probe_method(scene, &cell.method, &method_options, cell.time_step, fixed, methods)?;
         let steps = expected_rest_steps(&options, cell.time_step);
         let run = p.build_s + steps * p.step_s;
         // Short rows are timed again after all cells, up to TIMING_BUDGET_S each.
@@ -410,20 +397,21 @@ pub fn probe_runs(
     kind: StageKind,
     scene: &AnyScene,
     runs: &[PlannedRun],
-    methods: &MethodSet,
+    methods: &Methods,
 ) -> Result<(), Error> {
     fn typed<const D: usize>(
         estimate: &mut Estimate,
         kind: StageKind,
         scene: &Scene<D>,
         runs: &[PlannedRun],
-        methods: &MethodSet,
+        methods: &Methods,
     ) -> Result<(), Error> {
         let exact =
             if runs.iter().any(|r| r.steps.is_none()) { Some(crate::equilibrium(scene)?.positions) } else { None };
         for r in runs {
             let fixed = if r.steps.is_none() { exact.as_deref() } else { None };
-            let p = probe_method(scene, methods, &r.method, r.iterations, r.dt, fixed)?;
+            let options = methods.iteration_options(&r.method, r.iterations)?;
+            let p = probe_method(scene, &r.method, &options, r.dt, fixed, methods)?;
             match (r.steps, p.fixed_point_steps, p.fixed_point_step_s) {
                 (Some(n), _, _) => estimate.add(kind, n, p.build_s + n * p.step_s),
                 (None, Some(n), Some(per)) => estimate.add(kind, n, p.build_s + n * per),

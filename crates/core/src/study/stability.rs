@@ -19,7 +19,7 @@ use crate::error::{Error, positive};
 use crate::method::{MethodOptions, method_info};
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::spectrum::max_angular_frequency;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::{Divergence, Outcome, OutcomeKind, RunOptions, run};
 use crate::study::sweep::{SweepGrid, SweepRow, SweepScene};
 
@@ -127,13 +127,8 @@ impl StabilityGrid {
         }
     }
 
-    /// Checks every field before anything runs (registry methods only).
-    pub fn validate(&self) -> Result<(), Error> {
-        self.validate_with(&MethodSet::registry())
-    }
-
-    /// Checks every field before anything runs, `methods` naming registry or custom methods.
-    pub fn validate_with(&self, methods: &MethodSet) -> Result<(), Error> {
+    /// Checks every field before anything runs, the grid's methods those of `methods`.
+    pub fn validate(&self, methods: &Methods) -> Result<(), Error> {
         positive("tolerance", self.tolerance)?;
         if let (Some(spec), Some(_)) = (&self.scene, &self.given) {
             return Err(Error::parameter("scene", spec, "a spec and a given scene cannot both be set"));
@@ -141,7 +136,7 @@ impl StabilityGrid {
         if self.iterations.is_empty() || self.iterations.contains(&0) {
             return Err(Error::parameter("iterations", format!("{:?}", self.iterations), "counts must be >= 1"));
         }
-        self.sweep_grid().validate_with(methods)
+        self.sweep_grid().validate(methods)
     }
 }
 
@@ -261,35 +256,27 @@ pub fn classify(row: &SweepRow, sag: f64, tolerance: f64) -> Class {
     }
 }
 
-/// Runs the map with `jobs` threads, calling `progress(done, total)` after each run.
+/// Runs the map with `jobs` threads, calling `progress(done, total)` after each run, the
+/// grid's methods taken from `methods`.
 pub fn stability_map(
     grid: &StabilityGrid,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<StabilityRow>, Error> {
-    stability_map_with(grid, jobs, progress, &MethodSet::registry())
-}
-
-/// [`stability_map`] with the grid's methods taken from `methods` (registry or custom).
-pub fn stability_map_with(
-    grid: &StabilityGrid,
-    jobs: Option<usize>,
-    progress: &(dyn Fn(usize, usize) + Sync),
-    methods: &MethodSet,
+    methods: &Methods,
 ) -> Result<Vec<StabilityRow>, Error> {
     stability_map_cancellable(grid, jobs, progress, methods, &crate::Cancel::never())
 }
 
-/// [`stability_map_with`], stopping every running cell once `abort` is set (it then
+/// [`stability_map`], stopping every running cell once `abort` is set (it then
 /// returns [`Error::Cancelled`]).
 pub fn stability_map_cancellable(
     grid: &StabilityGrid,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-    methods: &MethodSet,
+    methods: &Methods,
     abort: &crate::Cancel,
 ) -> Result<Vec<StabilityRow>, Error> {
-    grid.validate_with(methods)?;
+    grid.validate(methods)?;
     let rows = crate::study::sweep::sweep_cancellable(
         &grid.sweep_grid(),
         grid.given.as_ref(),
@@ -298,22 +285,14 @@ pub fn stability_map_cancellable(
         methods,
         abort,
     )?;
-    classify_rows_with(grid, rows, methods)
+    classify_rows(grid, rows, methods)
 }
 
 /// Classifies the rows of `grid.sweep_grid()`'s cells, however they were run (locally by
-/// [`stability_map`], or by other processes from [`crate::study::sweep::SweepPlan`]).
-pub fn classify_rows(grid: &StabilityGrid, rows: Vec<SweepRow>) -> Result<Vec<StabilityRow>, Error> {
-    classify_rows_with(grid, rows, &MethodSet::registry())
-}
-
-/// [`classify_rows`] for a grid whose methods may be custom ones of `methods`.
-pub fn classify_rows_with(
-    grid: &StabilityGrid,
-    rows: Vec<SweepRow>,
-    methods: &MethodSet,
-) -> Result<Vec<StabilityRow>, Error> {
-    grid.validate_with(methods)?;
+/// [`stability_map`], or by other processes from [`crate::study::sweep::SweepPlan`]), the
+/// grid's methods those of `methods`.
+pub fn classify_rows(grid: &StabilityGrid, rows: Vec<SweepRow>, methods: &Methods) -> Result<Vec<StabilityRow>, Error> {
+    grid.validate(methods)?;
     let facts = grid.stiffnesses.iter().map(|&k| scene_facts(grid, k)).collect::<Result<Vec<_>, _>>()?;
     if let Some(r) = rows.iter().find(|r| !grid.stiffnesses.contains(&r.stiffness_n_per_m)) {
         return Err(Error::parameter("stiffness_n_per_m", r.stiffness_n_per_m, "not a stiffness of the grid"));
@@ -369,7 +348,8 @@ pub fn critical_probe_options(dt: f64, steps: usize) -> RunOptions {
 
 /// Bisects (in log dt, to `relative_precision`) the largest time step in
 /// [`lo`, `hi`] for which `method` does not diverge on `scene` within
-/// `horizon_steps` steps of the run loop (from the scene's initial state).
+/// `horizon_steps` steps of the run loop (from the scene's initial state), `method` one
+/// of `methods`.
 pub fn critical_time_step<const D: usize>(
     scene: &Scene<D>,
     method: &str,
@@ -377,20 +357,7 @@ pub fn critical_time_step<const D: usize>(
     (lo, hi): (f64, f64),
     horizon_steps: usize,
     relative_precision: f64,
-) -> Result<CriticalTimeStep, Error> {
-    critical_time_step_with(scene, &MethodSet::registry(), method, options, (lo, hi), horizon_steps, relative_precision)
-}
-
-/// [`critical_time_step`] for a method of `methods` (a registry or custom one; a custom
-/// method takes no options).
-pub fn critical_time_step_with<const D: usize>(
-    scene: &Scene<D>,
-    methods: &MethodSet,
-    method: &str,
-    options: &MethodOptions,
-    (lo, hi): (f64, f64),
-    horizon_steps: usize,
-    relative_precision: f64,
+    methods: &Methods,
 ) -> Result<CriticalTimeStep, Error> {
     positive("lower time step", lo)?;
     positive("upper time step", hi)?;
@@ -455,17 +422,17 @@ pub struct CriticalRow {
 
 /// The critical time step of every (method, stiffness, iterations) of `grid` by
 /// bisection, each probe `steps` steps long, from 0.05 × the explicit limit up to 10 s
-/// (implicit methods may never fail).
-pub fn critical_time_steps(grid: &StabilityGrid, steps: usize) -> Result<Vec<CriticalRow>, Error> {
-    grid.validate()?;
+/// (implicit methods may never fail); the grid's methods are those of `methods`.
+pub fn critical_time_steps(grid: &StabilityGrid, steps: usize, methods: &Methods) -> Result<Vec<CriticalRow>, Error> {
+    grid.validate(methods)?;
     if steps == 0 {
         return Err(Error::parameter("critical_steps", 0, "must be at least 1"));
     }
     let mut rows = Vec::new();
     for &k in &grid.stiffnesses {
         match grid.scene_at(k)? {
-            AnyScene::Planar(s) => critical_rows(grid, &s, k, steps, &mut rows)?,
-            AnyScene::Spatial(s) => critical_rows(grid, &s, k, steps, &mut rows)?,
+            AnyScene::Planar(s) => critical_rows(grid, &s, k, steps, methods, &mut rows)?,
+            AnyScene::Spatial(s) => critical_rows(grid, &s, k, steps, methods, &mut rows)?,
         }
     }
     Ok(rows)
@@ -476,23 +443,22 @@ fn critical_rows<const D: usize>(
     scene: &Scene<D>,
     k: f64,
     steps: usize,
+    methods: &Methods,
     rows: &mut Vec<CriticalRow>,
 ) -> Result<(), Error> {
     {
         let exact = crate::equilibrium(scene)?.positions;
         let limit = 2.0 / max_angular_frequency(scene, &exact);
         for method in &grid.methods {
-            let counts: Vec<Option<usize>> = if method_info(method)?.has_option("iterations") {
+            methods.check(method)?;
+            let counts: Vec<Option<usize>> = if methods.has_iterations(method) {
                 grid.iterations.iter().map(|&n| Some(n)).collect()
             } else {
                 vec![None]
             };
             for n in counts {
-                let mut options = MethodOptions::new();
-                if let Some(n) = n {
-                    crate::set_iterations(method, n, &mut options)?;
-                }
-                let c = critical_time_step(scene, method, &options, (0.05 * limit, 10.0), steps, 1e-3)?;
+                let options = methods.iteration_options(method, n)?;
+                let c = critical_time_step(scene, method, &options, (0.05 * limit, 10.0), steps, 1e-3, methods)?;
                 let critical = c.diverged_s.map(|d| (d * c.stable_s).sqrt());
                 rows.push(CriticalRow {
                     method: method.clone(),

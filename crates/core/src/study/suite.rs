@@ -12,7 +12,7 @@
 //!   `numerical_damping_mode1`: measured ζ₁ − the scene's target, 0 here), over a run of
 //!   [`SuiteSettings::damping_periods`] linear periods from the initial state, on scenes
 //!   of at most [`SuiteSettings::modal_max_dofs`] free coordinates;
-//! - **critical time step**: [`critical_time_step_with`] (bisection in log dt) from the
+//! - **critical time step**: [`critical_time_step`] (bisection in log dt) from the
 //!   scene's initial state, between 0.05 × the explicit limit 2/ω_max and
 //!   [`SuiteSettings::critical_max_dt`];
 //! - **cost to reach 1 mm and 0.1 mm** of the exact shape: among the budgets whose static
@@ -36,11 +36,11 @@ use crate::model::mesh::{Mesh, ObjMesh};
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::modal::{Solver, modal_analysis};
 use crate::physics::spectrum::max_angular_frequency;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::fixed_point::static_fixed_point;
 use crate::run::metrics::{DecayWindow, modal_decay, shape_error};
 use crate::run::{Cancel, Limits, OutcomeKind, RunOptions, run, run_probed};
-use crate::study::stability::critical_time_step_with;
+use crate::study::stability::critical_time_step;
 
 /// The suite's version: its scenes, methods, budgets and settings. Changes whenever any of
 /// them does, so that two `suite.json` of one version are comparable.
@@ -142,7 +142,7 @@ pub struct Budget {
     /// Iterations per step (`None`: the method has no iteration count).
     pub iterations: Option<usize>,
     /// The method to build: a registry name or label (`iterations` then set as its
-    /// option), or a custom method of the [`MethodSet`] (built as it is: the iteration
+    /// option), or a custom method of the [`Methods`] (built as it is: the iteration
     /// count is then only the label of what the custom method does).
     pub method: String,
 }
@@ -497,7 +497,7 @@ fn setup<const D: usize>(
     Ok((Setup { scene, exact, mode1, explicit_limit, timed_s }, result))
 }
 
-fn options_of(methods: &MethodSet, b: &Budget) -> Result<MethodOptions, Error> {
+fn options_of(methods: &Methods, b: &Budget) -> Result<MethodOptions, Error> {
     let mut o = MethodOptions::new();
     if let (Some(n), false) = (b.iterations, methods.is_custom(&b.method)) {
         set_iterations(&b.method, n, &mut o)?;
@@ -510,7 +510,7 @@ fn accuracy<const D: usize>(
     st: &Setup<D>,
     b: &Budget,
     dt: f64,
-    methods: &MethodSet,
+    methods: &Methods,
     settings: &SuiteSettings,
 ) -> BudgetResult {
     let mut r = BudgetResult {
@@ -558,14 +558,14 @@ fn accuracy<const D: usize>(
     }
     r.static_wall_s = start.elapsed().as_secs_f64();
     let range = (settings.critical_min_fraction * st.explicit_limit, settings.critical_max_dt);
-    r.critical = match critical_time_step_with(
+    r.critical = match critical_time_step(
         &st.scene,
-        methods,
         &b.method,
         &options,
         range,
         settings.critical_steps,
         settings.critical_precision,
+        methods,
     ) {
         Ok(c) => Critical {
             critical_dt_s: c.diverged_s.map(|d| (d * c.stable_s).sqrt()),
@@ -584,7 +584,7 @@ fn timed<const D: usize>(
     st: &Setup<D>,
     b: &Budget,
     dt: f64,
-    methods: &MethodSet,
+    methods: &Methods,
     settings: &SuiteSettings,
     r: &mut BudgetResult,
 ) -> Result<(), Error> {
@@ -661,7 +661,7 @@ pub fn cheapest_reaching(budgets: &[BudgetResult], target: f64) -> Option<Reach>
 pub fn run_suite(
     scenes: &[SuiteScene],
     suite_methods: &[SuiteMethod],
-    method_set: &MethodSet,
+    method_set: &Methods,
     settings: &SuiteSettings,
     machine: Machine,
     jobs: Option<usize>,

@@ -11,7 +11,7 @@ use crate::method::{MethodOptions, build_integrator};
 use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::physics::energy::{elastic_energy, gravity_energy};
 use crate::physics::modal::{Mode, Solver, modal_analysis};
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::metrics::{Peak, mean_period};
 use crate::run::{Outcome, RestClock, RunOptions, RunResult, run, run_probed_until};
 use crate::study::sweep::recording::Trace;
@@ -445,7 +445,7 @@ pub fn compute_context(spec: &ContextSpec) -> Result<SweepContext, Error> {
                     mode1: mode1.clone(),
                     reference_trace: None,
                 };
-                let registry = MethodSet::registry();
+                let registry = Methods::builtin();
                 for (&dt, (r, q, _)) in settings.time_steps.iter().zip(&runs) {
                     let cell = Cell {
                         index: 0,

@@ -7,7 +7,7 @@ use std::sync::{Mutex, OnceLock};
 use crate::error::Error;
 use crate::model::scene::AnyScene;
 use crate::run::Limits;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 
 use super::context::{PreparedContext, compute_context};
 use super::grid::{Cell, SweepGrid};
@@ -15,13 +15,9 @@ use super::plan::SweepPlan;
 use super::row::SweepRow;
 use super::timing::{retime_short_rows, run_cell_timed};
 
-/// Runs one cell against its (prepared) context: the cell's row.
-pub fn run_cell(ctx: &PreparedContext, cell: &Cell) -> Result<SweepRow, Error> {
-    run_cell_with(ctx, cell, &MethodSet::registry())
-}
-
-/// [`run_cell`] for a cell whose method may be a custom one of `methods`.
-pub fn run_cell_with(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result<SweepRow, Error> {
+/// Runs one cell against its (prepared) context: the cell's row, its method one of
+/// `methods`.
+pub fn run_cell(ctx: &PreparedContext, cell: &Cell, methods: &Methods) -> Result<SweepRow, Error> {
     run_cell_timed(ctx, cell, methods, true)
 }
 
@@ -53,14 +49,9 @@ pub(super) type CellOutcome = (usize, Result<Option<SweepRow>, Error>);
 /// run while a costly context is computed; then the short rows are timed again
 /// (`retime_short_rows`). Returns the rows in grid order, `None` for a cell skipped
 /// (done, or not started before `cancel`). A context's error wins (the first in context
-/// order), then the first cell error in grid order.
-pub fn run_plan(plan: &SweepPlan, local: &LocalRun) -> Result<Vec<Option<SweepRow>>, Error> {
-    run_plan_with(plan, local, &MethodSet::registry())
-}
-
-/// [`run_plan`] for a plan whose methods may be custom ones of `methods` (built for each
-/// cell on the pool's threads, like the registry's).
-pub fn run_plan_with(plan: &SweepPlan, local: &LocalRun, methods: &MethodSet) -> Result<Vec<Option<SweepRow>>, Error> {
+/// order), then the first cell error in grid order. The plan's methods are taken from
+/// `methods` (built for each cell on the pool's threads).
+pub fn run_plan(plan: &SweepPlan, local: &LocalRun, methods: &Methods) -> Result<Vec<Option<SweepRow>>, Error> {
     Limits::check_jobs(local.jobs)?;
     if !local.done.is_empty() && local.done.len() != plan.cells.len() {
         return Err(Error::parameter("done", local.done.len(), format!("expected {} cells", plan.cells.len())));
@@ -167,39 +158,29 @@ pub fn run_plan_with(plan: &SweepPlan, local: &LocalRun, methods: &MethodSet) ->
 
 /// Runs the sweep on ropes (the grid's `nodes` axis) or on a given scene, with `jobs`
 /// threads (all cores if `None`), calling `progress(done, total)` after each context
-/// and row: [`SweepPlan::new`] then [`run_plan`].
+/// and row: [`SweepPlan::new`] then [`run_plan`], the grid's methods taken from `methods`.
 pub fn sweep(
     grid: &SweepGrid,
     scene: Option<&AnyScene>,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<SweepRow>, Error> {
-    sweep_with(grid, scene, jobs, progress, &MethodSet::registry())
-}
-
-/// [`sweep`] with the grid's methods taken from `methods` (registry or custom).
-pub fn sweep_with(
-    grid: &SweepGrid,
-    scene: Option<&AnyScene>,
-    jobs: Option<usize>,
-    progress: &(dyn Fn(usize, usize) + Sync),
-    methods: &MethodSet,
+    methods: &Methods,
 ) -> Result<Vec<SweepRow>, Error> {
     sweep_cancellable(grid, scene, jobs, progress, methods, &crate::Cancel::never())
 }
 
-/// [`sweep_with`], stopping every running context and cell once `abort` is set (it then
+/// [`sweep`], stopping every running context and cell once `abort` is set (it then
 /// returns [`Error::Cancelled`]).
 pub fn sweep_cancellable(
     grid: &SweepGrid,
     scene: Option<&AnyScene>,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
-    methods: &MethodSet,
+    methods: &Methods,
     abort: &crate::Cancel,
 ) -> Result<Vec<SweepRow>, Error> {
-    let plan = SweepPlan::new_with(grid, scene, methods)?;
+    let plan = SweepPlan::new(grid, scene, methods)?;
     let local = LocalRun { jobs, done: &[], cancel: None, abort: abort.clone(), on_row: &|_, _| {}, progress };
-    let rows = run_plan_with(&plan, &local, methods)?;
+    let rows = run_plan(&plan, &local, methods)?;
     Ok(rows.into_iter().map(|r| r.expect("every cell runs without cancel")).collect())
 }

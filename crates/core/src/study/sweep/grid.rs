@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, positive};
 use crate::method::{method_info, study_methods};
 use crate::model::scene::{AnyScene, Rope};
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::{Limits, RunOptions};
 use crate::study::sweep::recording::RecordingSpec;
 
@@ -368,13 +368,8 @@ impl SweepGrid {
         Ok(GridOverrides::from_toml_str(text)?.apply(Self::default()))
     }
 
-    /// Checks every axis before anything runs (registry methods only).
-    pub fn validate(&self) -> Result<(), Error> {
-        self.validate_with(&MethodSet::registry())
-    }
-
-    /// Checks every axis before anything runs, `methods` naming registry or custom methods.
-    pub fn validate_with(&self, methods: &MethodSet) -> Result<(), Error> {
+    /// Checks every axis before anything runs, the grid's methods those of `methods`.
+    pub fn validate(&self, methods: &Methods) -> Result<(), Error> {
         if self.methods.is_empty() {
             return Err(Error::parameter("methods", "[]", "at least one method is needed"));
         }

@@ -26,7 +26,7 @@ mod row;
 mod timing;
 
 pub use context::{ContextSpec, ModalData, PreparedContext, ReferenceData, SweepContext, compute_context};
-pub use execution::{LocalRun, run_cell, run_cell_with, run_plan, run_plan_with, sweep, sweep_cancellable, sweep_with};
+pub use execution::{LocalRun, run_cell, run_plan, sweep, sweep_cancellable};
 pub use grid::{
     Cell, CellSettings, DAMPING_REFERENCE_WINDOW, DAMPING_SCENES, GridOverrides, PRESETS, SweepGrid, SweepScene,
     split_scene_list,

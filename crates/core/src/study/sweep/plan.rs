@@ -6,7 +6,7 @@ use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::model::scene::{AnyScene, Scene};
 use crate::run::RunOptions;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::study::sweep::recording::RecordingSpec;
 
 use super::context::ContextSpec;
@@ -26,29 +26,21 @@ pub struct SweepPlan {
 
 impl SweepPlan {
     /// Validates the grid and expands it, on its scenes axis ([`SweepGrid::scene_axis`])
-    /// or, if given, on `scene` alone (named `custom`, every spring set to each stiffness).
-    pub fn new(grid: &SweepGrid, scene: Option<&AnyScene>) -> Result<Self, Error> {
-        Self::new_with(grid, scene, &MethodSet::registry())
-    }
-
-    /// [`SweepPlan::new`] for a grid whose methods may be custom ones of `methods`.
-    pub fn new_with(grid: &SweepGrid, scene: Option<&AnyScene>, methods: &MethodSet) -> Result<Self, Error> {
+    /// or, if given, on `scene` alone (named `custom`, every spring set to each stiffness);
+    /// the grid's methods are those of `methods`.
+    pub fn new(grid: &SweepGrid, scene: Option<&AnyScene>, methods: &Methods) -> Result<Self, Error> {
         match scene {
             Some(s) => {
-                Self::with_scenes_with(grid, &[SweepScene::Given { name: "custom".into(), scene: s.clone() }], methods)
+                Self::with_scenes(grid, &[SweepScene::Given { name: "custom".into(), scene: s.clone() }], methods)
             }
-            None => Self::with_scenes_with(grid, &grid.scene_axis(), methods),
+            None => Self::with_scenes(grid, &grid.scene_axis(), methods),
         }
     }
 
-    /// Validates the grid and expands it on `scenes` (in place of its scenes axis).
-    pub fn with_scenes(grid: &SweepGrid, scenes: &[SweepScene]) -> Result<Self, Error> {
-        Self::with_scenes_with(grid, scenes, &MethodSet::registry())
-    }
-
-    /// [`SweepPlan::with_scenes`] for a grid whose methods may be custom ones of `methods`.
-    pub fn with_scenes_with(grid: &SweepGrid, scenes: &[SweepScene], methods: &MethodSet) -> Result<Self, Error> {
-        grid.validate_with(methods)?;
+    /// Validates the grid and expands it on `scenes` (in place of its scenes axis), the
+    /// grid's methods those of `methods`.
+    pub fn with_scenes(grid: &SweepGrid, scenes: &[SweepScene], methods: &Methods) -> Result<Self, Error> {
+        grid.validate(methods)?;
         if scenes.is_empty() {
             return Err(Error::parameter("scenes", "[]", "at least one scene is needed"));
         }
@@ -135,7 +127,7 @@ impl SweepPlan {
 /// equilibrium, study base run and reference trajectory.
 pub(super) fn check_scene_runs<const D: usize>(
     grid: &SweepGrid,
-    methods: &MethodSet,
+    methods: &Methods,
     scene: &Scene<D>,
 ) -> Result<(), Error> {
     let footprint = crate::method::Footprint::new(scene);
@@ -145,7 +137,7 @@ pub(super) fn check_scene_runs<const D: usize>(
         if cell.stiffness != grid.stiffnesses[0] {
             break; // the same checks at every stiffness but the reference's (below)
         }
-        let method_options = options_for(&cell.method, cell.iterations)?;
+        let method_options = methods.iteration_options(&cell.method, cell.iterations)?;
         methods.check_run(&options, &footprint, &cell.method, cell.time_step, &method_options)?;
     }
     if grid.study_base {

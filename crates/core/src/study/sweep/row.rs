@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::model::scene::Vector;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::fixed_point::{self, FixedPointOptions, FixedPointStatus};
 use crate::run::metrics::{
     DecayWindow, Peak, TrajectoryError, energy_loss_per_oscillation, finite, mean_period, modal_decay, peaks,
@@ -210,7 +210,7 @@ pub(super) fn options_for(method: &str, iterations: Option<usize>) -> Result<Met
 pub(super) fn row<const D: usize>(
     ctx: &Context<D>,
     cell: &Cell,
-    methods: &MethodSet,
+    methods: &Methods,
     repeat: bool,
 ) -> Result<SweepRow, Error> {
     if cell.context != ctx.index {
@@ -225,7 +225,7 @@ pub(super) fn row<const D: usize>(
     }
     let settings = &ctx.settings;
     let scene = &ctx.scene;
-    let options = options_for(&cell.method, cell.iterations)?;
+    let options = methods.iteration_options(&cell.method, cell.iterations)?;
     let mut integrator = methods.build(&cell.method, scene, cell.time_step, &options)?;
     let modal = ctx.mode1.as_ref().map(|(m, _)| (m, &ctx.exact[..]));
     let reference = ctx.references.iter().find(|x| x.time_step == cell.time_step).map(|x| &x.positions[..]);
@@ -313,7 +313,7 @@ pub(super) fn row<const D: usize>(
 pub(super) fn row_from_run<const D: usize>(
     ctx: &Context<D>,
     cell: &Cell,
-    methods: &MethodSet,
+    methods: &Methods,
     options: &MethodOptions,
     r: &RunResult<D>,
     q: &[f64],

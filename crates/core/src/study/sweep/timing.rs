@@ -4,20 +4,20 @@
 use crate::error::Error;
 use crate::method::MethodOptions;
 use crate::model::scene::Scene;
-use crate::run::custom::MethodSet;
+use crate::run::custom::Methods;
 use crate::run::run;
 
 use super::context::{Context, Prepared, PreparedContext};
 use super::grid::{Cell, CellSettings};
 use super::plan::SweepPlan;
-use super::row::{SweepRow, options_for, row};
+use super::row::{SweepRow, row};
 
-/// [`run_cell_with`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
+/// [`run_cell`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
 /// (a local plan times its short rows afterwards instead, in [`retime_short_rows`]).
 pub(crate) fn run_cell_timed(
     ctx: &PreparedContext,
     cell: &Cell,
-    methods: &MethodSet,
+    methods: &Methods,
     repeat: bool,
 ) -> Result<SweepRow, Error> {
     match &ctx.0 {
@@ -41,9 +41,9 @@ impl Timing {
 }
 
 /// The times of one fresh run of `cell` on its context, construction excluded.
-pub(super) fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
-    fn typed<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &MethodSet) -> Result<Timing, Error> {
-        let options = options_for(&cell.method, cell.iterations)?;
+pub(super) fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &Methods) -> Result<Timing, Error> {
+    fn typed<const D: usize>(ctx: &Context<D>, cell: &Cell, methods: &Methods) -> Result<Timing, Error> {
+        let options = methods.iteration_options(&cell.method, cell.iterations)?;
         time_once(&ctx.scene, cell, &options, &ctx.settings, methods)
     }
     match &ctx.0 {
@@ -58,7 +58,7 @@ pub(super) fn time_once<const D: usize>(
     cell: &Cell,
     options: &MethodOptions,
     settings: &CellSettings,
-    methods: &MethodSet,
+    methods: &Methods,
 ) -> Result<Timing, Error> {
     let mut integrator = methods.build(&cell.method, scene, cell.time_step, options)?;
     let r = run(scene, integrator.as_mut(), None, &settings.run_options())?;
@@ -81,7 +81,7 @@ pub(crate) fn retime_short_rows(
     plan: &SweepPlan,
     contexts: &[Option<PreparedContext>],
     rows: &mut [Option<SweepRow>],
-    methods: &MethodSet,
+    methods: &Methods,
     cancelled: &dyn Fn() -> bool,
 ) -> Result<Vec<usize>, Error> {
     // (cell, runs per round, best so far)
@@ -141,7 +141,7 @@ pub(super) fn timed_wall<const D: usize>(
     cell: &Cell,
     options: &MethodOptions,
     settings: &CellSettings,
-    methods: &MethodSet,
+    methods: &Methods,
     first: Timing,
 ) -> Result<Timing, Error> {
     let (mut best, mut total, mut runs) = (first, first.wall_s, 1);

@@ -192,7 +192,9 @@ pub fn study_family(families: &[Family]) -> Vec<&'static str> {
 
 /// The colour of `label` among the labels `shown` together (a chart's methods, an
 /// animation's tracks): the catalogue's colour for a known label, else the
-/// [`CUSTOM_COLORS`] in the order the unknown labels first appear in `shown`.
+/// [`CUSTOM_COLORS`] in the order the unknown labels first appear in `shown`. The same as
+/// [`crate::Methods::color`] of [`crate::Methods::builtin`]; a set with methods added from
+/// outside core gives theirs the colours their entries declare.
 pub fn color<S: AsRef<str>>(label: &str, shown: &[S]) -> [u8; 3] {
     if let Ok(l) = MethodLabel::parse(label) {
         return l.color();

@@ -131,7 +131,7 @@ fn default_grid_is_the_study() {
     assert_eq!(g.iterations["fast-mass-spring"], vec![1, 30, 70]);
     assert_eq!(g.iterations["admm-pd"], vec![1, 20, 50]);
     // 2 stiffnesses × 3 dt × (2 + 3 + 3 + 3 + 3 + 1 + 1) configurations.
-    assert_eq!(g.cells(&[("rope".into(), 10)]).len(), 96);
+    assert_eq!(g.cells(&[("rope".into(), 10)], &springbench::Methods::builtin()).len(), 96);
 }
 
 #[test]

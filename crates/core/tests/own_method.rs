@@ -7,12 +7,18 @@
 #[path = "own_method/velocity_verlet.rs"]
 mod velocity_verlet;
 
+use std::collections::BTreeMap;
+
+use springbench_core::animation::{AnimationOptions, panels, tracks};
 use springbench_core::method::Family;
 use springbench_core::method::catalogue::{self, CUSTOM_COLORS};
 use springbench_core::spectrum::max_angular_frequency;
 use springbench_core::stability::{Class, StabilityGrid, critical_time_step, stability_map};
 use springbench_core::sweep::{SweepGrid, sweep};
-use springbench_core::{Error, MethodOptions, Methods, OptionValue, Rayleigh, Rope, Scene, State, Vector, equilibrium};
+use springbench_core::{
+    Error, Method, MethodInfo, MethodOptions, Methods, OptionInfo, OptionValue, Rayleigh, Rope, Scene, State, Vector,
+    equilibrium,
+};
 
 /// The one registration line.
 fn methods() -> Methods {
@@ -166,4 +172,79 @@ fn it_converges_at_second_order_where_symplectic_euler_converges_at_first() {
     assert!((3.5..4.5).contains(&a) && (3.5..4.5).contains(&b), "velocity Verlet error ratios {a} {b}: not ~4");
     let (a, b) = ratios("symplectic-euler");
     assert!((1.7..2.3).contains(&a) && (1.7..2.3).contains(&b), "symplectic Euler error ratios {a} {b}: not ~2");
+}
+
+/// Its substeps declared as `iterations`: an outside method's iteration option, as the
+/// sweep's, the stability map's and the animation's iteration axes read it.
+static ITERATED: MethodInfo = MethodInfo {
+    name: "velocity-verlet-iterated",
+    summary: "velocity Verlet with its substeps as an iterations option",
+    reference: "as velocity-verlet",
+    options: &[OptionInfo { name: "iterations", default: "1", unit: "1", doc: "substeps per step", aliases: &[] }],
+    study: None,
+    role: springbench_core::Role::Integrator,
+    uses_stiffness: true,
+    damping: springbench_core::DampingSupport::NONE,
+    family: Family::Explicit,
+    color: [0, 90, 160],
+    accelerations: &[],
+    converges_to_implicit: false,
+    extended: None,
+};
+
+fn build_iterated<const D: usize>(
+    scene: &Scene<D>,
+    dt: f64,
+    options: &MethodOptions,
+) -> Result<Box<dyn springbench_core::Integrator<D>>, Error> {
+    let n: i64 = springbench_core::method::options::read_option(ITERATED.name, &ITERATED.options[0], options)?;
+    velocity_verlet::build(scene, dt, &substeps(n))
+}
+
+#[test]
+fn an_outside_iterations_option_reaches_the_iteration_axes() {
+    let name = ITERATED.name;
+    let methods = methods()
+        .register(Method {
+            info: &ITERATED,
+            build_2d: build_iterated::<2>,
+            build_3d: build_iterated::<3>,
+            resources: None,
+        })
+        .unwrap();
+    assert!(methods.has_iterations(name));
+    let grid = SweepGrid {
+        methods: vec![name.into()],
+        iterations: BTreeMap::from([(name.to_string(), vec![1, 2])]),
+        time_steps: vec![0.002],
+        stiffnesses: vec![1e3],
+        horizon: 1.0,
+        reference_window: 0.5,
+        ..SweepGrid::default()
+    };
+    let rows = sweep(&grid, None, Some(2), &|_, _| {}, &methods).unwrap();
+    assert_eq!(rows.iter().map(|r| r.iterations).collect::<Vec<_>>(), [Some(1), Some(2)]);
+    // Two substeps are a finer step: a smaller trajectory error (the count reached the method).
+    let (one, two) = (rows[0].trajectory_error_max_m.unwrap(), rows[1].trajectory_error_max_m.unwrap());
+    assert!(two < one / 2.0, "{one} {two}");
+    // No counts given: its declared default, in the row's column.
+    let rows = sweep(&SweepGrid { iterations: BTreeMap::new(), ..grid }, None, Some(2), &|_, _| {}, &methods).unwrap();
+    assert_eq!(rows.iter().map(|r| r.iterations).collect::<Vec<_>>(), [Some(1)]);
+    // A stability map runs it at every count of the map.
+    let map =
+        StabilityGrid { methods: vec![name.into(), NAME.into()], iterations: vec![1, 3], ..StabilityGrid::default() };
+    let sweep_grid = map.sweep_grid(&methods);
+    assert_eq!(sweep_grid.iterations.get(name), Some(&vec![1, 3]));
+    assert!(!sweep_grid.iterations.contains_key(NAME), "velocity-verlet has no iterations option");
+    // An animation's panels set the count, and the panel's title shows it.
+    let panels = panels(&[name.to_string()], &BTreeMap::new(), Some(&[2]), &[0.01], &methods).unwrap();
+    assert_eq!(methods.iterations_in_effect(name, &panels[0].options), Some(2));
+    let (tracks, _) = tracks(
+        &rope(),
+        &panels,
+        &AnimationOptions { duration: 0.1, ghost: false, ..AnimationOptions::default() },
+        &methods,
+    )
+    .unwrap();
+    assert_eq!(tracks[0].label, format!("{name} 2 it"));
 }

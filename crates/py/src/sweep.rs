@@ -426,7 +426,7 @@ pub(crate) fn stability_map<'py>(
         let plan = py.detach(|| {
             guard(|| {
                 grid.validate(&set)?;
-                Ok(SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref(), &set)?)
+                Ok(SweepPlan::new(&grid.sweep_grid(&set), grid.given.as_ref(), &set)?)
             })
         })?;
         let rows = run_with_python(py, &plan, jobs, &set, &fatal)?;
@@ -438,7 +438,7 @@ pub(crate) fn stability_map<'py>(
             let plan = py.detach(|| {
                 guard(|| {
                     grid.validate(&Methods::builtin())?;
-                    Ok(SweepPlan::new(&grid.sweep_grid(), grid.given.as_ref(), &Methods::builtin())?)
+                    Ok(SweepPlan::new(&grid.sweep_grid(&Methods::builtin()), grid.given.as_ref(), &Methods::builtin())?)
                 })
             })?;
             let rows = run_on_dask(py, &plan, client)?;

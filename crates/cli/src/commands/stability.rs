@@ -111,11 +111,7 @@ fn estimate(args: &Args, grid: &StabilityGrid) -> Result<springbench_core::estim
     use springbench_core::estimate::{StageKind, critical_runs, probe, probe_method};
     let threads = args.jobs.unwrap_or_else(rayon::current_num_threads);
     let methods = springbench_core::Methods::builtin();
-    let plan = springbench_core::sweep::SweepPlan::new(
-        &grid.sweep_grid(),
-        grid.given.as_ref(),
-        &springbench_core::Methods::builtin(),
-    )?;
+    let plan = springbench_core::sweep::SweepPlan::new(&grid.sweep_grid(&methods), grid.given.as_ref(), &methods)?;
     let mut e = probe(&plan, &methods, threads)?;
     if !args.critical_dt {
         return Ok(e);

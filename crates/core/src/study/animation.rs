@@ -245,10 +245,11 @@ impl<const D: usize> Track<D> {
     }
 }
 
-/// A panel's title: method, iterations, and the time step when the panels differ in it.
-fn label(spec: &PanelSpec, with_dt: bool) -> String {
+/// A panel's title: method, iterations (as `set` knows them), and the time step when the
+/// panels differ in it.
+fn label(spec: &PanelSpec, with_dt: bool, set: &Methods) -> String {
     let mut s = spec.method.clone();
-    if let Some(n) = spec.iterations() {
+    if let Some(n) = set.iterations_in_effect(&spec.method, &spec.options) {
         s += &format!(" {n} it");
     }
     if with_dt {
@@ -300,7 +301,7 @@ fn track_cancellable<const D: usize>(
     let mut integrator = set.build(&spec.method, scene, spec.time_step, &spec.options)?;
     let r = run(scene, integrator.as_mut(), None, &options)?;
     Ok(Track {
-        label: label(spec, with_dt),
+        label: label(spec, with_dt, set),
         method: spec.method.clone(),
         frame_time: r.frame_time,
         frames: r.frames,

@@ -16,7 +16,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, positive};
-use crate::method::{MethodOptions, method_info};
+use crate::method::MethodOptions;
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::spectrum::max_angular_frequency;
 use crate::run::custom::Methods;
@@ -99,12 +99,13 @@ impl Default for StabilityGrid {
 }
 
 impl StabilityGrid {
-    /// The sweep that runs this map.
-    pub fn sweep_grid(&self) -> SweepGrid {
+    /// The sweep that runs this map, its methods those of `methods` (the ones with
+    /// iterations run at every count of the map).
+    pub fn sweep_grid(&self, methods: &Methods) -> SweepGrid {
         let iterations = self
             .methods
             .iter()
-            .filter(|m| method_info(m).is_ok_and(|i| i.has_option("iterations")))
+            .filter(|m| methods.has_iterations(m))
             .map(|m| (m.clone(), self.iterations.clone()))
             .collect();
         SweepGrid {
@@ -136,7 +137,7 @@ impl StabilityGrid {
         if self.iterations.is_empty() || self.iterations.contains(&0) {
             return Err(Error::parameter("iterations", format!("{:?}", self.iterations), "counts must be >= 1"));
         }
-        self.sweep_grid().validate(methods)
+        self.sweep_grid(methods).validate(methods)
     }
 }
 
@@ -278,7 +279,7 @@ pub fn stability_map_cancellable(
 ) -> Result<Vec<StabilityRow>, Error> {
     grid.validate(methods)?;
     let rows = crate::study::sweep::sweep_cancellable(
-        &grid.sweep_grid(),
+        &grid.sweep_grid(methods),
         grid.given.as_ref(),
         jobs,
         progress,
@@ -288,7 +289,7 @@ pub fn stability_map_cancellable(
     classify_rows(grid, rows, methods)
 }
 
-/// Classifies the rows of `grid.sweep_grid()`'s cells, however they were run (locally by
+/// Classifies the rows of `grid.sweep_grid(methods)`'s cells, however they were run (locally by
 /// [`stability_map`], or by other processes from [`crate::study::sweep::SweepPlan`]), the
 /// grid's methods those of `methods`.
 pub fn classify_rows(grid: &StabilityGrid, rows: Vec<SweepRow>, methods: &Methods) -> Result<Vec<StabilityRow>, Error> {

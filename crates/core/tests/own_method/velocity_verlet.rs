@@ -42,7 +42,12 @@ pub static INFO: MethodInfo = MethodInfo {
 /// What `Methods::register` takes: the entry and its factories.
 pub const METHOD: Method = Method { info: &INFO, build_2d: build::<2>, build_3d: build::<3>, resources: None };
 
-fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions) -> Result<Box<dyn Integrator<D>>, Error> {
+/// Builds it for `scene` at time step `dt` (s) with its `substeps` option.
+pub fn build<const D: usize>(
+    scene: &Scene<D>,
+    dt: f64,
+    options: &MethodOptions,
+) -> Result<Box<dyn Integrator<D>>, Error> {
     let substeps: usize = read_option(INFO.name, &SUBSTEPS, options)?;
     if substeps == 0 {
         return Err(Error::MethodOption {

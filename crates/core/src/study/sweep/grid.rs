@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, positive};
-use crate::method::{method_info, study_methods};
+use crate::method::study_methods;
 use crate::model::scene::{AnyScene, Rope};
 use crate::run::custom::Methods;
 use crate::run::{Limits, RunOptions};
@@ -525,8 +525,9 @@ impl SweepGrid {
 
     /// The cells in row order: stiffness, scene, method, iterations, time step, on
     /// `scenes` given as (name, nodes). Their contexts are the (stiffness, scene) pairs in
-    /// the same order.
-    pub fn cells(&self, scenes: &[(String, usize)]) -> Vec<Cell> {
+    /// the same order. A method without counts in the grid runs at its default count, as
+    /// its entry in `methods` declares it.
+    pub fn cells(&self, scenes: &[(String, usize)], methods: &Methods) -> Vec<Cell> {
         let mut cells = Vec::new();
         for (si, &stiffness) in self.stiffnesses.iter().enumerate() {
             for (ni, (name, n)) in scenes.iter().enumerate() {
@@ -534,7 +535,7 @@ impl SweepGrid {
                 for method in &self.methods {
                     let counts: Vec<Option<usize>> = match self.iterations.get(method) {
                         Some(c) => c.iter().map(|&c| Some(c)).collect(),
-                        None => vec![method_info(method).ok().and_then(|m| m.default_iterations())],
+                        None => vec![methods.info(method).and_then(|m| m.default_iterations())],
                     };
                     for &iterations in &counts {
                         for &time_step in &self.time_steps {

@@ -71,7 +71,7 @@ impl SweepPlan {
                 });
             }
         }
-        Ok(Self { contexts, cells: grid.cells(&axis) })
+        Ok(Self { contexts, cells: grid.cells(&axis, methods) })
     }
 
     /// Makes the rows record what `spec` asks for the charts (in every context's settings;
@@ -133,7 +133,7 @@ pub(super) fn check_scene_runs<const D: usize>(
     let footprint = crate::method::Footprint::new(scene);
     let options = grid.run_options();
     crate::physics::equilibrium::check_equilibrium_memory(&footprint, &grid.limits)?;
-    for cell in grid.cells(&[(String::new(), scene.len())]) {
+    for cell in grid.cells(&[(String::new(), scene.len())], methods) {
         if cell.stiffness != grid.stiffnesses[0] {
             break; // the same checks at every stiffness but the reference's (below)
         }

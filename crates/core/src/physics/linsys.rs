@@ -82,20 +82,25 @@ impl Simplicial {
     fn solve(&mut self, l: &[f64], rhs: &mut [f64], ncols: usize) {
         let n = self.inv_diag.len();
         match &self.perm {
-            Some((fwd, inv)) if parallel_columns(n, ncols) => {
-                // Each column permuted, solved and permuted back by its own task.
+            Some((fwd, inv)) if columns_per_task(n, ncols).is_some() => {
+                // Each task's columns permuted, solved and permuted back by the task.
+                let per_task = columns_per_task(n, ncols).expect("checked by the guard");
                 let (col_ptr, row_idx, inv_diag) = (&self.col_ptr, &self.row_idx, &self.inv_diag);
                 let work = &mut self.work[..n * ncols];
                 crate::cpu::parallel(|t| {
-                    work.par_chunks_exact_mut(n).zip(rhs.par_chunks_exact_mut(n)).for_each_init(
+                    work.par_chunks_mut(n * per_task).zip(rhs.par_chunks_mut(n * per_task)).for_each_init(
                         || t.clock(),
                         |_, (x, b)| {
-                            for (xi, &f) in x.iter_mut().zip(fwd) {
-                                *xi = b[f];
+                            for (x, b) in x.chunks_exact_mut(n).zip(b.chunks_exact(n)) {
+                                for (xi, &f) in x.iter_mut().zip(fwd) {
+                                    *xi = b[f];
+                                }
                             }
-                            solve_columns::<1>(col_ptr, row_idx, inv_diag, l, x);
-                            for (bi, &v) in b.iter_mut().zip(inv) {
-                                *bi = x[v];
+                            solve_serial(col_ptr, row_idx, inv_diag, l, x);
+                            for (b, x) in b.chunks_exact_mut(n).zip(x.chunks_exact(n)) {
+                                for (bi, &v) in b.iter_mut().zip(inv) {
+                                    *bi = x[v];
+                                }
                             }
                         },
                     )
@@ -108,7 +113,7 @@ impl Simplicial {
                         *xi = b[f];
                     }
                 }
-                solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, work);
+                solve_serial(&self.col_ptr, &self.row_idx, &self.inv_diag, l, work);
                 for (b, x) in rhs.chunks_exact_mut(n).zip(work.chunks_exact(n)) {
                     for (bi, &v) in b.iter_mut().zip(inv) {
                         *bi = x[v];
@@ -166,24 +171,34 @@ fn solve_columns<const C: usize>(col_ptr: &[usize], row_idx: &[usize], inv_diag:
     }
 }
 
-/// Whether a solve of `ncols` columns of length `n` gives each column its own task: on
-/// large scenes, where a column's solve (a chain through the whole factor) dwarfs a
-/// task's cost; the columns are independent, so the bits do not depend on the threads.
-fn parallel_columns(n: usize, ncols: usize) -> bool {
-    ncols > 1 && crate::parallel::is_large(n)
+/// How many of a solve's `ncols` columns of length `n` each parallel task takes, `None`
+/// for no parallel tasks: on large scenes with two or more threads, the columns split
+/// evenly over the threads (a column's solve, a chain through the whole factor, dwarfs a
+/// task's cost); a task interleaves its columns ([`solve_serial`]), as one thread
+/// interleaves them all. The columns are independent, so the bits do not depend on the
+/// split.
+fn columns_per_task(n: usize, ncols: usize) -> Option<usize> {
+    let threads = rayon::current_num_threads().min(ncols);
+    (threads > 1 && crate::parallel::is_large(n)).then(|| ncols.div_ceil(threads))
 }
 
-/// [`solve_columns`] on every column of `x` (length n each): three, two or one at a time,
-/// or one per task on large scenes ([`parallel_columns`]).
+/// [`solve_columns`] on every column of `x` (length n each): split over the threads on
+/// large scenes ([`columns_per_task`]), else [`solve_serial`].
 fn solve_all(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
     let n = inv_diag.len();
-    if parallel_columns(n, x.len() / n.max(1)) {
+    if let Some(per_task) = columns_per_task(n, x.len() / n.max(1)) {
         crate::cpu::parallel(|t| {
-            x.par_chunks_exact_mut(n)
-                .for_each_init(|| t.clock(), |_, x| solve_columns::<1>(col_ptr, row_idx, inv_diag, l, x))
+            x.par_chunks_mut(n * per_task)
+                .for_each_init(|| t.clock(), |_, x| solve_serial(col_ptr, row_idx, inv_diag, l, x))
         });
         return;
     }
+    solve_serial(col_ptr, row_idx, inv_diag, l, x);
+}
+
+/// [`solve_columns`] on every column of `x` (length n each), three, two or one at a time.
+fn solve_serial(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
+    let n = inv_diag.len();
     let mut rest = x;
     while !rest.is_empty() {
         let columns = rest.len() / n;
@@ -711,8 +726,9 @@ mod tests {
         assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
     }
 
-    /// On a large system each column is solved by its own task: faer's bits still, on
-    /// two threads, for two and three columns, permuted in place or assembled permuted.
+    /// On a large system the columns are split over the threads' tasks: faer's bits
+    /// still, on one, two and three threads, for two and three columns, permuted in place
+    /// or assembled permuted.
     #[test]
     fn parallel_columns_are_bit_equal_to_faers() {
         let n = crate::parallel::PARALLEL_MIN_ITEMS + 5;
@@ -724,13 +740,13 @@ mod tests {
         values.extend((0..n).map(|i| 6.0 + (i % 5) as f64));
         let (mut sys, mut reference) = pair(n, &entries, &values, 3);
         assert!(sys.simplicial.as_ref().is_some_and(|s| s.perm.is_some()), "a permuted simplicial factor");
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-        for ncols in [2, 3] {
+        for (threads, ncols) in [(1, 2), (2, 2), (2, 3), (3, 3)] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let b: Vec<f64> = (0..n * ncols).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
             let (mut ours, mut faers) = (b.clone(), b.clone());
             pool.install(|| sys.solve_in_place(&mut ours, ncols));
             reference.faer_solve(&mut faers, ncols);
-            assert_eq!(bits(&ours), bits(&faers), "{ncols} columns");
+            assert_eq!(bits(&ours), bits(&faers), "{ncols} columns, {threads} threads");
             let pos = sys.positions().unwrap().to_vec();
             let mut x = vec![0.0; n * ncols];
             for c in 0..ncols {
@@ -740,7 +756,7 @@ mod tests {
             }
             pool.install(|| sys.solve_permuted_in_place(&mut x, ncols));
             let back: Vec<f64> = (0..n * ncols).map(|k| x[(k / n) * n + pos[k % n]]).collect();
-            assert_eq!(bits(&back), bits(&faers), "{ncols} columns, assembled permuted");
+            assert_eq!(bits(&back), bits(&faers), "{ncols} columns, {threads} threads, assembled permuted");
         }
     }
 }

@@ -227,6 +227,22 @@ fn an_outside_iterations_option_reaches_the_iteration_axes() {
     // Two substeps are a finer step: a smaller trajectory error (the count reached the method).
     let (one, two) = (rows[0].trajectory_error_max_m.unwrap(), rows[1].trajectory_error_max_m.unwrap());
     assert!(two < one / 2.0, "{one} {two}");
+    // The dynamics charts and the player show it at its middle count, as a built-in's.
+    let plan = springbench_core::sweep::SweepPlan::new(&grid, None, &methods).unwrap();
+    assert_eq!(plan.shown_counts(), [(name.to_string(), Some(2))]);
+    // `simulate` reports the count in effect.
+    let (_, summary) = springbench_core::simulation::simulate(
+        &rope(),
+        name,
+        0.002,
+        &MethodOptions::from([("iterations".to_string(), OptionValue::Int(2))]),
+        &springbench_core::RunOptions { horizon: 0.01, ..Default::default() },
+        false,
+        &mut |_, _| {},
+        &methods,
+    )
+    .unwrap();
+    assert_eq!(summary.iterations, Some(2));
     // No counts given: its declared default, in the row's column.
     let rows = sweep(&SweepGrid { iterations: BTreeMap::new(), ..grid }, None, Some(2), &|_, _| {}, &methods).unwrap();
     assert_eq!(rows.iter().map(|r| r.iterations).collect::<Vec<_>>(), [Some(1)]);
@@ -247,4 +263,73 @@ fn an_outside_iterations_option_reaches_the_iteration_axes() {
     )
     .unwrap();
     assert_eq!(tracks[0].label, format!("{name} 2 it"));
+}
+
+/// A registered method that breaks the step contract (velocity Verlet, then pinned node 0
+/// nudged by 1 mm): core cannot trust an outside method, so its steps are checked like a
+/// Python method's, and the run fails naming the node.
+mod pin_mover {
+    use springbench_core::method::Family;
+    use springbench_core::{
+        DampingSupport, Error, Integrator, Method, MethodInfo, MethodOptions, Role, Scene, State, StepReport,
+    };
+
+    pub static INFO: MethodInfo = MethodInfo {
+        name: "pin-mover",
+        summary: "velocity Verlet that moves pinned node 0 (a broken method, for the contract check)",
+        reference: "-",
+        options: &[],
+        study: None,
+        role: Role::Integrator,
+        uses_stiffness: true,
+        damping: DampingSupport::NONE,
+        family: Family::Explicit,
+        color: [128, 0, 128],
+        accelerations: &[],
+        converges_to_implicit: false,
+        extended: None,
+    };
+
+    pub const METHOD: Method = Method { info: &INFO, build_2d: build::<2>, build_3d: build::<3>, resources: None };
+
+    struct PinMover<const D: usize>(Box<dyn Integrator<D>>);
+
+    impl<const D: usize> Integrator<D> for PinMover<D> {
+        fn name(&self) -> &str {
+            INFO.name
+        }
+        fn time_step(&self) -> f64 {
+            self.0.time_step()
+        }
+        fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
+            let report = self.0.step(current, next)?;
+            next.positions[0][0] -= 1e-3;
+            Ok(report)
+        }
+    }
+
+    fn build<const D: usize>(scene: &Scene<D>, dt: f64, _: &MethodOptions) -> Result<Box<dyn Integrator<D>>, Error> {
+        let inner = super::velocity_verlet::build(scene, dt, &MethodOptions::new())?;
+        Ok(Box::new(PinMover(inner)))
+    }
+}
+
+#[test]
+fn a_registered_method_that_moves_a_pin_is_refused_by_the_step_check() {
+    let methods = Methods::builtin().register(pin_mover::METHOD).unwrap();
+    let scene = rope();
+    let mut it = methods.build("pin-mover", &scene, 0.01, &MethodOptions::new()).unwrap();
+    let (current, mut next) = (State::initial(&scene), State::initial(&scene));
+    match it.step(&current, &mut next) {
+        Err(Error::CustomMethod { method, message }) => {
+            assert_eq!(method, "pin-mover");
+            assert!(message.contains("moved pinned node 0"), "{message}");
+        }
+        other => panic!("a moved pin must fail the step, got {other:?}"),
+    }
+    // The same inner method, registered without the nudge, steps fine: the check is not
+    // refusing everything.
+    assert!(
+        self::methods().build(NAME, &scene, 0.01, &MethodOptions::new()).unwrap().step(&current, &mut next).is_ok()
+    );
 }

@@ -81,6 +81,9 @@ impl Simplicial {
     /// Solves L·Lᵀ·x = b in place for each of the `ncols` columns of `rhs` (length n each).
     fn solve(&mut self, l: &[f64], rhs: &mut [f64], ncols: usize) {
         let n = self.inv_diag.len();
+        if n == 0 {
+            return;
+        }
         match &self.perm {
             Some((fwd, inv)) if columns_per_task(n, ncols).is_some() => {
                 // Each task's columns permuted, solved and permuted back by the task.
@@ -126,6 +129,9 @@ impl Simplicial {
 
     /// Solves the permuted system for each column of `x` (length n each), in place.
     fn solve_permuted(&self, l: &[f64], x: &mut [f64]) {
+        if self.inv_diag.is_empty() {
+            return;
+        }
         solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
     }
 }
@@ -483,7 +489,15 @@ pub fn factor_bytes<const D: usize>(scene: &Scene<D>, block: usize, max_rhs: usi
     // The matrix: pattern and values; the symbolic structure (ordering, supernode row
     // indices) is counted as the pattern's size again plus four integers per column.
     let pattern = 2 * (col_ptr.len() + row_idx.len()) * int + row_idx.len() * 8 + 4 * nf * block * int;
-    (symbolic.len_val() * 8 + req.unaligned_bytes_required() + pattern) as f64
+    // A simplicial factor's own solve ([`Simplicial`]): L's pattern copied (n + 1 column
+    // pointers, one row index per factor entry), 1/Lⱼⱼ, the permutation both ways and a
+    // third copy of it for the permuted storage, the permuted right-hand sides.
+    let n = nf * block;
+    let own_solve = match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => (symbolic.len_val() + 1 + 4 * n) * int + (n + n * max_rhs.max(1)) * 8,
+        SymbolicCholeskyRaw::Supernodal(_) => 0,
+    };
+    (symbolic.len_val() * 8 + req.unaligned_bytes_required() + pattern + own_solve) as f64
 }
 
 /// The lower entries of `scene`'s block pattern (free-node diagonal blocks, then one

@@ -33,7 +33,7 @@ pub fn simulate<const D: usize>(
         check_equilibrium_memory(&footprint, &run_options.limits)?;
     }
     let mut integrator = methods.build(method, scene, time_step, options)?;
-    let iterations = crate::method::iterations_in_effect(method, options);
+    let iterations = methods.iterations_in_effect(method, options);
     run_integrator(scene, integrator.as_mut(), iterations, run_options, compare, progress)
 }
 

@@ -28,9 +28,10 @@ pub struct PanelSpec {
 }
 
 impl PanelSpec {
-    /// The iteration count in effect (the option, else the method's default).
-    pub fn iterations(&self) -> Option<usize> {
-        crate::method::iterations_in_effect(&self.method, &self.options)
+    /// The iteration count in effect (the option, else the method's default), the method
+    /// looked up in `methods` (a registered one included).
+    pub fn iterations(&self, methods: &Methods) -> Option<usize> {
+        methods.iterations_in_effect(&self.method, &self.options)
     }
 }
 

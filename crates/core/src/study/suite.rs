@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::method::{MethodOptions, set_iterations};
+use crate::method::MethodOptions;
 use crate::model::mesh::{Mesh, ObjMesh};
 use crate::model::scene::{AnyScene, Scene};
 use crate::physics::modal::{Solver, modal_analysis};
@@ -141,9 +141,10 @@ pub fn suite_scenes(quick: bool) -> Vec<SuiteScene> {
 pub struct Budget {
     /// Iterations per step (`None`: the method has no iteration count).
     pub iterations: Option<usize>,
-    /// The method to build: a registry name or label (`iterations` then set as its
-    /// option), or a custom method of the [`Methods`] (built as it is: the iteration
-    /// count is then only the label of what the custom method does).
+    /// The method to build: a registry name or label, or a method registered in the
+    /// [`Methods`] (`iterations` then set as its option), or a custom method with a name
+    /// only (built as it is: the iteration count is then only the label of what the
+    /// custom method does).
     pub method: String,
 }
 
@@ -499,8 +500,11 @@ fn setup<const D: usize>(
 
 fn options_of(methods: &Methods, b: &Budget) -> Result<MethodOptions, Error> {
     let mut o = MethodOptions::new();
-    if let (Some(n), false) = (b.iterations, methods.is_custom(&b.method)) {
-        set_iterations(&b.method, n, &mut o)?;
+    // Through the methods: a registered method with an `iterations` option takes the
+    // budget's count as a built-in does (one with a name only has no count to take).
+    let name_only = methods.custom(&b.method).is_some_and(|m| m.info().is_none());
+    if let Some(n) = b.iterations.filter(|_| !name_only) {
+        methods.set_iterations(&b.method, n, &mut o)?;
     }
     Ok(o)
 }
@@ -918,4 +922,43 @@ pub fn leaderboard_html(r: &SuiteResult) -> String {
     }
     let _ = write!(h, "<script>{SORT_JS}</script>\n</body></html>\n");
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    use crate::run::custom::{CustomMethod, Method};
+
+    /// XPBD under another name, registered as an outside method with its `iterations` option.
+    static REGISTERED: crate::MethodInfo = crate::MethodInfo { name: "registered-xpbd", ..crate::method::xpbd::INFO };
+
+    fn build<const D: usize>(
+        scene: &crate::Scene<D>,
+        dt: f64,
+        options: &MethodOptions,
+    ) -> Result<Box<dyn crate::Integrator<D>>, Error> {
+        crate::build_integrator("xpbd", scene, dt, options)
+    }
+
+    /// A budget's count is set as the option of a built-in and of a registered method, and
+    /// left out for a custom method with a name only (it labels what that method does).
+    #[test]
+    fn a_budgets_count_reaches_built_in_and_registered_methods() {
+        let methods = Methods::builtin()
+            .register(Method { info: &REGISTERED, build_2d: build::<2>, build_3d: build::<3>, resources: None })
+            .unwrap();
+        let budget = |method: &str| Budget { iterations: Some(7), method: method.into() };
+        let count = |o: MethodOptions| o.get("iterations").cloned();
+        let seven = Some(crate::OptionValue::Int(7));
+        assert_eq!(count(options_of(&methods, &budget("xpbd")).unwrap()), seven);
+        assert_eq!(count(options_of(&methods, &budget("registered-xpbd")).unwrap()), seven);
+        let factory2: Arc<crate::run::custom::Factory<2>> =
+            Arc::new(|s: &crate::Scene<2>, dt| crate::build_integrator("xpbd", s, dt, &MethodOptions::new()));
+        let factory3: Arc<crate::run::custom::Factory<3>> =
+            Arc::new(|s: &crate::Scene<3>, dt| crate::build_integrator("xpbd", s, dt, &MethodOptions::new()));
+        let named = methods.with(CustomMethod::new("named-only", true, factory2, factory3)).unwrap();
+        assert_eq!(count(options_of(&named, &budget("named-only")).unwrap()), None);
+    }
 }

@@ -63,12 +63,16 @@ impl RecordingSpec {
 /// method without iterations. The charts, the player and [`RecordingSpec::shown`] use
 /// this one rule unless told which counts to show.
 pub fn middle_iterations(method: &str, counts: impl IntoIterator<Item = usize>) -> Option<usize> {
-    let info = crate::method_info(method).ok()?;
-    info.default_iterations()?;
     let mut counts: Vec<usize> = counts.into_iter().collect();
     counts.sort_unstable();
     counts.dedup();
-    counts.get(counts.len() / 2).copied().or_else(|| info.study_middle_iterations())
+    // Cells with counts are of a method with iterations, registered in core or outside it.
+    if let Some(&n) = counts.get(counts.len() / 2) {
+        return Some(n);
+    }
+    let info = crate::method_info(method).ok()?;
+    info.default_iterations()?;
+    info.study_middle_iterations()
 }
 
 /// One recorded motion: energies at every step, positions at frame times.

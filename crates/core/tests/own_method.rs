@@ -182,14 +182,8 @@ static ITERATED: MethodInfo = MethodInfo {
     reference: "as velocity-verlet",
     options: &[OptionInfo { name: "iterations", default: "1", unit: "1", doc: "substeps per step", aliases: &[] }],
     study: None,
-    role: springbench_core::Role::Integrator,
-    uses_stiffness: true,
-    damping: springbench_core::DampingSupport::NONE,
-    family: Family::Explicit,
     color: [0, 90, 160],
-    accelerations: &[],
-    converges_to_implicit: false,
-    extended: None,
+    ..velocity_verlet::INFO
 };
 
 fn build_iterated<const D: usize>(
@@ -269,25 +263,16 @@ fn an_outside_iterations_option_reaches_the_iteration_axes() {
 /// nudged by 1 mm): core cannot trust an outside method, so its steps are checked like a
 /// Python method's, and the run fails naming the node.
 mod pin_mover {
-    use springbench_core::method::Family;
-    use springbench_core::{
-        DampingSupport, Error, Integrator, Method, MethodInfo, MethodOptions, Role, Scene, State, StepReport,
-    };
+    use springbench_core::{Error, Integrator, Method, MethodInfo, MethodOptions, Scene, State, StepReport};
 
-    pub static INFO: MethodInfo = MethodInfo {
+    pub const INFO: MethodInfo = MethodInfo {
         name: "pin-mover",
         summary: "velocity Verlet that moves pinned node 0 (a broken method, for the contract check)",
         reference: "-",
         options: &[],
         study: None,
-        role: Role::Integrator,
-        uses_stiffness: true,
-        damping: DampingSupport::NONE,
-        family: Family::Explicit,
         color: [128, 0, 128],
-        accelerations: &[],
-        converges_to_implicit: false,
-        extended: None,
+        ..super::velocity_verlet::INFO
     };
 
     pub const METHOD: Method = Method { info: &INFO, build_2d: build::<2>, build_3d: build::<3>, resources: None };

@@ -50,9 +50,8 @@ const PINNED: usize = usize::MAX;
 
 /// [`GlobalStep::rows`] and [`GlobalStep::ends`] of `scene` on its factored `system`.
 fn layout<const D: usize>(scene: &Scene<D>, system: &SparseCholesky) -> (Vec<Pair>, Vec<Pair>) {
-    let row = |f: usize| system.positions().map_or(f, |p| p[f]);
-    let rows = scene.free_nodes().iter().enumerate().map(|(f, &n)| (n, row(f))).collect();
-    let end = |n: usize| scene.free_index(n).map_or(PINNED, row);
+    let rows = scene.free_nodes().iter().enumerate().map(|(f, &n)| (n, system.position(f))).collect();
+    let end = |n: usize| scene.free_index(n).map_or(PINNED, |f| system.position(f));
     (rows, scene.springs().iter().map(|s| (end(s.i), end(s.j))).collect())
 }
 
@@ -162,8 +161,7 @@ impl<const D: usize> GlobalStep<D> {
         let nf = scene.free_nodes().len();
         let (pinned_rhs, w) = (&self.pinned_rhs, &self.dt2_weight);
         // Gathered straight into the factor's row order, as the small path assembles.
-        let positions = self.system.positions();
-        let row = |f: usize| positions.map_or(f, |p| p[f]);
+        let system = &self.system;
         let rhs = Disjoint::new(&mut self.rhs);
         crate::cpu::parallel(|clock| {
             scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
@@ -179,7 +177,7 @@ impl<const D: usize> GlobalStep<D> {
                             b -= t;
                         }
                     }
-                    let r = row(f);
+                    let r = system.position(f);
                     for a in 0..D {
                         // SAFETY: entry a·nf + r belongs to free node f alone (rows are a
                         // permutation of the free nodes).
@@ -189,8 +187,7 @@ impl<const D: usize> GlobalStep<D> {
             )
         });
         self.system.solve_permuted_in_place(&mut self.rhs, D);
-        let positions = self.system.positions();
-        let row = |f: usize| positions.map_or(f, |p| p[f]);
+        let system = &self.system;
         let rhs = &self.rhs;
         let free = scene.free_nodes();
         let out = Disjoint::new(x);
@@ -198,7 +195,7 @@ impl<const D: usize> GlobalStep<D> {
             free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
                 || t.clock(),
                 |_, (f, &n)| {
-                    let (mut v, r) = (Vector::<D>::zeros(), row(f));
+                    let (mut v, r) = (Vector::<D>::zeros(), system.position(f));
                     for a in 0..D {
                         v[a] = rhs[a * nf + r];
                     }

@@ -27,9 +27,17 @@ pub trait MethodConfig: Sized {
 /// Parses `method`'s configuration from `options`, refusing names it does not have
 /// (listing the ones it has) and values of the wrong type (naming the option).
 pub fn parse_config<C: MethodConfig>(method: &str, options: &MethodOptions) -> Result<C, Error> {
+    check_names(method, C::OPTIONS, options)?;
+    C::read(method, options)
+}
+
+/// Refuses an option of `options` that `declared` does not name (by name or alias),
+/// listing the declared ones: the check of [`parse_config`], and of a method registered
+/// from outside core (`crate::run::custom::Method`).
+pub fn check_names(method: &str, declared: &[OptionInfo], options: &MethodOptions) -> Result<(), Error> {
     for given in options.keys() {
-        if !C::OPTIONS.iter().any(|o| o.name == given || o.aliases.contains(&given.as_str())) {
-            let known = C::OPTIONS.iter().map(|o| format!("`{}`", o.name)).collect::<Vec<_>>();
+        if !declared.iter().any(|o| o.name == given || o.aliases.contains(&given.as_str())) {
+            let known = declared.iter().map(|o| format!("`{}`", o.name)).collect::<Vec<_>>();
             let message = match known.is_empty() {
                 true => format!("unknown field `{given}`: the method has no options"),
                 false => format!("unknown field `{given}`, expected one of {}", known.join(", ")),
@@ -37,7 +45,7 @@ pub fn parse_config<C: MethodConfig>(method: &str, options: &MethodOptions) -> R
             return Err(Error::MethodOption { method: method.to_string(), message });
         }
     }
-    C::read(method, options)
+    Ok(())
 }
 
 /// The configuration with every option at its declared default (what `Default` returns).

@@ -34,9 +34,9 @@ pub struct SparseCholesky {
     /// The solve of a simplicial factor, done here ([`Simplicial`]); `None` for a
     /// supernodal one, which faer solves.
     simplicial: Option<Simplicial>,
-    /// The stored matrix is `P·A·Pᵀ` in its upper triangle ([`permuted_upper`]), not A's
-    /// lower triangle: `fwd[i]` is the unknown at permuted row i.
-    permuted: Option<Vec<usize>>,
+    /// Whether the stored matrix is `P·A·Pᵀ` in its upper triangle ([`permuted_upper`];
+    /// P is the simplicial solve's permutation), not A's lower triangle.
+    permuted: bool,
 }
 
 /// faer's simplicial LLᵀ solve (`LltRef::solve_in_place_with_conj` on a simplicial
@@ -60,12 +60,11 @@ struct Simplicial {
 }
 
 impl Simplicial {
-    fn of(symbolic: &SymbolicCholesky<usize>, max_rhs: usize) -> Option<Self> {
+    /// The solve of `symbolic`'s factor if it is simplicial, permuting by `perm` (forward,
+    /// inverse) if given, else by the factor's own ordering.
+    fn of(symbolic: &SymbolicCholesky<usize>, perm: Option<(Vec<usize>, Vec<usize>)>, max_rhs: usize) -> Option<Self> {
         let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else { return None };
-        let perm = symbolic.perm().map(|p| {
-            let (fwd, inv) = p.arrays();
-            (fwd.to_vec(), inv.to_vec())
-        });
+        let perm = perm.or_else(|| symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())));
         let n = s.nrows();
         let work = if perm.is_some() { vec![0.0; n * max_rhs.max(1)] } else { Vec::new() };
         Some(Self { col_ptr: s.col_ptr().to_vec(), row_idx: s.row_idx().to_vec(), inv_diag: vec![0.0; n], perm, work })
@@ -84,54 +83,38 @@ impl Simplicial {
         if n == 0 {
             return;
         }
-        match &self.perm {
-            Some((fwd, inv)) if columns_per_task(n, ncols).is_some() => {
-                // Each task's columns permuted, solved and permuted back by the task.
-                let per_task = columns_per_task(n, ncols).expect("checked by the guard");
-                let (col_ptr, row_idx, inv_diag) = (&self.col_ptr, &self.row_idx, &self.inv_diag);
-                let work = &mut self.work[..n * ncols];
-                crate::cpu::parallel(|t| {
-                    work.par_chunks_mut(n * per_task).zip(rhs.par_chunks_mut(n * per_task)).for_each_init(
-                        || t.clock(),
-                        |_, (x, b)| {
-                            for (x, b) in x.chunks_exact_mut(n).zip(b.chunks_exact(n)) {
-                                for (xi, &f) in x.iter_mut().zip(fwd) {
-                                    *xi = b[f];
-                                }
-                            }
-                            solve_serial(col_ptr, row_idx, inv_diag, l, x);
-                            for (b, x) in b.chunks_exact_mut(n).zip(x.chunks_exact(n)) {
-                                for (bi, &v) in b.iter_mut().zip(inv) {
-                                    *bi = x[v];
-                                }
-                            }
-                        },
-                    )
-                });
-            }
-            Some((fwd, inv)) => {
-                let work = &mut self.work[..n * ncols];
-                for (x, b) in work.chunks_exact_mut(n).zip(rhs.chunks_exact(n)) {
-                    for (xi, &f) in x.iter_mut().zip(fwd) {
-                        *xi = b[f];
-                    }
-                }
-                solve_serial(&self.col_ptr, &self.row_idx, &self.inv_diag, l, work);
-                for (b, x) in rhs.chunks_exact_mut(n).zip(work.chunks_exact(n)) {
-                    for (bi, &v) in b.iter_mut().zip(inv) {
-                        *bi = x[v];
-                    }
+        let Some((fwd, inv)) = &self.perm else {
+            return self.solve_permuted(l, rhs);
+        };
+        let (col_ptr, row_idx, inv_diag) = (&self.col_ptr, &self.row_idx, &self.inv_diag);
+        // Some columns permuted, solved and permuted back: by each task on large scenes,
+        // else all at once.
+        let columns = |x: &mut [f64], b: &mut [f64]| {
+            for (x, b) in x.chunks_exact_mut(n).zip(b.chunks_exact(n)) {
+                for (xi, &f) in x.iter_mut().zip(fwd) {
+                    *xi = b[f];
                 }
             }
-            None => self.solve_permuted(l, rhs),
+            solve_serial(col_ptr, row_idx, inv_diag, l, x);
+            for (b, x) in b.chunks_exact_mut(n).zip(x.chunks_exact(n)) {
+                for (bi, &v) in b.iter_mut().zip(inv) {
+                    *bi = x[v];
+                }
+            }
+        };
+        let work = &mut self.work[..n * ncols];
+        match columns_per_task(n, ncols) {
+            Some(per_task) => crate::cpu::parallel(|t| {
+                work.par_chunks_mut(n * per_task)
+                    .zip(rhs.par_chunks_mut(n * per_task))
+                    .for_each_init(|| t.clock(), |_, (x, b)| columns(x, b))
+            }),
+            None => columns(work, rhs),
         }
     }
 
     /// Solves the permuted system for each column of `x` (length n each), in place.
     fn solve_permuted(&self, l: &[f64], x: &mut [f64]) {
-        if self.inv_diag.is_empty() {
-            return;
-        }
         solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
     }
 }
@@ -252,14 +235,9 @@ impl SparseCholesky {
         ]);
         let factor = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
-        let mut simplicial = Simplicial::of(&symbolic, max_rhs);
-        let permuted = permutation.map(|(fwd, inv)| {
-            // The solve permutes around the factor as faer would have.
-            let s = simplicial.as_mut().expect("permuted_upper keeps simplicial factors only");
-            s.work = vec![0.0; n * max_rhs.max(1)];
-            s.perm = Some((fwd.clone(), inv));
-            fwd
-        });
+        // Stored permuted, the solve permutes around the factor as faer would have.
+        let permuted = permutation.is_some();
+        let simplicial = Simplicial::of(&symbolic, permutation, max_rhs);
         let this = Self {
             n,
             col_ptr,
@@ -294,7 +272,7 @@ impl SparseCholesky {
         let pattern = SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
         let matrix = SparseColMatRef::new(pattern, &self.values);
         let stack = MemStack::new(&mut self.scratch);
-        let side = if self.permuted.is_some() { Side::Upper } else { Side::Lower };
+        let side = if self.permuted { Side::Upper } else { Side::Lower };
         self.symbolic
             .factorize_numeric_llt(
                 &mut self.factor,
@@ -335,6 +313,12 @@ impl SparseCholesky {
         self.simplicial.as_ref()?.perm.as_ref().map(|(_, inv)| inv.as_slice())
     }
 
+    /// Unknown `i`'s row in the factor's permuted order ([`Self::positions`]; `i` itself
+    /// without a permutation).
+    pub fn position(&self, i: usize) -> usize {
+        self.positions().map_or(i, |p| p[i])
+    }
+
     /// [`Self::solve_in_place`] on right-hand sides assembled in the factor's permuted
     /// order — `x[positions()[i]]` holds unknown i's entry, and holds its solution on
     /// return — so that a caller that assembles every step spares two copies; the same
@@ -360,7 +344,8 @@ impl SparseCholesky {
     pub fn multiply(&self, x: &[f64], y: &mut [f64]) {
         y.fill(0.0);
         // A stored entry (r, c) of P·A·Pᵀ is A's (fwd[r], fwd[c]).
-        let unknown = |i: usize| self.permuted.as_ref().map_or(i, |fwd| fwd[i]);
+        let fwd = self.simplicial.as_ref().and_then(|s| s.perm.as_ref()).filter(|_| self.permuted).map(|(f, _)| f);
+        let unknown = |i: usize| fwd.map_or(i, |fwd| fwd[i]);
         for stored in 0..self.n {
             let c = unknown(stored);
             for k in self.col_ptr[stored]..self.col_ptr[stored + 1] {
@@ -490,11 +475,11 @@ pub fn factor_bytes<const D: usize>(scene: &Scene<D>, block: usize, max_rhs: usi
     // indices) is counted as the pattern's size again plus four integers per column.
     let pattern = 2 * (col_ptr.len() + row_idx.len()) * int + row_idx.len() * 8 + 4 * nf * block * int;
     // A simplicial factor's own solve ([`Simplicial`]): L's pattern copied (n + 1 column
-    // pointers, one row index per factor entry), 1/Lⱼⱼ, the permutation both ways and a
-    // third copy of it for the permuted storage, the permuted right-hand sides.
+    // pointers, one row index per factor entry), 1/Lⱼⱼ, the permutation both ways, the
+    // permuted right-hand sides.
     let n = nf * block;
     let own_solve = match symbolic.raw() {
-        SymbolicCholeskyRaw::Simplicial(_) => (symbolic.len_val() + 1 + 4 * n) * int + (n + n * max_rhs.max(1)) * 8,
+        SymbolicCholeskyRaw::Simplicial(_) => (symbolic.len_val() + 1 + 3 * n) * int + (n + n * max_rhs.max(1)) * 8,
         SymbolicCholeskyRaw::Supernodal(_) => 0,
     };
     (symbolic.len_val() * 8 + req.unaligned_bytes_required() + pattern + own_solve) as f64
@@ -703,7 +688,7 @@ mod tests {
             let Some(s) = &ours.simplicial else { continue };
             simplicial += 1;
             permuted += usize::from(s.perm.is_some());
-            assert_eq!(ours.permuted.is_some(), s.perm.is_some(), "case {case}: permuted storage iff permuted");
+            assert_eq!(ours.permuted, s.perm.is_some(), "case {case}: permuted storage iff permuted");
             assert_eq!(bits(&ours.factor), bits(&reference.factor), "case {case}: the factor, n = {n}");
             let ncols = 1 + case % 4;
             let b: Vec<f64> = (0..n * ncols).map(|_| (next() % 20001) as f64 / 1e4 - 1.0).collect();

@@ -178,16 +178,7 @@ impl CustomMethod {
                 ))),
             };
         };
-        for given in options.keys() {
-            if !info.options.iter().any(|o| o.name == given || o.aliases.contains(&given.as_str())) {
-                let known = info.options.iter().map(|o| format!("`{}`", o.name)).collect::<Vec<_>>();
-                return Err(self.error(match known.is_empty() {
-                    true => format!("unknown field `{given}`: the method has no options"),
-                    false => format!("unknown field `{given}`, expected one of {}", known.join(", ")),
-                }));
-            }
-        }
-        Ok(())
+        crate::method::options::check_names(&self.name, info.options, options)
     }
 
     fn build_unchecked<const D: usize>(

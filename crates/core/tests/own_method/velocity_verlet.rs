@@ -22,7 +22,7 @@ const SUBSTEPS: OptionInfo = OptionInfo {
 };
 
 /// Its catalogue entry: the same struct as the built-in methods'.
-pub static INFO: MethodInfo = MethodInfo {
+pub const INFO: MethodInfo = MethodInfo {
     name: "velocity-verlet",
     summary: "velocity Verlet (leapfrog, kick-drift-kick), explicit, second order, stable for dt < 2/omega_max",
     reference: "Verlet 1967, Phys. Rev. 159, 98; Hairer, Lubich, Wanner 2003, Acta Numerica 12, eq. (1.5)",

@@ -103,7 +103,7 @@ fn main() {
         // `springbench advise`'s methods, every iterative one at its ladder.
         _ => {
             let q = springbench::advise::Question {
-                scene: spec.to_string(),
+                scene: spec.parse().expect("a builder spec"),
                 dt,
                 stiffness: k,
                 accuracy: springbench::advise::DEFAULT_ACCURACY,

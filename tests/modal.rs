@@ -60,7 +60,10 @@ fn damping_ratio_parameter_gives_the_lowest_mode_that_ratio() {
 #[test]
 fn the_damping_preset_has_the_three_ropes_every_method_and_the_study_axes() {
     let grid = SweepGrid::preset("damping").unwrap();
-    assert_eq!(grid.scenes, ["rope", "rope:damping_ratio=0.01", "rope:damping_ratio=0.1"]);
+    assert_eq!(
+        grid.scenes.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+        ["rope", "rope:damping_ratio=0.01", "rope:damping_ratio=0.1"]
+    );
     assert_eq!(grid.time_steps, [0.1, 0.01, 0.001]);
     assert_eq!(grid.stiffnesses, [1e3, 1e6]);
     for m in springbench::methods() {

@@ -39,6 +39,7 @@ fn static_errors_equal_the_sweeps_for_the_same_cells() {
     let mut compared = 0;
     for ((_, spec, k), s) in cases.iter().zip(&suite.scenes) {
         let spec = if spec.is_empty() { s.scene.spec.clone() } else { spec.to_string() };
+        let spec = springbench_core::spec::SceneSpec::parse(&spec).unwrap();
         let grid = SweepGrid {
             methods: methods.iter().map(|m| m.label.clone()).collect(),
             iterations: methods

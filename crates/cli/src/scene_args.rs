@@ -2,40 +2,31 @@
 
 use clap::Args;
 use springbench_core::scene::RopeMass;
+use springbench_core::spec::SceneSpec;
 use springbench_core::sweep::SweepScene;
 use springbench_core::{AnyScene, Limits, Rope};
 
 use crate::Failure;
 
-/// Reads and validates a scene file; errors name the file.
-///
-/// A builder spec (`cloth`, `block:n=4`, see [`springbench_core::spec`]) given where a file
-/// is expected builds that scene, so `sweep --scene cloth` and `chart --scene cloth` work.
-pub fn load_scene_file(path: &std::path::Path) -> Result<AnyScene, Failure> {
-    if let Some(spec) = path.to_str().filter(|p| springbench_core::spec::is_builder_spec(p) && !path.exists()) {
-        return Ok(springbench_core::spec::build_spec(spec, None, &Limits::default())?);
-    }
-    let text = springbench_core::input::read_text(path, "scene file")?;
-    AnyScene::from_toml_str(&text).map_err(|e| Failure::input(format!("scene file {}: {e}", path.display())))
+/// One scene of a sweep or a chart, as the commands take it: a spec or a scene file's
+/// path ([`springbench_core::spec::SceneSpec`], parsed once: a mesh's OBJ or the file read
+/// now), built at each stiffness ([`SweepScene::at_stiffness`]: `sweep`, `chart`, `report`
+/// and the sweep's own charts all go through it). A builder's name always names the
+/// builder; a file named like one is `./rope`.
+pub fn resolve_scene(item: &str) -> Result<SweepScene, Failure> {
+    Ok(SweepScene::Spec(parse_spec(item)?))
 }
 
-/// One scene of a sweep or a chart, as the commands take it: a builder spec (when no file
-/// has that name) is rebuilt at each stiffness, anything else is read as a scene file whose
-/// every spring is then set to each stiffness ([`SweepScene::at_stiffness`]: `sweep`,
-/// `chart`, `report` and the sweep's own charts all go through it).
-pub fn resolve_scene(item: &str) -> Result<SweepScene, Failure> {
+/// `item` parsed as a scene spec; a missing file says it is not a builder either.
+pub fn parse_spec(item: &str) -> Result<SceneSpec, Failure> {
     let item = item.trim();
-    let path = std::path::Path::new(item);
-    if springbench_core::spec::is_builder_spec(item) && !path.exists() {
-        return Ok(SweepScene::Spec(item.to_string()));
-    }
-    if !path.exists() {
+    if !springbench_core::spec::is_builder_spec(item) && !std::path::Path::new(item).exists() {
         return Err(Failure::input(format!(
-            "scene {item}: no such file, and not a scene builder (known: {}; e.g. cloth:nx=20,ny=20)",
+            "cannot read scene file {item}: no such file, and not a scene builder (known: {}; e.g. cloth:nx=20,ny=20)",
             springbench_core::spec::BUILDERS.join(", ")
         )));
     }
-    Ok(SweepScene::Given { name: item.to_string(), scene: load_scene_file(path)? })
+    Ok(SceneSpec::parse(item)?)
 }
 
 /// Which scene to use.
@@ -170,7 +161,7 @@ impl SceneArgs {
 
     /// Loads or builds the scene.
     pub fn load(&self) -> Result<AnyScene, Failure> {
-        let scene = match &self.scene {
+        match &self.scene {
             Some(path) => {
                 let rope_flags = [
                     ("--nodes", self.nodes.is_some()),
@@ -189,17 +180,9 @@ impl SceneArgs {
                 if let Some((flag, _)) = rope_flags.iter().find(|(_, set)| *set) {
                     return Err(Failure::input(format!("{flag} builds a rope and cannot be combined with --scene")));
                 }
-                if springbench_core::spec::is_builder_spec(path) {
-                    return Ok(springbench_core::spec::build_spec(path, self.stiffness, &self.limits()?)?);
-                }
-                let file = std::path::Path::new(path);
-                if !file.exists() {
-                    return Err(Failure::input(format!(
-                        "cannot read scene file {path}: no such file, and not a scene builder (known: {}; e.g. cloth:nx=20)",
-                        springbench_core::spec::BUILDERS.join(", ")
-                    )));
-                }
-                load_scene_file(file)?
+                // A builder spec takes --stiffness as its structural stiffness, a file as
+                // every spring's.
+                Ok(parse_spec(path)?.build(self.stiffness, &self.limits()?)?)
             }
             None => {
                 let mut rope = Rope::with_nodes(self.nodes.unwrap_or(10));
@@ -243,15 +226,8 @@ impl SceneArgs {
                     Some("3") => AnyScene::Spatial(rope.build_within(&limits)?),
                     _ => AnyScene::Planar(rope.build_within(&limits)?),
                 };
-                damping.apply_any(rope)?
+                Ok(damping.apply_any(rope)?)
             }
-        };
-        match (self.scene.is_some(), self.stiffness) {
-            (true, Some(k)) => Ok(match scene {
-                AnyScene::Planar(s) => AnyScene::Planar(s.with_stiffness(k)?),
-                AnyScene::Spatial(s) => AnyScene::Spatial(s.with_stiffness(k)?),
-            }),
-            _ => Ok(scene),
         }
     }
 }

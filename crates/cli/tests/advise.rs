@@ -178,7 +178,7 @@ fn the_ladder_stops_where_more_iterations_cannot_change_the_answer() {
 fn the_climb_gives_the_full_ladders_answer_on_the_rope() {
     use springbench_core::advise::{LADDER, Question, Stop, climb, climbs_on, grid};
     use springbench_core::sweep::{LocalRun, SweepPlan, run_plan};
-    let q = Question { scene: "rope".into(), dt: 0.01, stiffness: 1e3, accuracy: 1e-3 };
+    let q = Question { scene: "rope".parse().unwrap(), dt: 0.01, stiffness: 1e3, accuracy: 1e-3 };
     let mut g = grid(&q, Some(1.0));
     // A few methods keep the test short: implicit (reaches), position-based (stays above),
     // explicit (diverges at this step).

@@ -186,7 +186,7 @@ fn sweep_and_stability_runs_record_no_frames() {
         SweepGrid::default().run_options(),
         SweepGrid::default().settings().run_options(),
         StabilityGrid::default().sweep_grid(&springbench_core::Methods::builtin()).run_options(),
-        StabilityGrid { scene: Some("cloth".into()), ..StabilityGrid::default() }
+        StabilityGrid { scene: Some("cloth".parse().unwrap()), ..StabilityGrid::default() }
             .sweep_grid(&springbench_core::Methods::builtin())
             .run_options(),
         critical_probe_options(0.01, 2000),

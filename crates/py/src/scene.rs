@@ -311,16 +311,8 @@ impl PyScene {
     ) -> PyResult<Self> {
         let pins = match pins {
             None => ClothPins::Corners,
-            Some(PinsArg::Name(name)) => match name.as_str() {
-                "corners" => ClothPins::Corners,
-                "edge" => ClothPins::Edge,
-                "boundary" => ClothPins::Boundary,
-                other => {
-                    return Err(scene_error(format!(
-                        "invalid scene: cloth.pins = {other}: must be corners, edge, boundary or node indices"
-                    )));
-                }
-            },
+            // The spec's parser: "corners", "edge", "boundary" or indices "a;b;c".
+            Some(PinsArg::Name(name)) => check(springbench_core::spec::cloth_pins(&name))?,
             Some(PinsArg::Nodes(list)) => ClothPins::Nodes(indices("cloth.pins", &list)?),
         };
         let cloth = Cloth {

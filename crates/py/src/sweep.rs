@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::{Map, Value};
 use springbench_core::Methods;
+use springbench_core::spec::SceneSpec;
 use springbench_core::stability::{StabilityGrid, StabilityRow, classify_rows, stability_map_cancellable};
 use springbench_core::sweep::{
     Cell, GridOverrides, LocalRun, SweepContext, SweepGrid, SweepPlan, SweepRow, compute_context, run_cell, run_plan,
@@ -18,7 +19,7 @@ use springbench_core::sweep::{
 
 use crate::convert::Int;
 use crate::custom::{Fatal, PythonMethod, method_args, method_set};
-use crate::errors::{Failure, guard, option_error};
+use crate::errors::{Failure, check, guard, option_error};
 use crate::interrupt::interruptible;
 use crate::scene::PyScene;
 
@@ -223,7 +224,7 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 /// `client` (a `dask.distributed.Client`), the cells run as Dask tasks on its workers (each
 /// context once, the cells that need it after it; a killed worker's cells are rerun) and
 /// the rows are the same as a local run's; `jobs` is then ignored. `scenes` (a list of
-/// builder specs, e.g. `["cloth", "cloth:nx=20,ny=20"]`) is the scenes axis in place of
+/// builder specs or scene files, e.g. `["cloth", "cloth:nx=20,ny=20"]`, each parsed once) is the scenes axis in place of
 /// the ropes of `nodes`, each rebuilt at every stiffness; the `scene` column names it.
 /// `methods` may include methods written in Python (classes, as for `run`): their rows
 /// then end with a `custom` key, True on theirs and False on the others (a sweep of
@@ -292,6 +293,11 @@ pub(crate) fn sweep<'py>(
     };
     let jobs = match jobs {
         Some(j) => Some(counts("jobs", &[j])?[0]),
+        None => None,
+    };
+    // Each spec parsed once, here (a mesh's OBJ and a scene file read now).
+    let scenes = match scenes {
+        Some(v) => Some(v.iter().map(|s| check(SceneSpec::parse(s))).collect::<PyResult<Vec<_>>>()?),
         None => None,
     };
     let grid = GridOverrides {
@@ -377,7 +383,7 @@ pub(crate) fn stability_map<'py>(
             if let Ok(given) = s.cast::<PyScene>() {
                 grid.given = Some(given.get().inner.clone());
             } else if let Ok(spec) = s.extract::<String>() {
-                grid.scene = Some(spec);
+                grid.scene = Some(check(SceneSpec::parse(&spec))?);
             } else {
                 return Err(option_error(format!(
                     "scene: expected a Scene or a builder spec (str, e.g. \"cloth:nx=4,ny=4\"), got {}",
@@ -499,7 +505,7 @@ pub(crate) fn _advise(
         Some(j) => Some(counts("jobs", &[j])?[0]),
         None => None,
     };
-    let q = Question { scene, dt, stiffness, accuracy };
+    let q = Question { scene: check(SceneSpec::parse(&scene))?, dt, stiffness, accuracy };
     let mut grid = grid(&q, reference_window);
     let plan = guard(|| Ok(SweepPlan::new(&grid, None, &Methods::builtin())?))?;
     guard(|| Ok(springbench_core::Limits::check_jobs(jobs)?))?;

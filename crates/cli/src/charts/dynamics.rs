@@ -24,16 +24,22 @@ pub(crate) fn options_for(iterations: Option<usize>) -> MethodOptions {
 }
 
 /// The scene the sweep ran at stiffness `k` (`rows` are of one scene), brought to `k` the
-/// way `run` and `sweep` do ([`SweepScene::at_stiffness`]): the given scene (`--scene`), else
-/// the rows' `scene` (a spec rebuilt at `k` with its shear and bend ratios kept, a scene
-/// file read again with every spring set to `k`), else the default rope of the sweep's size.
+/// way `run` and `sweep` do ([`SweepScene::at_stiffness`]): the given scene (`--scene`),
+/// else the scene of the rows' name among the parsed ones ([`ChartOptions::scenes`]), else
+/// the rows' `scene` parsed (a spec rebuilt at `k` with its shear and bend ratios kept, a
+/// scene file read with every spring set to `k`), else the default rope of the sweep's size.
 pub(crate) fn scene_at(rows: &[SweepRow], options: &ChartOptions, k: f64) -> Result<AnyScene, Failure> {
-    let scene = match &options.scene {
-        Some(s) => s.clone(),
-        None => match rows[0].scene.as_str() {
-            "" => SweepScene::Rope(rows.iter().find(|r| r.stiffness_n_per_m == k).unwrap_or(&rows[0]).nodes),
-            name => crate::scene_args::resolve_scene(name)?,
-        },
+    let name = rows[0].scene.as_str();
+    let parsed;
+    let scene = match options.scene.as_ref().or_else(|| options.scenes.iter().find(|s| s.name() == name)) {
+        Some(s) => s,
+        None => {
+            parsed = match name {
+                "" => SweepScene::Rope(rows.iter().find(|r| r.stiffness_n_per_m == k).unwrap_or(&rows[0]).nodes),
+                name => crate::scene_args::resolve_scene(name)?,
+            };
+            &parsed
+        }
     };
     Ok(scene.at_stiffness(k, &options.limits)?)
 }

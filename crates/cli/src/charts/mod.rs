@@ -76,9 +76,12 @@ pub struct ChartOptions {
     pub dynamics_dt: f64,
     /// Simulated time shown by the dynamics charts (s).
     pub dynamics_seconds: f64,
-    /// Scene to re-run, brought to each stiffness like the sweep's scenes (a spec rebuilt,
-    /// a file's every spring set); the rows' `scene` (or the rope of their size) if `None`.
+    /// The scene of every row (`chart --scene`), in place of the rows' own.
     pub scene: Option<springbench_core::sweep::SweepScene>,
+    /// The rows' scenes by name, parsed once (by the sweep, or from a table's `scene`
+    /// column), each built at every stiffness like the sweep's scenes; a scene not among
+    /// them is parsed from its name (or is the rope of the rows' size).
+    pub scenes: Vec<springbench_core::sweep::SweepScene>,
     /// Resource limits of every scene rebuilt and every run re-made (as `run`'s).
     pub limits: springbench_core::Limits,
     /// Re-run the reference for the dynamics charts' curve and the player's ghost (false
@@ -100,6 +103,7 @@ impl Default for ChartOptions {
             dynamics_dt: 0.01,
             dynamics_seconds: 5.0,
             scene: None,
+            scenes: Vec::new(),
             limits: springbench_core::Limits::default(),
             reference: true,
             cost: springbench_core::CostMeasure::default(),

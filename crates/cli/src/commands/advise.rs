@@ -83,7 +83,7 @@ fn sweep_arguments(
     let mut v: Vec<String> = vec![
         "sweep".into(),
         "--scene".into(),
-        q.scene.clone(),
+        q.scene.to_string(),
         "--dt".into(),
         springbench_core::units::fmt_time_step_arg(q.dt),
         "--stiffness".into(),
@@ -239,7 +239,12 @@ fn answer_lines(q: &Question, advice: &Advice) -> Vec<String> {
 /// Runs the subcommand.
 pub fn main(args: Args) -> Result<(), Failure> {
     let start = Instant::now();
-    let q = Question { scene: args.scene.clone(), dt: args.dt, stiffness: args.stiffness, accuracy: args.accuracy };
+    let q = Question {
+        scene: crate::scene_args::parse_spec(&args.scene)?,
+        dt: args.dt,
+        stiffness: args.stiffness,
+        accuracy: args.accuracy,
+    };
     if !(q.accuracy.is_finite() && q.accuracy > 0.0) {
         return Err(Failure::input(format!("--accuracy {}: must be finite and > 0 (m)", q.accuracy)));
     }

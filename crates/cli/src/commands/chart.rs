@@ -110,20 +110,17 @@ impl DynamicsArgs {
         }
         let scene = match self.scene.as_deref() {
             None => None,
-            Some(path) => Some(match path.to_str() {
-                Some(item) => crate::scene_args::resolve_scene(item)?,
-                // A path that is not UTF-8 cannot be a spec.
-                None => springbench_core::sweep::SweepScene::Given {
-                    name: path.display().to_string(),
-                    scene: crate::scene_args::load_scene_file(path)?,
-                },
-            }),
+            Some(path) => match path.to_str() {
+                Some(item) => Some(crate::scene_args::resolve_scene(item)?),
+                None => return Err(Failure::input(format!("--scene {}: not UTF-8", path.display()))),
+            },
         };
         Ok(ChartOptions {
             dynamics_stiffness: self.dynamics_stiffness,
             dynamics_dt: self.dynamics_dt,
             dynamics_seconds: self.dynamics_seconds,
             scene,
+            scenes: Vec::new(),
             limits: crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?,
             reference: !self.no_reference,
             cost: self.cost.unwrap_or_default(),
@@ -132,10 +129,23 @@ impl DynamicsArgs {
     }
 
     /// [`Self::options`] for the rows of a table: `--cost`, or its default for them
-    /// ([`springbench_core::CostMeasure::resolve`]: wall for a table without `cpu_s`).
+    /// ([`springbench_core::CostMeasure::resolve`]: wall for a table without `cpu_s`), and
+    /// the scenes of the rows parsed once (without `--scene`), each chart then building
+    /// its scene from them. A name that does not parse is left for the chart that needs
+    /// it to report.
     pub fn options_for(&self, rows: &[springbench_core::sweep::SweepRow]) -> Result<ChartOptions, Failure> {
         let mut options = self.options()?;
         options.cost = springbench_core::CostMeasure::resolve(self.cost, rows)?;
+        if options.scene.is_none() {
+            for r in rows {
+                if !r.scene.is_empty()
+                    && !options.scenes.iter().any(|s| s.name() == r.scene)
+                    && let Ok(scene) = crate::scene_args::resolve_scene(&r.scene)
+                {
+                    options.scenes.push(scene);
+                }
+            }
+        }
         Ok(options)
     }
 }

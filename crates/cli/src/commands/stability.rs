@@ -202,7 +202,7 @@ impl Args {
                     springbench_core::spec::BUILDERS.join(", ")
                 )));
             }
-            g.scene = Some(spec.clone());
+            g.scene = Some(crate::scene_args::parse_spec(spec)?);
         }
         g.horizon = self.horizon.unwrap_or(g.horizon);
         g.tolerance = self.tolerance.unwrap_or(g.tolerance);

@@ -8,9 +8,7 @@ use std::time::Instant;
 use clap::Args as ClapArgs;
 use serde::Serialize;
 use springbench_core::estimate::StageKind;
-use springbench_core::sweep::{
-    GridOverrides, LocalRun, SweepGrid, SweepPlan, SweepRow, SweepScene, run_plan, split_scene_list,
-};
+use springbench_core::sweep::{GridOverrides, LocalRun, SweepGrid, SweepPlan, SweepRow, run_plan, split_scene_list};
 
 use crate::Failure;
 use crate::cell_log::{CellLog, FILE_NAME};
@@ -197,12 +195,17 @@ impl Args {
                 .ok_or_else(|| Failure::input(format!("--iterations {text}: expected METHOD=N,N,…")))?;
             iterations.insert(method.trim().to_string(), super::parse_counts(text, counts)?);
         }
+        // Every scene parsed once, here (a mesh's OBJ and a scene file read now).
         let mut scenes = Vec::new();
         for text in &self.scenes {
-            scenes.extend(split_scene_list(text).map_err(|e| Failure::input(format!("--scenes {text}: {e}")))?);
+            for item in split_scene_list(text).map_err(|e| Failure::input(format!("--scenes {text}: {e}")))? {
+                scenes.push(crate::scene_args::parse_spec(&item)?);
+            }
         }
         if let Some(scene) = &self.scene {
-            scenes.push(scene.display().to_string());
+            let item =
+                scene.to_str().ok_or_else(|| Failure::input(format!("--scene {}: not UTF-8", scene.display())))?;
+            scenes.push(crate::scene_args::parse_spec(item)?);
         }
         let flags = GridOverrides {
             scenes: (!scenes.is_empty()).then_some(scenes),
@@ -220,21 +223,12 @@ impl Args {
             study_base: self.no_study_base.then_some(false),
             ..GridOverrides::default()
         };
-        let mut grid = file.then(flags).apply(SweepGrid::preset(&self.preset)?);
+        let mut grid = flags.apply(file.apply(SweepGrid::preset(&self.preset)?));
         grid.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?;
         grid.validate(&springbench_core::Methods::builtin())?;
         springbench_core::Limits::check_jobs(self.jobs)?;
         Ok(grid)
     }
-}
-
-/// The grid's scenes axis with scene files read: an item that is a builder spec (and no
-/// file of that name) is built at each stiffness, any other is read as a scene file.
-fn resolve_scenes(grid: &SweepGrid) -> Result<Vec<SweepScene>, Failure> {
-    if grid.scenes.is_empty() {
-        return Ok(grid.scene_axis());
-    }
-    grid.scenes.iter().map(|item| crate::scene_args::resolve_scene(item)).collect()
 }
 
 /// Set by Ctrl-C (SIGINT): no new cell starts.
@@ -395,13 +389,8 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
             return Err(Failure::input(format!("{name} {v}: must be finite and > 0")));
         }
     }
-    let scenes = resolve_scenes(&grid)?;
+    let scenes = grid.scene_axis();
     let mut plan = SweepPlan::with_scenes(&grid, &scenes, &springbench_core::Methods::builtin())?;
-    // The charts re-run a file's scene as given; specs and ropes are rebuilt from the rows.
-    let scene = match scenes.as_slice() {
-        [given @ SweepScene::Given { .. }] => Some(given.clone()),
-        _ => None,
-    };
     let dir = output_folder(args)?;
     // A resume needs the folder it was started in: none is created for it.
     if args.resume.is_some() && !dir.is_dir() {
@@ -418,7 +407,8 @@ pub(crate) fn prepare(args: &Args, command: &str, estimated: bool) -> Result<Job
         dynamics_stiffness: args.dynamics_stiffness.unwrap_or(k),
         dynamics_dt: args.dynamics_dt.unwrap_or(dt),
         dynamics_seconds: args.dynamics_seconds.unwrap_or(5.0),
-        scene: scene.clone(),
+        scene: None,
+        scenes: scenes.clone(),
         limits: grid.limits,
         reference: grid.reference_window > 0.0,
         cost: args.cost.unwrap_or_default(),

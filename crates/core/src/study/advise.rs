@@ -48,8 +48,8 @@ pub const AGREEMENT_OF_TARGET: f64 = 1.0;
 /// The question: a scene, its time step and stiffness, and the accuracy wanted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Question {
-    /// The scene's builder spec or file (`cloth:nx=30,ny=30`).
-    pub scene: String,
+    /// The scene's spec or file (`cloth:nx=30,ny=30`), parsed once.
+    pub scene: crate::model::spec::SceneSpec,
     /// Time step (s).
     pub dt: f64,
     /// Structural spring stiffness (N/m).

@@ -37,9 +37,9 @@ pub struct StabilityGrid {
     pub stiffnesses: Vec<f64>,
     /// Rope size (nodes, default 10), when no `scene` is given.
     pub nodes: usize,
-    /// The scene, a builder spec (`cloth`, `block:n=4`, see [`crate::spec`]), rebuilt at
+    /// The scene, a spec parsed once (`cloth`, `block:n=4`, see [`crate::spec`]), built at
     /// each stiffness (default: none, the rope of `nodes`).
-    pub scene: Option<String>,
+    pub scene: Option<crate::model::spec::SceneSpec>,
     /// A given scene (e.g. Python's `Scene`), every spring set to each stiffness, in place
     /// of `scene` and `nodes` (default: none). Not serialised: a map's file names a spec.
     #[serde(skip)]
@@ -132,7 +132,7 @@ impl StabilityGrid {
     pub fn validate(&self, methods: &Methods) -> Result<(), Error> {
         positive("tolerance", self.tolerance)?;
         if let (Some(spec), Some(_)) = (&self.scene, &self.given) {
-            return Err(Error::parameter("scene", spec, "a spec and a given scene cannot both be set"));
+            return Err(Error::parameter("scene", spec.as_str(), "a spec and a given scene cannot both be set"));
         }
         if self.iterations.is_empty() || self.iterations.contains(&0) {
             return Err(Error::parameter("iterations", format!("{:?}", self.iterations), "counts must be >= 1"));
@@ -222,7 +222,7 @@ impl StabilityGrid {
     pub fn scene_at(&self, k: f64) -> Result<AnyScene, Error> {
         match (&self.given, &self.scene) {
             (Some(scene), _) => SweepScene::Given { name: "custom".into(), scene: scene.clone() },
-            (None, Some(spec)) => SweepScene::Spec(spec.trim().to_string()),
+            (None, Some(spec)) => SweepScene::Spec(spec.clone()),
             (None, None) => SweepScene::Rope(self.nodes),
         }
         .at_stiffness(k, &self.limits)

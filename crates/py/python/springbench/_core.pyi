@@ -529,7 +529,7 @@ def sweep(
     `client` (a `dask.distributed.Client`), the cells run as Dask tasks on its workers (each
     context once, the cells that need it after it; a killed worker's cells are rerun) and
     the rows are the same as a local run's; `jobs` is then ignored. `scenes` (a list of
-    builder specs, e.g. `["cloth", "cloth:nx=20,ny=20"]`) is the scenes axis in place of
+    builder specs or scene files, e.g. `["cloth", "cloth:nx=20,ny=20"]`, each parsed once) is the scenes axis in place of
     the ropes of `nodes`, each rebuilt at every stiffness; the `scene` column names it.
     `methods` may include methods written in Python (classes, as for `run`): their rows
     then end with a `custom` key, True on theirs and False on the others (a sweep of

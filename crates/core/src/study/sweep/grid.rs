@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, positive};
 use crate::method::study_methods;
 use crate::model::scene::{AnyScene, Rope};
+use crate::model::spec::SceneSpec;
 use crate::run::custom::Methods;
 use crate::run::{Limits, RunOptions};
 use crate::study::sweep::recording::RecordingSpec;
@@ -29,10 +30,11 @@ pub struct SweepGrid {
     /// Rope sizes (nodes): the scenes axis when `scenes` is empty (each rope named by its
     /// shortest spec in the `scene` column: `rope` for 10 nodes, else `rope:nodes=N`).
     pub nodes: Vec<usize>,
-    /// Scenes axis: builder specs (`cloth`, `cloth:nx=20,ny=20`, `block:n=4`, see
-    /// [`crate::spec`]), each rebuilt at every stiffness (its structural stiffness; shear
-    /// and bend keep their ratios). Empty: the ropes of `nodes`. Not both.
-    pub scenes: Vec<String>,
+    /// Scenes axis: specs parsed once (`cloth`, `cloth:nx=20,ny=20`, `block:n=4`, a scene
+    /// file; see [`crate::spec`]; written as text in files), each built at every stiffness
+    /// (its structural stiffness; shear and bend keep their ratios; a file's every spring).
+    /// Empty: the ropes of `nodes`. Not both.
+    pub scenes: Vec<SceneSpec>,
     /// Simulated time limit of each run (s).
     pub horizon: f64,
     /// Rest threshold on the kinetic energy (J); `None` (the default): each scene's own,
@@ -131,7 +133,7 @@ impl SweepGrid {
             }
         }
         grid.nodes = Vec::new();
-        grid.scenes = DAMPING_SCENES.iter().map(|s| s.to_string()).collect();
+        grid.scenes = DAMPING_SCENES.iter().map(|s| SceneSpec::parse(s).expect("the preset's specs parse")).collect();
         grid.reference_window = DAMPING_REFERENCE_WINDOW;
         grid
     }
@@ -148,8 +150,9 @@ impl SweepGrid {
 }
 
 /// A partial grid: what a sweep file, the CLI's flags or Python's arguments set. Every
-/// source goes through [`GridOverrides::apply`], so the same request gives the same grid
-/// whichever way it is made: a field given replaces the preset's; `methods` drops the
+/// source goes through [`GridOverrides::apply`], the one merge rule, so the same request
+/// gives the same grid whichever way it is made (flags over a file are the flags applied
+/// to the file applied to the preset): a field given replaces the grid's; `methods` drops the
 /// iteration counts of methods no longer listed; `iterations` replaces the counts of the
 /// methods it names and leaves the others' (the preset's, or the method's default);
 /// `nodes` and `scenes` are one axis: the one given replaces it (both given is an error
@@ -167,8 +170,8 @@ pub struct GridOverrides {
     pub stiffnesses: Option<Vec<f64>>,
     /// Rope sizes (nodes); replaces the scenes axis by these ropes.
     pub nodes: Option<Vec<usize>>,
-    /// Scenes (builder specs); replaces the rope sizes by these scenes.
-    pub scenes: Option<Vec<String>>,
+    /// Scenes (specs); replaces the rope sizes by these scenes.
+    pub scenes: Option<Vec<SceneSpec>>,
     /// Simulated time limit of each run (s).
     pub horizon: Option<f64>,
     /// Absolute rest threshold on Ek (J); unset: each scene's own.
@@ -193,45 +196,6 @@ impl GridOverrides {
         toml::from_str(text).map_err(|e| Error::parameter("sweep file", "", e.to_string().trim_end()))
     }
 
-    /// `self` with every field that `other` sets replaced by `other`'s (flags over a file),
-    /// iteration counts merged per method.
-    pub fn then(mut self, other: GridOverrides) -> Self {
-        macro_rules! take {
-            ($($f:ident),*) => { $(if other.$f.is_some() { self.$f = other.$f; })* };
-        }
-        if let Some(m) = other.methods {
-            if let Some(i) = &mut self.iterations {
-                i.retain(|k, _| m.contains(k));
-            }
-            self.methods = Some(m);
-        }
-        if let Some(i) = other.iterations {
-            self.iterations.get_or_insert_with(BTreeMap::new).extend(i);
-        }
-        // One axis: the later source's rope sizes or scenes replace the earlier's.
-        if other.nodes.is_some() && other.scenes.is_none() {
-            self.scenes = None;
-        }
-        if other.scenes.is_some() && other.nodes.is_none() {
-            self.nodes = None;
-        }
-        take!(
-            time_steps,
-            stiffnesses,
-            nodes,
-            scenes,
-            horizon,
-            rest_threshold,
-            settle,
-            reference_window,
-            reference_agreement,
-            static_bias,
-            blow_up_factor,
-            study_base
-        );
-        self
-    }
-
     /// The grid `base` with these overrides applied (the one rule above).
     pub fn apply(&self, mut base: SweepGrid) -> SweepGrid {
         if let Some(m) = &self.methods {
@@ -244,8 +208,12 @@ impl GridOverrides {
         macro_rules! set {
             ($($f:ident),*) => { $(if let Some(v) = &self.$f { base.$f = v.clone(); })* };
         }
+        // One axis: the rope sizes or the scenes given replace the other.
         if self.scenes.is_some() && self.nodes.is_none() {
             base.nodes = Vec::new();
+        }
+        if self.nodes.is_some() && self.scenes.is_none() {
+            base.scenes = Vec::new();
         }
         if self.rest_threshold.is_some() {
             base.rest_threshold = self.rest_threshold;
@@ -430,14 +398,9 @@ impl SweepGrid {
         if !self.scenes.is_empty() && !self.nodes.is_empty() {
             return Err(Error::parameter(
                 "scenes",
-                format!("{:?}", self.scenes),
+                format!("{:?}", self.scenes.iter().map(SceneSpec::as_str).collect::<Vec<_>>()),
                 format!("cannot be combined with nodes = {:?} (give ropes as specs, e.g. rope:nodes=20)", self.nodes),
             ));
-        }
-        for s in &self.scenes {
-            if s.trim().is_empty() {
-                return Err(Error::parameter("scenes", format!("{:?}", self.scenes), "a scene spec is empty"));
-            }
         }
         if self.nodes.is_empty() && self.scenes.is_empty() {
             return Err(Error::parameter("nodes", "[]", "at least one rope size (or a scene) is needed"));
@@ -514,12 +477,12 @@ impl SweepGrid {
         }
     }
 
-    /// The scenes axis: `scenes` as builder specs, or the ropes of `nodes`.
+    /// The scenes axis: `scenes`, or the ropes of `nodes`.
     pub fn scene_axis(&self) -> Vec<SweepScene> {
         if self.scenes.is_empty() {
             self.nodes.iter().map(|&n| SweepScene::Rope(n)).collect()
         } else {
-            self.scenes.iter().map(|s| SweepScene::Spec(s.trim().to_string())).collect()
+            self.scenes.iter().cloned().map(SweepScene::Spec).collect()
         }
     }
 
@@ -563,10 +526,10 @@ impl SweepGrid {
 pub enum SweepScene {
     /// A rope of this many nodes (the `nodes` axis), its springs at each stiffness.
     Rope(usize),
-    /// A builder spec, rebuilt at each stiffness (structural stiffness set; shear and
-    /// bend springs keep their ratios to it).
-    Spec(String),
-    /// A given scene (e.g. read from a file) under a name, every spring set to each
+    /// A spec, built at each stiffness (a builder's structural stiffness set, its shear
+    /// and bend springs keeping their ratios to it; a scene file's every spring set).
+    Spec(SceneSpec),
+    /// A given scene (e.g. Python's `Scene`) under a name, every spring set to each
     /// stiffness.
     Given {
         /// Its name in the `scene` column.
@@ -583,7 +546,7 @@ impl SweepScene {
         match self {
             SweepScene::Rope(n) if *n == Rope::default().nodes => "rope".to_string(),
             SweepScene::Rope(n) => format!("rope:nodes={n}"),
-            SweepScene::Spec(s) => s.clone(),
+            SweepScene::Spec(s) => s.to_string(),
             SweepScene::Given { name, .. } => name.clone(),
         }
     }
@@ -592,7 +555,7 @@ impl SweepScene {
     pub fn at_stiffness(&self, stiffness: f64, limits: &Limits) -> Result<AnyScene, Error> {
         Ok(match self {
             SweepScene::Rope(n) => AnyScene::Planar(Rope { stiffness, ..Rope::with_nodes(*n) }.build()?),
-            SweepScene::Spec(s) => crate::model::spec::build_spec(s, Some(stiffness), limits)?,
+            SweepScene::Spec(s) => s.build(Some(stiffness), limits)?,
             SweepScene::Given { scene: AnyScene::Planar(s), .. } => AnyScene::Planar(s.with_stiffness(stiffness)?),
             SweepScene::Given { scene: AnyScene::Spatial(s), .. } => AnyScene::Spatial(s.with_stiffness(stiffness)?),
         })
@@ -640,5 +603,35 @@ impl RecordingSpec {
         self.keeps_shape(cell)
             && cell.stiffness == self.stiffness
             && self.shown.iter().any(|(m, n)| *m == cell.method && *n == cell.iterations)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_merge_rule_the_axis_given_last_replaces_the_other() {
+        let file = GridOverrides::from_toml_str("scenes = ['cloth:nx=3,ny=3', 'block:n=2']").unwrap();
+        let specs: Vec<&str> = file.scenes.as_ref().unwrap().iter().map(SceneSpec::as_str).collect();
+        assert_eq!(specs, ["cloth:nx=3,ny=3", "block:n=2"]);
+        let ropes = GridOverrides { nodes: Some(vec![12]), ..GridOverrides::default() };
+        // Flags over a file: the flags applied to the file applied to the preset.
+        let grid = ropes.apply(file.apply(SweepGrid::preset("damping").unwrap()));
+        assert_eq!((grid.nodes.clone(), grid.scenes.len()), (vec![12], 0));
+        grid.validate(&Methods::builtin()).unwrap();
+        let back = file.apply(ropes.apply(SweepGrid::default()));
+        assert_eq!((back.nodes.len(), back.scenes.len()), (0, 2));
+        // The rest of the rule: methods drop the counts of methods no longer listed,
+        // iterations replace the counts of the methods they name.
+        let methods = GridOverrides { methods: Some(vec!["pbd".into(), "xpbd".into()]), ..GridOverrides::default() };
+        let counts = GridOverrides {
+            iterations: Some(BTreeMap::from([("xpbd".to_string(), vec![3])])),
+            ..GridOverrides::default()
+        };
+        let grid = counts.apply(methods.apply(SweepGrid::default()));
+        assert_eq!(grid.iterations, BTreeMap::from([("pbd".into(), vec![1, 20, 50]), ("xpbd".into(), vec![3])]));
+        let e = GridOverrides::from_toml_str("scenes = ['clth:nx=3']").unwrap_err().to_string();
+        assert!(e.contains("clth") && e.contains("unknown scene builder"), "{e}");
     }
 }

@@ -3,7 +3,7 @@
 //! and the relative incremental-potential gap versus iterations, log scales, one chart
 //! per (scene, k, dt, start state). Colour per method, line style per acceleration.
 
-use springbench_core::convergence::{ConvergenceStudy, Within, within};
+use springbench_core::convergence::{ConvergenceStudy, SceneStudy, Within, within};
 use springbench_core::method::{Line, MethodLabel, catalogue};
 
 use super::{Built, short};
@@ -47,8 +47,9 @@ fn decades(values: impl Iterator<Item = f64>, floor: f64) -> (f64, f64) {
     (10f64.powf(lo.log10().floor()), 10f64.powf(hi.max(lo * 10.0).log10().ceil()))
 }
 
-/// The chart of one study; `scene` names the scene in the title.
-pub(crate) fn chart(study: &ConvergenceStudy, scene: &str, k: f64) -> Built {
+/// The chart of one of a sweep's studies, its scene named in the title.
+pub(crate) fn chart(of: &SceneStudy) -> Built {
+    let (study, scene, k) = (&of.study, of.scene.as_str(), of.stiffness);
     let names = labels(study);
     let max_iterations = study.points.iter().map(|p| p.iterations).max().unwrap_or(1) as f64;
     let (emin, emax) = decades(study.points.iter().map(|p| p.error_m), FLOOR_M);
@@ -178,14 +179,14 @@ struct CsvRow<'a> {
 }
 
 /// `convergence.csv` (one row per point of every study).
-pub(crate) fn csv(studies: &[(String, f64, ConvergenceStudy)]) -> Result<Vec<u8>, Failure> {
+pub(crate) fn csv(studies: &[SceneStudy]) -> Result<Vec<u8>, Failure> {
     let fail = |e: &dyn std::fmt::Display| Failure::input(format!("cannot write convergence.csv: {e}"));
     let mut w = csv::Writer::from_writer(Vec::new());
-    for (scene, k, study) in studies {
+    for SceneStudy { scene, stiffness, study } in studies {
         for p in &study.points {
             w.serialize(CsvRow {
                 scene,
-                stiffness_n_per_m: *k,
+                stiffness_n_per_m: *stiffness,
                 time_step_s: study.time_step_s,
                 state: study.state.name(),
                 method: &p.method,

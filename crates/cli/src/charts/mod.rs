@@ -343,56 +343,41 @@ pub(crate) fn mark_floor(
     notes.push(floor_note(what, floor, static_error::FLOOR_M, "m"));
 }
 
-/// Iterations on the sweep's convergence charts (the `convergence` command goes further).
-const SWEEP_CONVERGENCE_ITERATIONS: usize = 300;
-
-/// Convergence within one step from the mid-fall state at every (k, dt) of one scene's
-/// rows, for every method label of [`springbench_core::convergence::default_labels`],
-/// tagged with the scene's name and k.
-fn convergence_studies(
+/// What a sweep's convergence studies ([`springbench_core::convergence::sweep_studies`])
+/// are made of for `rows`: per scene (in row order, named as the charts name it,
+/// [`scene_label`]) and per stiffness of its rows, the scene rebuilt there as the dynamics
+/// charts rebuild it, with every time step of that scene's rows. The studies themselves
+/// are core's, made once by the command and handed to [`render_all`].
+pub fn convergence_subjects(
     rows: &[SweepRow],
     options: &ChartOptions,
-    scene_name: &str,
-) -> Result<Vec<(String, f64, springbench_core::convergence::ConvergenceStudy)>, Failure> {
-    use springbench_core::convergence::{StartState, convergence_study_within, default_labels};
-    let labels = default_labels();
-    let mut dts: Vec<f64> = rows.iter().map(|r| r.time_step_s).collect();
-    dts.sort_by(|a, b| b.total_cmp(a));
-    dts.dedup();
-    let mut jobs = Vec::new();
-    for k in stiffnesses(rows) {
-        let scene = dynamics::scene_at(rows, options, k)?;
-        jobs.extend(dts.iter().map(|&dt| (k, scene.clone(), dt)));
+) -> Result<Vec<springbench_core::convergence::StudySubject>, Failure> {
+    let mut subjects = Vec::new();
+    for scene in scene_labels(rows) {
+        let of_scene: Vec<SweepRow> = rows.iter().filter(|r| scene_label(r) == scene).cloned().collect();
+        let time_steps: Vec<f64> = of_scene.iter().map(|r| r.time_step_s).collect();
+        for k in stiffnesses(&of_scene) {
+            subjects.push(springbench_core::convergence::StudySubject {
+                scene: scene.clone(),
+                stiffness: k,
+                at: dynamics::scene_at(&of_scene, options, k)?,
+                time_steps: time_steps.clone(),
+            });
+        }
     }
-    // The studies on both cores, one whole study per thread: each times its methods'
-    // steps single-threaded (the minimum of repeats), and a study on the other core,
-    // as light as itself, does not change those minima measurably (as the sweep's short
-    // rows, re-timed side by side).
-    jobs.into_par_iter()
-        .map(|(k, scene, dt)| {
-            let (n, state) = (SWEEP_CONVERGENCE_ITERATIONS, StartState::MidFall);
-            let study = match &scene {
-                AnyScene::Planar(s) => {
-                    convergence_study_within(s, dt, state, &accepted_labels(&labels, s, dt), n, &options.limits)?
-                }
-                AnyScene::Spatial(s) => {
-                    convergence_study_within(s, dt, state, &accepted_labels(&labels, s, dt), n, &options.limits)?
-                }
-            };
-            Ok::<_, Failure>((scene_name.to_string(), k, study))
-        })
-        .collect()
+    Ok(subjects)
 }
 
-/// The labels whose method accepts `scene`: on a damped scene a method that refuses a kind
-/// of damping (or an option, e.g. fast mass-spring's Anderson safeguard) is left out of the
-/// convergence chart rather than failing it. An undamped scene keeps every label.
-fn accepted_labels<const D: usize>(labels: &[String], scene: &springbench_core::Scene<D>, dt: f64) -> Vec<String> {
-    if !scene.is_damped() {
-        return labels.to_vec();
+/// The scenes of `rows` as the charts name them ([`scene_label`]), in row order.
+fn scene_labels(rows: &[SweepRow]) -> Vec<String> {
+    let mut scenes: Vec<String> = Vec::new();
+    for r in rows {
+        let s = scene_label(r);
+        if !scenes.contains(&s) {
+            scenes.push(s);
+        }
     }
-    let none = springbench_core::MethodOptions::new();
-    labels.iter().filter(|l| springbench_core::build_integrator(l, scene, dt, &none).is_ok()).cloned().collect()
+    scenes
 }
 
 /// The scene of a row as the charts and the report name it: its `scene` column, or for a
@@ -419,9 +404,13 @@ pub(crate) fn slug(scene: &str) -> String {
     out.trim_matches('-').to_string()
 }
 
-/// Renders every chart of `rows` into `out` (PNG and SVG) and describes them.
+/// Renders every chart of `rows` into `out` (PNG and SVG) and describes them; the
+/// convergence charts and `convergence.csv` draw and list `studies` (the sweep's, made
+/// once by core's [`springbench_core::convergence::sweep_studies`] from
+/// [`convergence_subjects`]), each under the scene it names.
 pub fn render_all(
     rows: &[SweepRow],
+    studies: &[springbench_core::convergence::SceneStudy],
     out: &crate::output::OutputDir,
     options: &ChartOptions,
 ) -> Result<Vec<Chart>, Failure> {
@@ -429,17 +418,10 @@ pub fn render_all(
         return Err(Failure::input("no sweep rows to chart"));
     }
     let style = Style::new(rows);
-    let mut scenes: Vec<String> = Vec::new();
-    for r in rows {
-        let s = scene_label(r);
-        if !scenes.contains(&s) {
-            scenes.push(s);
-        }
-    }
+    let scenes = scene_labels(rows);
     let mut built: Vec<Built> = Vec::new();
     // One set of charts per scene; titled with the scene unless it is the study's rope,
     // file names suffixed with it when there are several.
-    let mut all_studies = Vec::new();
     for scene in &scenes {
         let of_scene: Vec<SweepRow> = rows.iter().filter(|r| &scene_label(r) == scene).cloned().collect();
         let mut set: Vec<Built> = Vec::new();
@@ -448,9 +430,7 @@ pub fn render_all(
         set.extend(damping::charts(&of_scene, &style));
         set.extend(dynamics::charts(&of_scene, &style, options)?);
         set.extend(shapes::charts(&of_scene, &style, options)?);
-        let studies = convergence_studies(&of_scene, options, scene)?;
-        set.extend(studies.iter().map(|(name, k, study)| convergence::chart(study, name, *k)));
-        all_studies.extend(studies);
+        set.extend(studies.iter().filter(|s| &s.scene == scene).map(convergence::chart));
         for b in &mut set {
             // The convergence charts name their scene already.
             if (scene != "rope" || scenes.len() > 1) && !b.figure.title.contains(&format!("— {scene},")) {
@@ -462,7 +442,7 @@ pub fn render_all(
         }
         built.extend(set);
     }
-    out.write("convergence.csv", &convergence::csv(&all_studies)?)?;
+    out.write("convergence.csv", &convergence::csv(studies)?)?;
     // Drawing and encoding are independent per chart (no timing happens here): both cores.
     built
         .par_iter()
@@ -484,22 +464,15 @@ pub fn estimate(
     options: &ChartOptions,
     e: &mut springbench_core::estimate::Estimate,
 ) -> Result<(), Failure> {
-    use springbench_core::convergence::{StartState, default_labels};
+    use springbench_core::convergence::{SWEEP_ITERATIONS, StartState, accepted_labels, default_labels};
     use springbench_core::estimate::{PlannedRun, StageKind, probe_convergence, probe_runs};
     if rows.is_empty() {
         return Ok(());
     }
     let style = Style::new(rows);
     let registry = springbench_core::Methods::builtin();
-    let mut scenes: Vec<String> = Vec::new();
-    for r in rows {
-        let s = scene_label(r);
-        if !scenes.contains(&s) {
-            scenes.push(s);
-        }
-    }
     let labels: Vec<String> = default_labels();
-    for scene in &scenes {
+    for scene in &scene_labels(rows) {
         let of_scene: Vec<SweepRow> = rows.iter().filter(|r| &scene_label(r) == scene).cloned().collect();
         let methods = dynamics::rerun_methods(&of_scene, &style, options);
         let dt = options.dynamics_dt;
@@ -538,7 +511,7 @@ pub fn estimate(
                         dt,
                         StartState::MidFall,
                         &labels,
-                        SWEEP_CONVERGENCE_ITERATIONS,
+                        SWEEP_ITERATIONS,
                         limits,
                     )
                 }

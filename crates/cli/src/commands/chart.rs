@@ -79,7 +79,22 @@ pub fn preflight(
     Ok(e)
 }
 
-/// [`render_all`] with a live line on a terminal (its estimate, the elapsed time).
+/// The convergence studies the charts of `rows` draw, made once by core
+/// ([`springbench_core::convergence::sweep_studies`] at
+/// [`SWEEP_ITERATIONS`](springbench_core::convergence::SWEEP_ITERATIONS)) on the scenes
+/// the rows name ([`crate::charts::convergence_subjects`]): what `sweep` hands its charts
+/// after its rows, and what `chart` and `report` compute for a table read from disk.
+pub(crate) fn convergence_studies(
+    rows: &[springbench_core::sweep::SweepRow],
+    options: &ChartOptions,
+) -> Result<Vec<springbench_core::convergence::SceneStudy>, Failure> {
+    use springbench_core::convergence::{SWEEP_ITERATIONS, sweep_studies};
+    let subjects = crate::charts::convergence_subjects(rows, options)?;
+    Ok(sweep_studies(&subjects, SWEEP_ITERATIONS, &options.limits)?)
+}
+
+/// The convergence studies ([`convergence_studies`]) and [`render_all`] with a live line
+/// on a terminal (its estimate, the elapsed time).
 pub fn render_with_progress(
     command: &str,
     rows: &[springbench_core::sweep::SweepRow],
@@ -93,7 +108,8 @@ pub fn render_with_progress(
         Some(e.wall_s()),
         None,
     );
-    render_all(rows, out, options)
+    let studies = convergence_studies(rows, options)?;
+    render_all(rows, &studies, out, options)
 }
 
 impl DynamicsArgs {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 use springbench_core::convergence::{
-    ConvergenceStudy, StartState, Within, convergence_study_within, default_labels, within,
+    ConvergenceStudy, SceneStudy, StartState, Within, convergence_study_within, default_labels, within,
 };
 use springbench_core::{AnyScene, Scene};
 
@@ -149,12 +149,14 @@ pub fn main(args: Args) -> Result<(), Failure> {
         AnyScene::Planar(s) => studies(s, &args, &labels)?,
         AnyScene::Spatial(s) => studies(s, &args, &labels)?,
     };
-    let tagged: Vec<(String, f64, ConvergenceStudy)> = list.iter().map(|s| (name.clone(), k, s.clone())).collect();
+    let tagged: Vec<SceneStudy> =
+        list.into_iter().map(|study| SceneStudy { scene: name.clone(), stiffness: k, study }).collect();
     out.write("convergence.csv", &csv(&tagged)?)?;
     let mut text = String::new();
     let mut json = Vec::new();
-    for study in &list {
-        let built = chart(study, &name, k);
+    for tagged in &tagged {
+        let study = &tagged.study;
+        let built = chart(tagged);
         crate::charts::save(&built.figure, &out, &built.stem)?;
         use std::fmt::Write as _;
         let short = springbench_core::units::fmt_short;
@@ -201,7 +203,7 @@ pub fn main(args: Args) -> Result<(), Failure> {
             "methods": methods,
         }));
     }
-    eprintln!("springbench: wrote convergence.csv and {} charts to {}", list.len(), args.out.display());
+    eprintln!("springbench: wrote convergence.csv and {} charts to {}", tagged.len(), args.out.display());
     out.remove_stale()?;
     if args.json {
         let text =

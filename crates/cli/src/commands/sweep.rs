@@ -534,7 +534,9 @@ fn write_evidence(args: &Args, job: &Job, out: &OutputDir, rows: &[SweepRow], se
             "charts",
             job.estimate.as_ref().and_then(|e| e.stage(StageKind::Charts)).map(|s| s.seconds),
         );
-        let charts = crate::charts::render_all(&rows, out, options);
+        // The convergence studies once, by core, after the rows; the charts draw them.
+        let charts = super::chart::convergence_studies(&rows, options)
+            .and_then(|studies| crate::charts::render_all(&rows, &studies, out, options));
         if let Some(s) = &spin {
             s.finish_and_clear();
         }

@@ -24,7 +24,7 @@ use std::time::Instant;
 
 use crate::error::Error;
 use crate::method::{MethodOptions, OptionValue, build_integrator, method_info, set_iterations};
-use crate::model::scene::{Scene, State, Vector};
+use crate::model::scene::{AnyScene, Scene, State, Vector};
 use crate::physics::energy::incremental_potential;
 
 /// The method labels compared by default: every label whose iterations converge to the
@@ -361,6 +361,94 @@ pub fn within<'a>(study: &'a ConvergenceStudy, method: &str, tolerance: f64) -> 
     }
 }
 
+/// Iterations of a sweep's convergence studies ([`sweep_studies`]; the `convergence`
+/// command goes further).
+pub const SWEEP_ITERATIONS: usize = 300;
+
+/// What a sweep studies the convergence of at one stiffness: its scene there and the
+/// time steps of its rows.
+#[derive(Debug, Clone)]
+pub struct StudySubject {
+    /// The scene's name (the `scene` column, as the charts name it).
+    pub scene: String,
+    /// The stiffness (N/m).
+    pub stiffness: f64,
+    /// The scene at that stiffness.
+    pub at: AnyScene,
+    /// The time steps (s), in any order and with repeats: each is studied once.
+    pub time_steps: Vec<f64>,
+}
+
+/// A convergence study of a named scene at one stiffness (its time step is the study's
+/// own `time_step_s`): one of a sweep's ([`sweep_studies`]), or of the `convergence`
+/// command.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SceneStudy {
+    /// The scene's name (as in [`StudySubject::scene`]).
+    pub scene: String,
+    /// The stiffness (N/m).
+    pub stiffness: f64,
+    /// The study.
+    pub study: ConvergenceStudy,
+}
+
+/// The convergence studies of a sweep, made once for its charts, report and
+/// `convergence.csv`: for every subject (in the order given) and each of its time steps
+/// (largest first, repeats studied once), the study within one step from the mid-fall
+/// state ([`StartState::MidFall`]) of every [`default_labels`] label its scene accepts
+/// ([`accepted_labels`]), up to `max_iterations` ([`SWEEP_ITERATIONS`] for a sweep),
+/// refused beyond `limits`. The studies run in parallel on rayon's pool, one whole study
+/// per task; the result is in that order whatever the threads, deterministic in
+/// everything but the points' `wall_s`.
+pub fn sweep_studies(
+    subjects: &[StudySubject],
+    max_iterations: usize,
+    limits: &crate::Limits,
+) -> Result<Vec<SceneStudy>, Error> {
+    use rayon::prelude::*;
+    let labels = default_labels();
+    let mut jobs = Vec::new();
+    for subject in subjects {
+        let mut dts = subject.time_steps.clone();
+        dts.sort_by(|a, b| b.total_cmp(a));
+        dts.dedup();
+        jobs.extend(dts.into_iter().map(|dt| (subject, dt)));
+    }
+    // One whole study per thread: each times its methods' steps single-threaded (the
+    // minimum of repeats), and a study on another core, as light as itself, does not
+    // change those minima measurably (as the sweep's short rows, re-timed side by side).
+    jobs.into_par_iter()
+        .map(|(subject, dt)| {
+            fn one<const D: usize>(
+                s: &Scene<D>,
+                dt: f64,
+                labels: &[String],
+                n: usize,
+                limits: &crate::Limits,
+            ) -> Result<ConvergenceStudy, Error> {
+                convergence_study_within(s, dt, StartState::MidFall, &accepted_labels(labels, s, dt), n, limits)
+            }
+            let study = match &subject.at {
+                AnyScene::Planar(s) => one(s, dt, &labels, max_iterations, limits)?,
+                AnyScene::Spatial(s) => one(s, dt, &labels, max_iterations, limits)?,
+            };
+            Ok(SceneStudy { scene: subject.scene.clone(), stiffness: subject.stiffness, study })
+        })
+        .collect()
+}
+
+/// The labels of `labels` whose method accepts `scene` at `dt`: on a damped scene a
+/// method that refuses a kind of damping (or an option, e.g. fast mass-spring's Anderson
+/// safeguard) is left out of a sweep's convergence study rather than failing it. An
+/// undamped scene keeps every label.
+pub fn accepted_labels<const D: usize>(labels: &[String], scene: &Scene<D>, dt: f64) -> Vec<String> {
+    if !scene.is_damped() {
+        return labels.to_vec();
+    }
+    let none = MethodOptions::new();
+    labels.iter().filter(|l| build_integrator(l, scene, dt, &none).is_ok()).cloned().collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -409,6 +497,44 @@ mod tests {
         let above = study(&[(1, 1e-2), (2, 1e-7), (3, 1e-5), (5, 5e-6)]);
         assert_eq!(within(&above, "m", 1e-6).describe(), "crosses at 2, leaves at 3 (ends above the target)");
         assert_eq!(within(&study(&[(1, 1.0)]), "m", 1e-6), Within::Never);
+    }
+
+    #[test]
+    fn a_sweeps_studies_come_per_subject_then_time_step_largest_first_each_as_if_made_alone() {
+        use crate::model::scene::Rope;
+        let rope = |k: f64| Rope { stiffness: k, ..Rope::with_nodes(4) }.build().unwrap();
+        let subjects = [
+            StudySubject {
+                scene: "rope".into(),
+                stiffness: 1e3,
+                at: AnyScene::Planar(rope(1e3)),
+                // Repeats and any order, as the rows' time steps come.
+                time_steps: vec![0.01, 0.1, 0.01],
+            },
+            StudySubject {
+                scene: "stiff".into(),
+                stiffness: 1e6,
+                at: AnyScene::Planar(rope(1e6)),
+                time_steps: vec![0.05],
+            },
+        ];
+        let limits = crate::Limits::default();
+        let studies = sweep_studies(&subjects, 3, &limits).unwrap();
+        let tags: Vec<(&str, f64, f64)> =
+            studies.iter().map(|s| (s.scene.as_str(), s.stiffness, s.study.time_step_s)).collect();
+        assert_eq!(tags, [("rope", 1e3, 0.1), ("rope", 1e3, 0.01), ("stiff", 1e6, 0.05)]);
+        // Made in parallel, each is the study made on its own (wall times aside).
+        let untimed = |mut s: ConvergenceStudy| {
+            s.points.iter_mut().for_each(|p| p.wall_s = 0.0);
+            s
+        };
+        for (of, k) in studies.iter().zip([1e3, 1e3, 1e6]) {
+            let dt = of.study.time_step_s;
+            let alone =
+                convergence_study_within(&rope(k), dt, StartState::MidFall, &default_labels(), 3, &limits).unwrap();
+            assert!(!alone.points.is_empty());
+            assert_eq!(untimed(of.study.clone()), untimed(alone), "k {k} dt {dt}");
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! to support and to contradict each one, plus the shared helpers (verdict thresholds,
 //! clear differences, interpolation) and a real small sweep.
 
+use springbench::Methods;
 use springbench::conclusions::{
     Compare, StaticMeasure, Verdict, check_all, check_all_with, combined_sides, compare, default_measure,
     fast_mass_spring_damping, interpolate_iterations, more_work_less_error, projective_more_precise, xpbd_less_precise,
@@ -231,7 +232,8 @@ fn precision_table(xpbd: [f64; 3], implicit: f64) -> Vec<SweepRow> {
 
 #[test]
 fn xpbd_less_precise_supported_when_it_stays_above_the_implicit_methods() {
-    let c = xpbd_less_precise(&precision_table([1e-1, 1e-2, 1e-2], 1e-5), StaticMeasure::StaticBias);
+    let c =
+        xpbd_less_precise(&precision_table([1e-1, 1e-2, 1e-2], 1e-5), StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!(c.checks[0].verdict, Verdict::Supported);
     assert_eq!(c.checks[1].verdict, Verdict::Supported, "50 iterations still 1e-2");
     assert_eq!(c.verdict, Verdict::Supported);
@@ -239,13 +241,15 @@ fn xpbd_less_precise_supported_when_it_stays_above_the_implicit_methods() {
 
 #[test]
 fn xpbd_less_precise_not_supported_when_it_matches_them() {
-    let c = xpbd_less_precise(&precision_table([1e-1, 1e-3, 1.1e-5], 1e-5), StaticMeasure::StaticBias);
+    let c =
+        xpbd_less_precise(&precision_table([1e-1, 1e-3, 1.1e-5], 1e-5), StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!(c.checks[0].verdict, Verdict::NotSupported, "{:#?}", c.checks[0]);
     assert_eq!(c.checks[1].verdict, Verdict::NotSupported, "more iterations reached the implicit precision");
     assert_eq!(c.verdict, Verdict::NotSupported);
     // XPBD's best count matches the implicit methods but its highest does not (its error rises
     // again at 50 iterations): the two claims disagree.
-    let c = xpbd_less_precise(&precision_table([1e-1, 1e-5, 1e-2], 1e-5), StaticMeasure::StaticBias);
+    let c =
+        xpbd_less_precise(&precision_table([1e-1, 1e-5, 1e-2], 1e-5), StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!((c.checks[0].verdict, c.checks[1].verdict), (Verdict::NotSupported, Verdict::Supported));
     assert_eq!(c.verdict, Verdict::Mixed);
 }
@@ -272,6 +276,7 @@ fn projective_supported_when_admm_beats_fast_mass_spring_and_both_beat_xpbd() {
     let c = projective_more_precise(
         &projective_table([1e-2, 1e-4, 1e-6], [1e-2, 1e-3, 1e-4], 1e-1),
         StaticMeasure::StaticBias,
+        &Methods::builtin(),
     );
     assert_eq!(c.checks[0].verdict, Verdict::Supported);
     // At 1 iteration they tie (counts against), at 20 and 50 ADMM is clearly better: 6 of 9.
@@ -280,6 +285,7 @@ fn projective_supported_when_admm_beats_fast_mass_spring_and_both_beat_xpbd() {
     let c = projective_more_precise(
         &projective_table([1e-3, 1e-4, 1e-6], [1e-2, 1e-3, 1e-4], 1e-1),
         StaticMeasure::StaticBias,
+        &Methods::builtin(),
     );
     assert_eq!(c.verdict, Verdict::Supported);
 }
@@ -287,7 +293,8 @@ fn projective_supported_when_admm_beats_fast_mass_spring_and_both_beat_xpbd() {
 #[test]
 fn projective_not_supported_when_admm_equals_fast_mass_spring_and_xpbd_is_as_precise() {
     let same = [1e-2, 1e-3, 1e-4];
-    let c = projective_more_precise(&projective_table(same, same, 1e-4), StaticMeasure::StaticBias);
+    let c =
+        projective_more_precise(&projective_table(same, same, 1e-4), StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!(c.checks[0].verdict, Verdict::NotSupported, "XPBD as precise as the best PD row");
     assert_eq!(c.checks[1].verdict, Verdict::NotSupported);
     assert_eq!(c.verdict, Verdict::NotSupported);
@@ -296,7 +303,7 @@ fn projective_not_supported_when_admm_equals_fast_mass_spring_and_xpbd_is_as_pre
     let mut rows = projective_table(same, same, 1e-1);
     rows.retain(|r| !(r.method == "admm-pd" && r.iterations != Some(1)));
     rows.push(biased("admm-pd", Some(10), 0.01, 1e6, 1e-5));
-    let c = projective_more_precise(&rows, StaticMeasure::StaticBias);
+    let c = projective_more_precise(&rows, StaticMeasure::StaticBias, &Methods::builtin());
     let ev = c.checks[1].evidence.iter().find(|e| e.text.contains("10 it")).expect("interpolated comparison");
     assert_eq!(ev.agrees, Some(true), "{}", ev.text);
 }
@@ -354,7 +361,7 @@ fn sides_table(xpbd_dyn: f64, be_dyn: f64, fms_bias: f64, admm_bias: f64, admm_d
 
 #[test]
 fn combined_sides_supported_when_each_method_shows_its_side() {
-    let c = combined_sides(&sides_table(0.1, 0.12, 1e-5, 1e-5, 0.1), StaticMeasure::StaticBias);
+    let c = combined_sides(&sides_table(0.1, 0.12, 1e-5, 1e-5, 0.1), StaticMeasure::StaticBias, &Methods::builtin());
     for k in &c.checks {
         assert_eq!(k.verdict, Verdict::Supported, "{:#?}", k);
     }
@@ -365,14 +372,14 @@ fn combined_sides_supported_when_each_method_shows_its_side() {
 fn combined_sides_not_supported_when_each_side_fails() {
     // XPBD's dynamics clearly worse; fast mass-spring and ADMM far from backward Euler.
     let rows = sides_table(0.5, 0.1, 5e-2, 5e-2, 0.1);
-    let c = combined_sides(&rows, StaticMeasure::StaticBias);
+    let c = combined_sides(&rows, StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!(c.checks[0].verdict, Verdict::NotSupported, "XPBD dynamics");
     assert_eq!(c.checks[1].verdict, Verdict::Supported, "XPBD's static error is still larger");
     assert_eq!(c.checks[2].verdict, Verdict::NotSupported, "fast mass-spring 5 cm off");
     assert_eq!(c.checks[3].verdict, Verdict::NotSupported, "ADMM 5 cm off");
     assert_eq!(c.verdict, Verdict::Mixed);
     // ADMM accurate but with clearly worse dynamics than XPBD: its check fails.
-    let c = combined_sides(&sides_table(0.1, 0.12, 1e-5, 1e-5, 0.4), StaticMeasure::StaticBias);
+    let c = combined_sides(&sides_table(0.1, 0.12, 1e-5, 1e-5, 0.4), StaticMeasure::StaticBias, &Methods::builtin());
     assert_eq!(c.checks[3].verdict, Verdict::NotSupported);
 }
 
@@ -381,7 +388,7 @@ fn combined_sides_not_supported_when_each_side_fails() {
 #[test]
 fn a_one_row_table_tests_nothing_and_says_so() {
     let rows = vec![biased("xpbd", Some(20), 0.01, 1e3, 1e-3)];
-    for c in check_all(&rows) {
+    for c in check_all(&rows, &Methods::builtin()) {
         assert_eq!(c.verdict, Verdict::Untested, "{}: {:#?}", c.number, c);
         assert!(!c.why.is_empty());
     }
@@ -401,8 +408,8 @@ fn every_conclusion_is_checked_on_a_real_small_sweep() {
         reference_window: 2.0,
         ..SweepGrid::default()
     };
-    let rows = sweep(&grid, None, Some(2), &|_, _| {}, &springbench::Methods::builtin()).unwrap();
-    let all = check_all(&rows);
+    let rows = sweep(&grid, None, Some(2), &|_, _| {}, &Methods::builtin()).unwrap();
+    let all = check_all(&rows, &Methods::builtin());
     assert_eq!(all.iter().map(|c| c.number).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
     // This grid has every method the rules compare: none is left untested.
     for c in &all {
@@ -415,6 +422,6 @@ fn every_conclusion_is_checked_on_a_real_small_sweep() {
     assert_eq!(all[1].checks[0].verdict, Verdict::Supported, "{:#?}", all[1].checks[0]);
     // Every measure gives a verdict for every conclusion.
     for m in StaticMeasure::ALL {
-        assert_eq!(check_all_with(&rows, m).len(), 5);
+        assert_eq!(check_all_with(&rows, m, &Methods::builtin()).len(), 5);
     }
 }

@@ -10,7 +10,7 @@ use springbench_core::conclusions::{
     SUPPORT_FRACTION, StaticMeasure, Verdict, check_all, check_all_with, damping_targets, default_measure, fmt_axis,
 };
 use springbench_core::sweep::SweepRow;
-use springbench_core::{AccuracyMeasure, CostMeasure, OutcomeKind};
+use springbench_core::{AccuracyMeasure, CostMeasure, Methods, OutcomeKind};
 
 use super::chart::DynamicsArgs;
 use crate::Failure;
@@ -509,7 +509,8 @@ fn sample(check: &Check, n: usize) -> (Vec<String>, usize) {
 }
 
 fn robustness(rows: &[SweepRow]) -> Vec<(usize, Vec<Verdict>)> {
-    let per: Vec<Vec<Conclusion>> = StaticMeasure::ALL.iter().map(|&m| check_all_with(rows, m)).collect();
+    let per: Vec<Vec<Conclusion>> =
+        StaticMeasure::ALL.iter().map(|&m| check_all_with(rows, m, &Methods::builtin())).collect();
     (0..per[0].len()).map(|i| (per[0][i].number, per.iter().map(|c| c[i].verdict).collect())).collect()
 }
 
@@ -542,7 +543,7 @@ pub fn conclusions_markdown(rows: &[SweepRow]) -> String {
 /// The conclusions of `rows` (one scene), each under a heading of level `heading`.
 fn conclusions_markdown_of(rows: &[SweepRow], heading: &str) -> String {
     let measure = default_measure(rows);
-    let conclusions = check_all(rows);
+    let conclusions = check_all(rows, &Methods::builtin());
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -842,7 +843,7 @@ fn html(
 /// The conclusions of `rows` (one scene) as HTML, each under a heading `heading` (`h3`).
 fn conclusions_html(rows: &[SweepRow], heading: &str) -> String {
     let measure = default_measure(rows);
-    let conclusions = check_all(rows);
+    let conclusions = check_all(rows, &Methods::builtin());
     let mut s = String::new();
     let _ = writeln!(
         s,

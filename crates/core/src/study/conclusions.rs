@@ -28,6 +28,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::method::Family;
+use crate::run::custom::Methods;
 use crate::study::analysis::AccuracyMeasure;
 use crate::study::sweep::SweepRow;
 
@@ -48,8 +49,8 @@ pub const SUPPORT_FRACTION: f64 = 0.75;
 pub const REJECT_FRACTION: f64 = 0.25;
 
 /// The implicit methods of the study (backward Euler and the Projective Dynamics family):
-/// the study's plain methods of the implicit and local/global families
-/// ([`crate::method::catalogue::study_family`]).
+/// the study's plain methods of the implicit and local/global families, built-in or
+/// registered ([`Methods::study_family`]).
 pub const IMPLICIT: &[Family] = &[Family::Implicit, Family::LocalGlobal];
 /// The Projective Dynamics family: the study's local/global methods.
 pub const PROJECTIVE: &[Family] = &[Family::LocalGlobal];
@@ -289,19 +290,21 @@ pub const STUDY_CONCLUSIONS: [&str; 5] = [
      reaches the solution with little error. ADMM combines the good sides of both.",
 ];
 
-/// Every conclusion, with the [`default_measure`].
-pub fn check_all(rows: &[SweepRow]) -> Vec<Conclusion> {
-    check_all_with(rows, default_measure(rows))
+/// Every conclusion, with the [`default_measure`]; the families ([`IMPLICIT`], …) are
+/// those `methods` declare, so a method registered from outside core is compared with
+/// the built-in methods of its family.
+pub fn check_all(rows: &[SweepRow], methods: &Methods) -> Vec<Conclusion> {
+    check_all_with(rows, default_measure(rows), methods)
 }
 
-/// Every conclusion, static accuracy read from `measure`.
-pub fn check_all_with(rows: &[SweepRow], measure: StaticMeasure) -> Vec<Conclusion> {
+/// Every conclusion, static accuracy read from `measure`, the families from `methods`.
+pub fn check_all_with(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Vec<Conclusion> {
     vec![
         more_work_less_error(rows, measure),
-        xpbd_less_precise(rows, measure),
-        projective_more_precise(rows, measure),
+        xpbd_less_precise(rows, measure, methods),
+        projective_more_precise(rows, measure, methods),
         fast_mass_spring_damping(rows),
-        combined_sides(rows, measure),
+        combined_sides(rows, measure, methods),
     ]
 }
 
@@ -401,11 +404,13 @@ impl<'a> Cell<'a> {
         v
     }
 
-    /// The rows of the study's plain methods in any of `families` (accelerated labels and
-    /// methods outside the study are not in the study's families).
-    pub fn family(&self, families: &[Family]) -> Vec<&'a SweepRow> {
-        let methods = crate::method::catalogue::study_family(families);
-        self.rows.iter().copied().filter(|r| methods.contains(&r.method.as_str())).collect()
+    /// The rows of the study's plain methods in any of `families`, as `methods` declare
+    /// them ([`Methods::study_family`]: built-in and registered methods with
+    /// [`crate::MethodInfo::study`] set; accelerated labels, methods outside the study and
+    /// custom methods with a name only are in none).
+    pub fn family(&self, families: &[Family], methods: &Methods) -> Vec<&'a SweepRow> {
+        let names = methods.study_family(families);
+        self.rows.iter().copied().filter(|r| names.contains(&r.method.as_str())).collect()
     }
 }
 
@@ -597,8 +602,8 @@ pub fn more_work_less_error(rows: &[SweepRow], measure: StaticMeasure) -> Conclu
 /// Conclusion 2: in each cell, XPBD's best error is clearly above the best of the
 /// implicit methods ([`IMPLICIT`]); and at its highest iteration count XPBD is still
 /// clearly above it (more iterations did not reach the implicit precision).
-pub fn xpbd_less_precise(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
-    let a = xpbd_vs_implicit(rows, measure);
+pub fn xpbd_less_precise(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Conclusion {
+    let a = xpbd_vs_implicit(rows, measure, methods);
     let mut ev = Vec::new();
     let mut example: Option<(f64, String)> = None;
     for cell in cells(rows) {
@@ -606,7 +611,7 @@ pub fn xpbd_less_precise(rows: &[SweepRow], measure: StaticMeasure) -> Conclusio
         if x.len() < 2 {
             continue;
         }
-        let Some((i, ir)) = best(&cell.family(IMPLICIT), |r| measure.value(r)) else { continue };
+        let Some((i, ir)) = best(&cell.family(IMPLICIT, methods), |r| measure.value(r)) else { continue };
         let top = x[x.len() - 1];
         let Some(t) = measure.value(top) else { continue };
         let series: Vec<String> = x
@@ -656,12 +661,13 @@ pub fn xpbd_less_precise(rows: &[SweepRow], measure: StaticMeasure) -> Conclusio
     Conclusion::new(2, STUDY_CONCLUSIONS[1], Some(measure), vec![a, b], why)
 }
 
-fn xpbd_vs_implicit(rows: &[SweepRow], measure: StaticMeasure) -> Check {
+fn xpbd_vs_implicit(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Check {
     let mut ev = Vec::new();
     for cell in cells(rows) {
-        let (Some((x, xr)), Some((i, ir))) =
-            (best(&cell.method("xpbd"), |r| measure.value(r)), best(&cell.family(IMPLICIT), |r| measure.value(r)))
-        else {
+        let (Some((x, xr)), Some((i, ir))) = (
+            best(&cell.method("xpbd"), |r| measure.value(r)),
+            best(&cell.family(IMPLICIT, methods), |r| measure.value(r)),
+        ) else {
             continue;
         };
         let c = compare(x, i, RESOLUTION_M);
@@ -718,13 +724,13 @@ pub fn interpolate_iterations(points: &[(usize, f64)], n: usize) -> Option<f64> 
 /// is clearly more precise than the best position-based row ([`POSITION_BASED`]); and
 /// ADMM is clearly more precise than fast mass-spring at the same iteration count (fast
 /// mass-spring's error interpolated log-log between its counts).
-pub fn projective_more_precise(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
+pub fn projective_more_precise(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Conclusion {
     let mut ev_a = Vec::new();
     let mut ev_b = Vec::new();
     for cell in cells(rows) {
         if let (Some((p, pr)), Some((q, qr))) = (
-            best(&cell.family(PROJECTIVE), |r| measure.value(r)),
-            best(&cell.family(POSITION_BASED), |r| measure.value(r)),
+            best(&cell.family(PROJECTIVE, methods), |r| measure.value(r)),
+            best(&cell.family(POSITION_BASED, methods), |r| measure.value(r)),
         ) {
             let c = compare(p, q, RESOLUTION_M);
             ev_a.push(Evidence {
@@ -882,14 +888,14 @@ pub fn fast_mass_spring_damping(rows: &[SweepRow]) -> Conclusion {
 /// [`LITTLE_ERROR_M`] of backward Euler's best error; (d) ADMM does both: within
 /// [`LITTLE_ERROR_M`] of backward Euler at its highest count and its best dynamic error
 /// not clearly worse than XPBD's.
-pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
+pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Conclusion {
     let mut ev_a = Vec::new();
     let mut ev_c = Vec::new();
     let mut ev_d = Vec::new();
     for cell in cells(rows) {
         let xpbd = cell.method("xpbd");
         let xd = best(&xpbd, dynamic_error);
-        if let (Some((x, xr)), Some((i, ir))) = (xd, best(&cell.family(IMPLICIT), dynamic_error)) {
+        if let (Some((x, xr)), Some((i, ir))) = (xd, best(&cell.family(IMPLICIT, methods), dynamic_error)) {
             let c = compare(x, i, DYNAMICS_MARGIN);
             ev_a.push(Evidence {
                 agrees: Some(c != Compare::Greater),
@@ -953,7 +959,7 @@ pub fn combined_sides(rows: &[SweepRow], measure: StaticMeasure) -> Conclusion {
         ),
         ev_a,
     );
-    let b = xpbd_vs_implicit(rows, measure);
+    let b = xpbd_vs_implicit(rows, measure, methods);
     let c = Check::new(
         "fast mass-spring reaches the implicit solution with little error",
         format!(

@@ -604,11 +604,9 @@ fn timed<const D: usize>(
         cancel: settings.cancel.clone(),
         ..RunOptions::default()
     };
-    if methods.is_custom(&b.method) {
-        methods.check_run(&run_options, &crate::method::Footprint::new(&st.scene), &b.method, dt, &options)?;
-    } else {
-        run_options.check_method(&st.scene, &b.method, dt, &options)?;
-    }
+    // Through the methods: a built-in's check is `RunOptions::check_method`'s, an added
+    // method's uses its own estimate.
+    methods.check_run(&run_options, &crate::method::Footprint::new(&st.scene), &b.method, dt, &options)?;
     let mut integrator = methods.build(&b.method, &st.scene, dt, &options)?;
     let mut q = Vec::new();
     let result = match &st.mode1 {
@@ -960,5 +958,27 @@ mod tests {
             Arc::new(|s: &crate::Scene<3>, dt| crate::build_integrator("xpbd", s, dt, &MethodOptions::new()));
         let named = methods.with(CustomMethod::new("named-only", true, factory2, factory3)).unwrap();
         assert_eq!(count(options_of(&named, &budget("named-only")).unwrap()), None);
+    }
+
+    /// The whole suite runs a registered method at each budget's count, as the built-in it
+    /// wraps: the same static errors and timed-run outcomes, budget by budget, and the
+    /// counts make a difference (they reached the method).
+    #[test]
+    fn a_registered_method_runs_at_its_budgets_counts() {
+        let methods = Methods::builtin()
+            .register(Method { info: &REGISTERED, build_2d: build::<2>, build_3d: build::<3>, resources: None })
+            .unwrap();
+        let scenes: Vec<SuiteScene> = suite_scenes(true).into_iter().filter(|s| s.name == "rope-k1e3").collect();
+        let list = [SuiteMethod::registry("xpbd", &[1, 20]), SuiteMethod::registry("registered-xpbd", &[1, 20])];
+        let settings = SuiteSettings { timing_budget_s: 0.0, ..SuiteSettings::quick() };
+        let r = run_suite(&scenes, &list, &methods, &settings, Machine::default(), Some(2), &|_, _| {}).unwrap();
+        let [builtin, registered] = &r.scenes[0].methods[..] else { panic!("two methods: {:?}", r.scenes[0].methods) };
+        let bias = |m: &MethodResult| m.budgets.iter().map(|b| b.static_bias_max_m).collect::<Vec<_>>();
+        let outcome = |m: &MethodResult| m.budgets.iter().map(|b| (b.iterations, b.outcome)).collect::<Vec<_>>();
+        assert!(registered.budgets.iter().all(|b| b.error.is_none()), "{registered:?}");
+        assert_eq!(bias(registered), bias(builtin));
+        assert_eq!(outcome(registered), outcome(builtin));
+        let b = bias(registered);
+        assert!(b[0].is_some() && b[0] != b[1], "1 and 20 iterations gave the same static error: {b:?}");
     }
 }

@@ -54,7 +54,7 @@ pub const ICOSPHERE_PATH: &str = "assets/meshes/icosphere.obj";
 
 /// The bundled mesh (a geodesic ball made by `scripts/gen-icosphere.py`, CC0), compiled
 /// in so that the suite runs from any folder.
-pub const ICOSPHERE_OBJ: &str = include_str!("../../../../assets/meshes/icosphere.obj");
+pub const ICOSPHERE_OBJ: &str = include_str!("../../../../../assets/meshes/icosphere.obj");
 
 /// The pins of the bundled mesh: the top cap (the top vertex and its five neighbours,
 /// y ≥ 0.2 m of a 0.25 m ball), which leaves no rigid motion.

@@ -13,7 +13,7 @@ pub struct RunOptions {
     /// Simulated time limit (s, default 60).
     pub horizon: f64,
     /// Kinetic energy below which the scene may be at rest (J): `None` (the default) is
-    /// the scene's own threshold, [`scene_rest_threshold`] (min(1e-3 J × S/S_rope, 2 % of
+    /// the scene's own threshold, [`scene_rest_threshold`](super::scene_rest_threshold) (min(1e-3 J × S/S_rope, 2 % of
     /// the energy released by the fall), exactly the study's 1e-3 J on its rope); a value
     /// is an absolute threshold and wins. docs/rest-rule.md.
     pub rest_threshold: Option<f64>,
@@ -37,7 +37,7 @@ pub struct RunOptions {
     /// Divergence bound on energy, F (default 10): a run whose energy above the exact
     /// equilibrium exceeds F × (the energy available above it at the start + a floor of
     /// Σ m·|g|·(extent + 1 m)/10) has diverged. The rule, its variants (methods that
-    /// ignore k, nothing pinned) and the choice of 10 are in [`StepCheck`]'s docs.
+    /// ignore k, nothing pinned) and the choice of 10 are in [`StepCheck`](super::StepCheck)'s docs.
     pub blow_up_factor: f64,
     /// Divergence bound on size: a run whose bounding-box diagonal exceeds this many times
     /// (initial extent + 1 m) has diverged (default 100).

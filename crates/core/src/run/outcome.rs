@@ -40,7 +40,7 @@ impl std::fmt::Display for OutcomeKind {
 pub enum Divergence {
     /// A coordinate became NaN or infinite.
     NonFinite,
-    /// Energy above the bound of [`StepCheck`]: `blow_up_factor` × the energy available
+    /// Energy above the bound of [`StepCheck`](super::StepCheck): `blow_up_factor` × the energy available
     /// above the exact equilibrium (plus a floor).
     Energy,
     /// Bounding box above `blow_up_extent` × (initial extent + 1 m).
@@ -87,7 +87,7 @@ impl<'de> Deserialize<'de> for Divergence {
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Outcome {
-    /// Came to rest (see [`RunOptions::settle`]).
+    /// Came to rest (see [`RunOptions::settle`](super::RunOptions::settle)).
     Rest,
     /// Reached the horizon, bounded but still moving.
     Horizon,
@@ -133,8 +133,8 @@ pub struct RunResult<const D: usize> {
     pub outcome: Outcome,
     /// Start of the final below-threshold window (s), if the run came to rest.
     pub time_to_rest: Option<f64>,
-    /// The rest threshold the run used (J): [`RunOptions::rest_threshold`] if set, else
-    /// the scene's own ([`scene_rest_threshold`]).
+    /// The rest threshold the run used (J): [`RunOptions::rest_threshold`](super::RunOptions::rest_threshold) if set, else
+    /// the scene's own ([`scene_rest_threshold`](super::scene_rest_threshold)).
     pub rest_threshold_j: f64,
     /// Steps taken (successful ones).
     pub steps: usize,
@@ -148,7 +148,7 @@ pub struct RunResult<const D: usize> {
     pub energies: Vec<Energies>,
     /// Times of the position frames (s).
     pub frame_time: Vec<f64>,
-    /// Positions at each frame (only the first and last unless [`RunOptions::record_frames`]).
+    /// Positions at each frame (only the first and last unless [`RunOptions::record_frames`](super::RunOptions::record_frames)).
     pub frames: Vec<Vec<Vector<D>>>,
     /// Iterations summed over all steps.
     pub total_iterations: usize,

@@ -70,7 +70,7 @@ impl StepCheck {
 
     /// The bounds of `scene` with the factors of `options` for a method that uses the
     /// stiffness k (`uses_stiffness`, see [`crate::MethodInfo::uses_stiffness`]) or not:
-    /// what [`run`] uses, from [`Integrator::uses_stiffness`], so that a custom method
+    /// what [`run`](super::run) uses, from [`Integrator::uses_stiffness`], so that a custom method
     /// ([`crate::custom`]) is judged by its own flag. The energy bound is that of a run
     /// from the scene's initial state; [`StepCheck::start_at`] moves it to another start.
     pub fn counting_elastic<const D: usize>(scene: &Scene<D>, options: &RunOptions, uses_stiffness: bool) -> Self {

@@ -42,12 +42,11 @@ fn rows(implicit: &str, methods: &Methods) -> Vec<SweepRow> {
     sweep(&grid, None, Some(2), &|_, _| {}, methods).unwrap()
 }
 
+/// A check's verdict, agreeing, disagreeing and excluded counts, and its evidence.
+type Decided = (Verdict, usize, usize, usize, Vec<String>);
+
 /// Everything a conclusion decides and says, with `from` renamed `to` in its sentences.
-fn decided(
-    c: &Conclusion,
-    from: &str,
-    to: &str,
-) -> (Verdict, String, Vec<(Verdict, usize, usize, usize, Vec<String>)>) {
+fn decided(c: &Conclusion, from: &str, to: &str) -> (Verdict, String, Vec<Decided>) {
     let checks = c
         .checks
         .iter()

@@ -6,13 +6,8 @@ use std::collections::BTreeMap;
 use crate::run::custom::Methods;
 use crate::study::sweep::SweepRow;
 
-use super::CLEAR_RATIO;
+use super::{CLEAR_RATIO, diverged};
 use crate::method::Family;
-
-/// Did the run diverge?
-pub fn diverged(row: &SweepRow) -> bool {
-    row.outcome == crate::OutcomeKind::Diverged
-}
 
 /// How two errors compare.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,16 +1,14 @@
 //! The five conclusions of docs/STUDY.md §6, each checked against the rows
 //! ([`more_work_less_error`], [`xpbd_less_precise`], [`projective_more_precise`],
-//! [`fast_mass_spring_damping`], [`combined_sides`]).
+//! [`fast_mass_spring_damping`], [`combined_sides`]), and all of them ([`check_all`]).
 
 use crate::run::custom::Methods;
 use crate::study::sweep::SweepRow;
 
-use super::cells::{
-    Compare, best, cells, compare, diverged, dynamic_error, fmt_axis, fmt_m, fmt_rel, row_label, worst_methods,
-};
+use super::cells::{Compare, best, cells, compare, dynamic_error, fmt_axis, fmt_m, fmt_rel, row_label, worst_methods};
 use super::{
     CLEAR_RATIO, Check, Conclusion, DAMPING_MARGIN, DYNAMICS_MARGIN, Evidence, IMPLICIT, LITTLE_ERROR_M,
-    POSITION_BASED, PROJECTIVE, RESOLUTION_M, STUDY_CONCLUSIONS, StaticMeasure, Verdict,
+    POSITION_BASED, PROJECTIVE, RESOLUTION_M, STUDY_CONCLUSIONS, StaticMeasure, Verdict, default_measure, diverged,
 };
 
 /// One "more work" pair: `less` and `more` are the errors with less and more work.
@@ -121,6 +119,24 @@ pub fn more_work_less_error(rows: &[SweepRow], measure: StaticMeasure) -> Conclu
         )
     };
     Conclusion::new(1, STUDY_CONCLUSIONS[0], Some(measure), vec![a, b], why)
+}
+
+/// Every conclusion, with the [`default_measure`]; the families ([`IMPLICIT`], …) are
+/// those `methods` declare, so a method registered from outside core is compared with
+/// the built-in methods of its family.
+pub fn check_all(rows: &[SweepRow], methods: &Methods) -> Vec<Conclusion> {
+    check_all_with(rows, default_measure(rows), methods)
+}
+
+/// Every conclusion, static accuracy read from `measure`, the families from `methods`.
+pub fn check_all_with(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Vec<Conclusion> {
+    vec![
+        more_work_less_error(rows, measure),
+        xpbd_less_precise(rows, measure, methods),
+        projective_more_precise(rows, measure, methods),
+        fast_mass_spring_damping(rows),
+        combined_sides(rows, measure, methods),
+    ]
 }
 
 // ---------------------------------------------------------------------------------------

@@ -24,15 +24,13 @@
 //! loss), never the trajectory error, and say so.
 //!
 //! The module by concern: this file holds the rules' thresholds and the verdict types
-//! ([`Verdict`], [`Check`], [`Conclusion`], [`StaticMeasure`]) and [`check_all`];
-//! `cells.rs` the cells of a sweep and the shared comparisons; `checks.rs` the five
-//! conclusions; `damping_target.rs` the damping-target verdicts. Every item is re-exported
+//! ([`Verdict`], [`Check`], [`Conclusion`], [`StaticMeasure`]); `cells.rs` the cells of a
+//! sweep and the shared comparisons; `checks.rs` the five conclusions and [`check_all`]; `damping_target.rs` the damping-target verdicts. Every item is re-exported
 //! here, so the `conclusions::*` paths are unchanged.
 
 use serde::Serialize;
 
 use crate::method::Family;
-use crate::run::custom::Methods;
 use crate::study::analysis::AccuracyMeasure;
 use crate::study::sweep::SweepRow;
 
@@ -40,10 +38,10 @@ mod cells;
 mod checks;
 mod damping_target;
 
-pub use cells::{Cell, Compare, cells, compare, diverged, dynamic_error, fmt_axis, fmt_m, row_label};
+pub use cells::{Cell, Compare, cells, compare, dynamic_error, fmt_axis, fmt_m, row_label};
 pub use checks::{
-    combined_sides, fast_mass_spring_damping, interpolate_iterations, more_work_less_error, projective_more_precise,
-    xpbd_less_precise,
+    check_all, check_all_with, combined_sides, fast_mass_spring_damping, interpolate_iterations, more_work_less_error,
+    projective_more_precise, xpbd_less_precise,
 };
 pub use damping_target::{
     DAMPING_TARGET_TOLERANCE, DampingTarget, DampingTargetRow, UNDAMPED_TOLERANCE, damping_targets,
@@ -67,7 +65,7 @@ pub const REJECT_FRACTION: f64 = 0.25;
 
 /// The implicit methods of the study (backward Euler and the Projective Dynamics family):
 /// the study's plain methods of the implicit and local/global families, built-in or
-/// registered ([`Methods::study_family`]).
+/// registered ([`Methods::study_family`](crate::Methods::study_family)).
 pub const IMPLICIT: &[Family] = &[Family::Implicit, Family::LocalGlobal];
 /// The Projective Dynamics family: the study's local/global methods.
 pub const PROJECTIVE: &[Family] = &[Family::LocalGlobal];
@@ -307,20 +305,7 @@ pub const STUDY_CONCLUSIONS: [&str; 5] = [
      reaches the solution with little error. ADMM combines the good sides of both.",
 ];
 
-/// Every conclusion, with the [`default_measure`]; the families ([`IMPLICIT`], …) are
-/// those `methods` declare, so a method registered from outside core is compared with
-/// the built-in methods of its family.
-pub fn check_all(rows: &[SweepRow], methods: &Methods) -> Vec<Conclusion> {
-    check_all_with(rows, default_measure(rows), methods)
-}
-
-/// Every conclusion, static accuracy read from `measure`, the families from `methods`.
-pub fn check_all_with(rows: &[SweepRow], measure: StaticMeasure, methods: &Methods) -> Vec<Conclusion> {
-    vec![
-        more_work_less_error(rows, measure),
-        xpbd_less_precise(rows, measure, methods),
-        projective_more_precise(rows, measure, methods),
-        fast_mass_spring_damping(rows),
-        combined_sides(rows, measure, methods),
-    ]
+/// Did the run diverge?
+pub fn diverged(row: &SweepRow) -> bool {
+    row.outcome == crate::OutcomeKind::Diverged
 }

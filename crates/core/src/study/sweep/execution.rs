@@ -9,11 +9,13 @@ use crate::model::scene::AnyScene;
 use crate::run::Limits;
 use crate::run::custom::Methods;
 
-use super::context::{PreparedContext, compute_context};
+use super::compute::compute_context;
+use super::context::PreparedContext;
 use super::grid::{Cell, SweepGrid};
+use super::measure::run_cell_timed;
 use super::plan::SweepPlan;
 use super::row::SweepRow;
-use super::timing::{retime_short_rows, run_cell_timed};
+use super::timing::retime_short_rows;
 
 /// Runs one cell against its (prepared) context: the cell's row, its method one of
 /// `methods`.

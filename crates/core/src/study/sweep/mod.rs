@@ -9,29 +9,34 @@
 //! [`SweepContext`], so whoever runs them (the rayon pool of [`run_plan`], a CLI that
 //! resumes, Dask workers) gets the same rows.
 //!
-//! The module is split by stage: `grid` (the grid, its cells and settings) and `plan`
-//! (the grid expanded) use no later stage; `context` (what cells are compared with),
-//! `row` (a cell's run and its metrics) and `timing` use one another (a context makes
-//! the `reference` rows, a row reads its context, timing runs rows again); `execution`
-//! runs plans. [`recording`] is what rows keep for the charts and uses nothing of the
-//! sweep. Every public item is re-exported here, so `sweep::SweepGrid` and the other
-//! paths are unchanged.
+//! The module is split by stage, each using only the stages before it (no module
+//! cycle): `grid` (the grid, its cells and settings); `row` (the row, its timing
+//! columns, the run metrics shared by rows and reference rows); `context` (what cells
+//! are compared with, as data); `plan` (the grid expanded); `timing` (short rows timed
+//! again); `measure` (a cell's run made into its row); `compute` (computing a context,
+//! its `reference` rows measured as cells are); `execution` runs plans. [`recording`] is
+//! what rows keep for the charts and uses nothing of the sweep. Every public item is
+//! re-exported here, so `sweep::SweepGrid` and the other paths are unchanged.
 
+mod compute;
 mod context;
 mod execution;
 mod grid;
+mod measure;
 mod plan;
 pub mod recording;
 mod row;
 mod timing;
 
-pub use context::{ContextSpec, ModalData, PreparedContext, ReferenceData, SweepContext, compute_context};
+pub use compute::compute_context;
+pub use context::{ContextSpec, ModalData, PreparedContext, ReferenceData, SweepContext};
 pub use execution::{LocalRun, run_cell, run_plan, sweep, sweep_cancellable};
 pub use grid::{
     Cell, CellSettings, DAMPING_REFERENCE_WINDOW, DAMPING_SCENES, GridOverrides, PRESETS, SweepGrid, SweepScene,
     split_scene_list,
 };
+pub(crate) use measure::run_cell_timed;
 pub use plan::{SweepPlan, expected_cost, reference_positions_bytes};
 pub use row::{LOSS_PERIODS, PEAK_PROMINENCE, SweepRow};
+pub(crate) use timing::retime_short_rows;
 pub use timing::{TIMING_BUDGET_S, TIMING_MAX_RUNS, TIMING_ROUNDS};
-pub(crate) use timing::{retime_short_rows, run_cell_timed};

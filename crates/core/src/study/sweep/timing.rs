@@ -1,5 +1,6 @@
-//! The timing of rows: a row's run timed in rounds, short rows timed again
-//! ([`TIMING_ROUNDS`], [`TIMING_BUDGET_S`]).
+//! The timing of rows: a row's run timed again when short ([`TIMING_BUDGET_S`]), a local
+//! plan's short rows timed in rounds ([`TIMING_ROUNDS`]). Uses the contexts and the rows
+//! (not how a row is measured, `measure.rs`, which uses it).
 
 use rayon::prelude::*;
 
@@ -12,35 +13,7 @@ use crate::run::run;
 use super::context::{Context, Prepared, PreparedContext};
 use super::grid::{Cell, CellSettings};
 use super::plan::SweepPlan;
-use super::row::{SweepRow, row};
-
-/// [`run_cell`], timing a short run repeatedly ([`timed_wall`]) only if `repeat`
-/// (a local plan times its short rows afterwards instead, in [`retime_short_rows`]).
-pub(crate) fn run_cell_timed(
-    ctx: &PreparedContext,
-    cell: &Cell,
-    methods: &Methods,
-    repeat: bool,
-) -> Result<SweepRow, Error> {
-    match &ctx.0 {
-        Prepared::Planar(c) => row(c, cell, methods, repeat),
-        Prepared::Spatial(c) => row(c, cell, methods, repeat),
-    }
-}
-
-/// The wall and CPU time of one run (s).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Timing {
-    pub(super) wall_s: f64,
-    pub(super) cpu_s: f64,
-}
-
-impl Timing {
-    /// Each time the smaller of the two (interference only ever adds time, to each).
-    fn min(self, other: Timing) -> Timing {
-        Timing { wall_s: self.wall_s.min(other.wall_s), cpu_s: self.cpu_s.min(other.cpu_s) }
-    }
-}
+use super::row::{SweepRow, Timing};
 
 /// The times of one fresh run of `cell` on its context, construction excluded.
 pub(super) fn one_timing(ctx: &PreparedContext, cell: &Cell, methods: &Methods) -> Result<Timing, Error> {
@@ -158,23 +131,4 @@ pub(super) fn timed_wall<const D: usize>(
         runs += 1;
     }
     Ok(best)
-}
-
-// Timing is set and read here, where rows are timed; the row struct itself is row.rs.
-impl SweepRow {
-    /// Sets the row's wall and CPU time and the costs derived from them.
-    pub(super) fn set_timing(&mut self, timing: Timing) {
-        let Timing { wall_s, cpu_s } = timing;
-        let per_simulated = |t: f64| if self.simulated_s > 0.0 { t / self.simulated_s } else { 0.0 };
-        (self.wall_per_simulated_s, self.cpu_per_simulated_s) = (per_simulated(wall_s), Some(per_simulated(cpu_s)));
-        self.wall_s = wall_s;
-        self.wall_per_step_s = wall_s / self.steps.max(1) as f64;
-        self.cpu_s = Some(cpu_s);
-    }
-
-    /// The row's wall and CPU time (a row without `cpu_s`, from an older table, counts
-    /// its wall time as CPU time: it is only re-timed where it was made).
-    pub(super) fn timing(&self) -> Timing {
-        Timing { wall_s: self.wall_s, cpu_s: self.cpu_s.unwrap_or(self.wall_s) }
-    }
 }

@@ -152,7 +152,7 @@ pub(super) fn html(
 /// The conclusions of `rows` (one scene) as HTML, each under a heading `heading` (`h3`).
 fn conclusions_html(rows: &[SweepRow], heading: &str) -> String {
     let measure = default_measure(rows);
-    let conclusions = check_all(rows);
+    let conclusions = check_all(rows, &springbench_core::Methods::builtin());
     let mut s = String::new();
     let _ = writeln!(
         s,

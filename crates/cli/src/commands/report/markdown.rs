@@ -38,7 +38,7 @@ pub fn conclusions_markdown(rows: &[SweepRow]) -> String {
 /// The conclusions of `rows` (one scene), each under a heading of level `heading`.
 fn conclusions_markdown_of(rows: &[SweepRow], heading: &str) -> String {
     let measure = default_measure(rows);
-    let conclusions = check_all(rows);
+    let conclusions = check_all(rows, &springbench_core::Methods::builtin());
     let mut s = String::new();
     let _ = writeln!(
         s,

@@ -333,7 +333,8 @@ fn sample(check: &Check, n: usize) -> (Vec<String>, usize) {
 }
 
 fn robustness(rows: &[SweepRow]) -> Vec<(usize, Vec<Verdict>)> {
-    let per: Vec<Vec<Conclusion>> = StaticMeasure::ALL.iter().map(|&m| check_all_with(rows, m)).collect();
+    let per: Vec<Vec<Conclusion>> =
+        StaticMeasure::ALL.iter().map(|&m| check_all_with(rows, m, &springbench_core::Methods::builtin())).collect();
     (0..per[0].len()).map(|i| (per[0][i].number, per.iter().map(|c| c[i].verdict).collect())).collect()
 }
 

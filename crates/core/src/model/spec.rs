@@ -223,6 +223,14 @@ impl SceneSpec {
         }
         if !is_builder_spec(text) {
             let path = PathBuf::from(text);
+            // Asked only to say what is wrong: `clth` is neither a builder nor a file.
+            if !path.exists() {
+                let reason = format!(
+                    "no such file, and not a scene builder (known: {}; e.g. cloth:nx=20,ny=20)",
+                    BUILDERS.join(", ")
+                );
+                return Err(SceneError::new("scene", text, reason).into());
+            }
             let file = crate::model::input::read_text(&path, "scene file")?;
             let scene = AnyScene::from_toml_str(&file).map_err(|e| Error::Input {
                 what: "scene file".into(),
@@ -232,6 +240,13 @@ impl SceneSpec {
             let builder = Builder::File(FileSpec { path, scene: Arc::new(scene) });
             return Ok(Self { text: text.to_string(), builder, damping: Damping::default() });
         }
+        Self::parse_builder(text)
+    }
+
+    /// Parses `text` as a builder spec only (`clth` is an unknown builder, not a file):
+    /// what [`build_spec`] and Python's `Scene.from_spec` take.
+    pub fn parse_builder(text: &str) -> Result<Self, Error> {
+        let text = text.trim();
         let (name, params) = text.split_once(':').unwrap_or((text, ""));
         let name = name.trim();
         let mut items: Vec<&str> = params.split(',').filter(|p| !p.trim().is_empty()).collect();
@@ -387,10 +402,10 @@ impl<'de> serde::Deserialize<'de> for SceneSpec {
     }
 }
 
-/// Builds the scene a spec names, parsing it first ([`SceneSpec::parse`] and
-/// [`SceneSpec::build`]); to build one spec at several stiffnesses, parse it once.
+/// Builds the scene a builder spec names, parsing it first ([`SceneSpec::parse_builder`]
+/// and [`SceneSpec::build`]); to build one spec at several stiffnesses, parse it once.
 pub fn build_spec(spec: &str, stiffness: Option<f64>, limits: &Limits) -> Result<AnyScene, Error> {
-    SceneSpec::parse(spec)?.build(stiffness, limits)
+    SceneSpec::parse_builder(spec)?.build(stiffness, limits)
 }
 
 /// The rope builder's parameters.
@@ -613,7 +628,12 @@ mod tests {
         let AnyScene::Planar(s) = spec.build(Some(7e4), &Limits::default()).unwrap() else { panic!("2-D") };
         assert!(s.springs().iter().all(|sp| sp.stiffness == 7e4));
         let e = SceneSpec::parse(&text).unwrap_err().to_string();
-        assert!(e.starts_with(&format!("scene file {text}")), "{e}");
+        assert!(e.contains(&format!("scene = {text}: no such file")), "{e}");
+        // A file that is there but not a scene names the file.
+        std::fs::write(&path, "dimension = 4").unwrap();
+        let e = SceneSpec::parse(&text).unwrap_err().to_string();
+        std::fs::remove_file(&path).unwrap();
+        assert!(e.starts_with(&format!("scene file {text}: ")), "{e}");
         // A builder's name names the builder whatever the folder holds; a file so named is `./rope`.
         assert!(is_builder_spec("rope") && !is_builder_spec("./rope") && !is_builder_spec("scenes/a.toml"));
     }
@@ -647,6 +667,11 @@ mod tests {
         }
         let e = SceneSpec::parse("  ").unwrap_err().to_string();
         assert!(e.contains("a scene spec is empty"), "{e}");
+        // Neither a builder nor a file; as a builder spec only, an unknown builder.
+        let e = SceneSpec::parse("clth").unwrap_err().to_string();
+        assert!(e.contains("scene = clth: no such file, and not a scene builder (known: rope, cloth"), "{e}");
+        let e = build_spec("clth", None, &l).unwrap_err().to_string();
+        assert!(e.contains("clth: unknown scene builder (known: rope, cloth, block, mesh"), "{e}");
         let e = cloth_pins("edges").unwrap_err().to_string();
         assert!(e.contains("cloth.pins = edges: must be corners, edge, boundary or node indices"), "{e}");
         assert_eq!(cloth_pins("0;3").unwrap(), ClothPins::Nodes(vec![0, 3]));

@@ -21,7 +21,7 @@ fuzz_target!(|data: &[u8]| {
                     // The scene axis as `SweepPlan` builds it: the ropes of `nodes`, then the
                     // specs (their node counts only label the cells).
                     let mut axis: Vec<(String, usize)> = grid.nodes.iter().map(|&n| ("rope".to_string(), n)).collect();
-                    axis.extend(grid.scenes.iter().map(|s| (s.clone(), 0)));
+                    axis.extend(grid.scenes.iter().map(|s| (s.to_string(), 0)));
                     assert!(
                         axis.is_empty() || !grid.cells(&axis, &springbench_core::Methods::builtin()).is_empty(),
                         "a valid grid has at least one cell"

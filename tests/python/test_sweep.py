@@ -44,6 +44,47 @@ def test_small_sweep_matches_the_cli(repo_root, tmp_path):
                 assert str(value) == line[key], key
 
 
+def test_every_grid_field_is_an_argument_and_a_sweep_file_is_its_keys(repo_root, tmp_path):
+    import inspect
+    import tomllib
+
+    # The grid's fields come from core's one list; each is an argument of sweep.
+    assert "blow_up_factor" in sb.GRID_FIELDS and "scenes" in sb.GRID_FIELDS
+    for f in (sb._core.sweep, sb.sweep):
+        params = inspect.signature(f).parameters
+        assert set(sb.GRID_FIELDS) <= set(params), set(sb.GRID_FIELDS) - set(params)
+    text = "\n".join([
+        "methods = ['symplectic-euler', 'xpbd']",
+        "iterations = { xpbd = [5] }",
+        "time_steps = [0.01]",
+        "stiffnesses = [1e3]",
+        "scenes = ['rope:nodes=6']",
+        "horizon = 3.0",
+        "reference_window = 1.0",
+        "blow_up_factor = 20.0",
+        "study_base = false",
+        "static_bias = false",
+    ])
+    (tmp_path / "grid.toml").write_text(text)
+    rows = sb.sweep(**tomllib.loads(text))
+    out = tmp_path / "cli"
+    subprocess.run(["cargo", "run", "--release", "-q", "--", "sweep", "--file", str(tmp_path / "grid.toml"),
+                    "--no-charts", "--out", str(out)], cwd=repo_root, check=True, capture_output=True)
+    with open(out / "sweep.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [(r["method"], r["scene"]) for r in rows] == [(t["method"], t["scene"]) for t in table]
+    assert [r["error_max_m"] for r in rows] == [float(t["error_max_m"]) for t in table]
+    assert all(math.isnan(r["error_vs_study_base_max_m"]) for r in rows)
+
+
+def test_preset_is_the_grid_the_arguments_apply_to():
+    rows = sb.sweep(preset="damping", methods=["symplectic-euler"], time_steps=[0.01], stiffnesses=[1e3],
+                    horizon=2.0, reference_window=1.0, static_bias=False, study_base=False)
+    assert [r["scene"] for r in rows] == ["rope", "rope:damping_ratio=0.01", "rope:damping_ratio=0.1"]
+    with pytest.raises(sb.OptionError, match="preset"):
+        sb.sweep(preset="nope")
+
+
 def test_default_sweep_has_the_study_grid():
     # The full study takes about a minute; its grid is checked without running it.
     rows = sb.sweep(**{**SMALL, "methods": ["pbd"], "iterations": None}, static_bias=False)

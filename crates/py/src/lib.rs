@@ -63,5 +63,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(suite::_suite, m)?)?;
     m.add_function(wrap_pyfunction!(suite::_suite_methods, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The grid's fields, from core's one list: `sweep`'s grid arguments, a sweep file's keys.
+    m.add("GRID_FIELDS", pyo3::types::PyTuple::new(m.py(), springbench_core::sweep::GridOverrides::FIELDS)?)?;
     Ok(())
 }

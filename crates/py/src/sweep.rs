@@ -230,6 +230,11 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 /// then end with a `custom` key, True on theirs and False on the others (a sweep of
 /// registry methods only has exactly sweep.csv's columns). Their steps take the GIL, so
 /// they run one at a time while the registry's run in parallel; rows keep grid order.
+/// `preset` ("study", the default, "extended" or "damping") is the grid the other
+/// arguments apply to, as `sweep --preset`; `blow_up_factor` is the divergence bound F
+/// and `study_base=False` skips the study's base solution, as their flags. The grid's
+/// arguments are a sweep file's keys (`GRID_FIELDS`), so
+/// `sweep(**tomllib.load(open("my-sweep.toml", "rb")))` runs that file.
 /// Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
 /// `reference_agreement` (m) ends the reference window where the reference and a looser
 /// twin of it differ by more than that (where it stops being trustworthy; None: the
@@ -240,7 +245,8 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
 #[pyfunction]
 #[pyo3(signature = (methods=None, iterations=None, time_steps=None, stiffnesses=None, nodes=None, horizon=None,
     rest_threshold=None, settle=None, reference_window=None, static_bias=None, scene=None, jobs=None, max_steps=None,
-    max_memory=None, client=None, scenes=None, max_work=None, reference_agreement=None))]
+    max_memory=None, client=None, scenes=None, max_work=None, reference_agreement=None, blow_up_factor=None,
+    study_base=None, preset=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<'py>(
     py: Python<'py>,
@@ -262,6 +268,9 @@ pub(crate) fn sweep<'py>(
     scenes: Option<Vec<String>>,
     max_work: Option<f64>,
     reference_agreement: Option<f64>,
+    blow_up_factor: Option<f64>,
+    study_base: Option<bool>,
+    preset: Option<&str>,
 ) -> PyResult<Bound<'py, PyList>> {
     if scene.is_some() && scenes.is_some() {
         return Err(option_error("give either scene (one Scene) or scenes (a list of specs), not both"));
@@ -313,9 +322,10 @@ pub(crate) fn sweep<'py>(
         reference_window,
         reference_agreement,
         static_bias,
-        ..GridOverrides::default()
+        blow_up_factor,
+        study_base,
     }
-    .apply(SweepGrid::default());
+    .apply(check(SweepGrid::preset(preset.unwrap_or("study")))?);
     let grid = SweepGrid { limits, ..grid };
     let scene = scene.map(|s| s.get().inner.clone());
     let dask = client.filter(|c| !c.is_none());

@@ -39,9 +39,11 @@ use crate::output::{OutputDir, csv_bytes, json_bytes};
     springbench sweep --file my-sweep.toml --jobs 2 --out out/mine\n  \
     springbench sweep --file my-sweep.toml --resume out/mine     # after Ctrl-C: the missing cells only")]
 pub struct Args {
-    /// Sweep file (TOML with the fields methods, iterations, time_steps, stiffnesses,
-    /// nodes, scenes (a list of specs or scene files), horizon, rest_threshold, settle, reference_window, static_bias); flags
-    /// override it; missing fields take the study's values.
+    /// Sweep file: TOML with any of the grid's fields, methods, iterations (a table
+    /// METHOD = [N, …]), time_steps, stiffnesses, nodes, scenes (a list of specs or scene
+    /// files), horizon, rest_threshold, settle, reference_window, reference_agreement,
+    /// static_bias, blow_up_factor, study_base (each as its flag here; docs/sweep.md). It
+    /// applies to --preset, the flags apply to it, missing fields keep the preset's.
     #[arg(long, value_name = "FILE")]
     file: Option<PathBuf>,
     /// The grid to start from: `study` (the study's seven methods), `extended` (the study's
@@ -102,6 +104,11 @@ pub struct Args {
     /// [default: none, the whole window].
     #[arg(long, value_name = "M")]
     pub reference_agreement: Option<f64>,
+    /// Divergence bound F: a run diverges when its energy above the exact equilibrium
+    /// exceeds F × (the energy available above it at the start + Σ m·|g|·(extent + 1 m)/10)
+    /// [default: 10].
+    #[arg(long, allow_negative_numbers = true)]
+    blow_up_factor: Option<f64>,
     /// Skip the static-bias column (saves time on large grids).
     #[arg(long)]
     no_static_bias: bool,
@@ -220,8 +227,8 @@ impl Args {
             reference_window: self.reference_window,
             reference_agreement: self.reference_agreement,
             static_bias: self.no_static_bias.then_some(false),
+            blow_up_factor: self.blow_up_factor,
             study_base: self.no_study_base.then_some(false),
-            ..GridOverrides::default()
         };
         let mut grid = flags.apply(file.apply(SweepGrid::preset(&self.preset)?));
         grid.limits = crate::scene_args::limits_from(self.max_memory, self.max_steps, self.max_work)?;
@@ -560,5 +567,71 @@ fn output_folder(args: &Args) -> Result<PathBuf, Failure> {
         (_, Some(resume)) => Ok(resume.clone()),
         (Some(out), None) => Ok(out.clone()),
         (None, None) => Ok(PathBuf::from("out")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::{CommandFactory, Parser};
+    use springbench_core::sweep::{GridOverrides, SweepGrid};
+
+    #[derive(Parser)]
+    struct Sweep {
+        #[command(flatten)]
+        args: super::Args,
+    }
+
+    /// Flags that set one grid field, for every field of the grid.
+    const ONE_FIELD: &[(&str, &[&str])] = &[
+        ("methods", &["--methods", "xpbd"]),
+        ("iterations", &["--iterations", "pbd=7"]),
+        ("time_steps", &["--dt", "1/50"]),
+        ("stiffnesses", &["--stiffness", "5e3"]),
+        ("nodes", &["--nodes", "12"]),
+        ("scenes", &["--scenes", "cloth:nx=3,ny=3"]),
+        ("horizon", &["--horizon", "7"]),
+        ("rest_threshold", &["--rest-threshold", "0.002"]),
+        ("settle", &["--settle", "0.5"]),
+        ("reference_window", &["--reference-window", "3"]),
+        ("reference_agreement", &["--reference-agreement", "0.01"]),
+        ("static_bias", &["--no-static-bias"]),
+        ("blow_up_factor", &["--blow-up-factor", "20"]),
+        ("study_base", &["--no-study-base"]),
+    ];
+
+    fn fields(grid: &SweepGrid) -> serde_json::Map<String, serde_json::Value> {
+        match serde_json::to_value(grid).unwrap() {
+            serde_json::Value::Object(m) => m,
+            other => panic!("{other}"),
+        }
+    }
+
+    /// Every field of the grid has a flag that sets it, and the `--file` help names it.
+    #[test]
+    fn every_grid_field_has_a_flag() {
+        let names: Vec<&str> = ONE_FIELD.iter().map(|(f, _)| *f).collect();
+        assert_eq!(names, GridOverrides::FIELDS, "a grid field without a flag here");
+        let base = fields(&SweepGrid::default());
+        for (field, flags) in ONE_FIELD {
+            let sweep = Sweep::try_parse_from(std::iter::once("sweep").chain(flags.iter().copied())).unwrap();
+            let grid = fields(&sweep.args.grid().unwrap());
+            assert_ne!(grid.get(*field), base.get(*field), "{flags:?} did not set {field}");
+            let companions: &[&str] = match *field {
+                "methods" => &["iterations"],
+                "nodes" => &["scenes"],
+                "scenes" => &["nodes"],
+                _ => &[],
+            };
+            for (name, value) in &base {
+                if name != field && !companions.contains(&name.as_str()) {
+                    assert_eq!(grid.get(name), Some(value), "{flags:?} changed {name}");
+                }
+            }
+        }
+        let command = Sweep::command();
+        let help = command.get_arguments().find(|a| a.get_id() == "file").unwrap().get_help().unwrap().to_string();
+        for field in GridOverrides::FIELDS {
+            assert!(help.contains(field), "--file's help does not name {field}: {help}");
+        }
     }
 }

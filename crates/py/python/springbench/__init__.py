@@ -16,6 +16,7 @@ backward-Euler step against iterations, ours and the peers'. Units are SI (m, kg
 from typing import Any, Dict, Optional
 
 from ._core import (
+    GRID_FIELDS,
     MethodError,
     OptionError,
     RunResult,
@@ -35,6 +36,7 @@ from ._front import animate, convergence, run, stability_map, sweep
 from ._suite import suite
 
 __all__ = [
+    "GRID_FIELDS",
     "advise",
     "MethodError",
     "OptionError",

@@ -32,6 +32,7 @@ __all__ = [
     "stability_map",
     "sweep",
     "__version__",
+    "GRID_FIELDS",
     # Tasks of springbench._dask (JSON in, JSON out), not part of the public API.
     "_sweep_context",
     "_sweep_cell",
@@ -41,6 +42,7 @@ __all__ = [
 ]
 
 __version__: str
+GRID_FIELDS: Tuple[str, ...]
 
 _ArrayLike = npt.ArrayLike
 _F64Array = npt.NDArray[np.float64]
@@ -514,6 +516,9 @@ def sweep(
     scenes: Optional[Sequence[str]] = None,
     max_work: Optional[float] = None,
     reference_agreement: Optional[float] = None,
+    blow_up_factor: Optional[float] = None,
+    study_base: Optional[bool] = None,
+    preset: Optional[str] = None,
 ) -> List[Dict[str, Any]]:
     """Runs a sweep like `springbench sweep` (arguments left None take the study's
     values; GIL released) and returns one dict per row with sweep.csv's column names,
@@ -535,6 +540,11 @@ def sweep(
     then end with a `custom` key, True on theirs and False on the others (a sweep of
     registry methods only has exactly sweep.csv's columns). Their steps take the GIL, so
     they run one at a time while the registry's run in parallel; rows keep grid order.
+    `preset` ("study", the default, "extended" or "damping") is the grid the other
+    arguments apply to, as `sweep --preset`; `blow_up_factor` is the divergence bound F
+    and `study_base=False` skips the study's base solution, as their flags. The grid's
+    arguments are a sweep file's keys (`GRID_FIELDS`), so
+    `sweep(**tomllib.load(open("my-sweep.toml", "rb")))` runs that file.
     Raises MethodError as `run` does; Python methods cannot go to a Dask `client`.
     `reference_agreement` (m) ends the reference window where the reference and a looser
     twin of it differ by more than that (where it stops being trustworthy; None: the

@@ -14,37 +14,127 @@ use crate::run::custom::Methods;
 use crate::run::{Limits, RunOptions};
 use crate::study::sweep::recording::RecordingSpec;
 
-/// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SweepGrid {
+/// Declares the grid's fields once. From the one list come [`SweepGrid`] (every field),
+/// [`GridOverrides`] (every field optional), [`GridOverrides::apply`] (each field's merge
+/// rule, in list order) and [`GridOverrides::FIELDS`] (the names, against which the CLI's
+/// and Python's tests check that each front end sets every field). A field's rule:
+/// `replace` (given: it replaces the grid's), `option` (an optional field: given, it
+/// replaces the grid's; its override is the field's own `Option`), `methods` (replaces,
+/// and drops the iteration counts of methods no longer listed), `extend` (the counts of
+/// the methods it names replace theirs, the others' stay) or `axis(other)` (replaces, and
+/// clears `other` unless `other` is given too: `nodes` and `scenes` are one axis).
+macro_rules! grid_fields {
+    ($(
+        $(#[$attr:meta])*
+        $field:ident: $ty:ty => $rule:ident $(($other:ident))?;
+    )*) => {
+        /// The grid of a sweep. `Default` is the study's preset (docs/STUDY.md §5).
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct SweepGrid {
+            $($(#[$attr])* pub $field: $ty,)*
+            /// Resource limits every run is checked against before the sweep starts.
+            #[serde(skip)]
+            pub limits: Limits,
+        }
+
+        /// A partial grid: what a sweep file, the CLI's flags or Python's arguments set,
+        /// each field as in [`SweepGrid`], `None` where not given. Every source goes
+        /// through [`GridOverrides::apply`], the one merge rule, so the same request gives
+        /// the same grid whichever way it is made (flags over a file are the flags applied
+        /// to the file applied to the preset): a field given replaces the grid's;
+        /// `methods` drops the iteration counts of methods no longer listed; `iterations`
+        /// replaces the counts of the methods it names and leaves the others' (the
+        /// preset's, or the method's default); `nodes` and `scenes` are one axis: the one
+        /// given replaces it (both given is an error of [`SweepGrid::validate`]).
+        #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct GridOverrides {
+            $($(#[$attr])* pub $field: grid_override!($rule, $ty),)*
+        }
+
+        impl GridOverrides {
+            /// The grid's fields, in declaration order: a sweep file's keys, and what the
+            /// CLI's flags and Python's `sweep` arguments must each be able to set.
+            pub const FIELDS: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            /// The grid `base` with these overrides applied (the one rule above).
+            pub fn apply(&self, mut base: SweepGrid) -> SweepGrid {
+                $(grid_merge!($rule, self, base, $field $(, $other)?);)*
+                base
+            }
+        }
+    };
+}
+
+/// The override type of a field with rule `$rule`.
+macro_rules! grid_override {
+    (option, $ty:ty) => { $ty };
+    ($rule:ident, $ty:ty) => { Option<$ty> };
+}
+
+/// One field's merge rule (see [`grid_fields`]).
+macro_rules! grid_merge {
+    (replace, $o:ident, $b:ident, $f:ident) => {
+        if let Some(v) = &$o.$f {
+            $b.$f = v.clone();
+        }
+    };
+    (option, $o:ident, $b:ident, $f:ident) => {
+        if $o.$f.is_some() {
+            $b.$f = $o.$f.clone();
+        }
+    };
+    (methods, $o:ident, $b:ident, $f:ident) => {
+        if let Some(m) = &$o.$f {
+            $b.$f = m.iter().map(|s| s.trim().to_string()).collect();
+            let kept = $b.$f.clone();
+            $b.iterations.retain(|k, _| kept.contains(k));
+        }
+    };
+    (extend, $o:ident, $b:ident, $f:ident) => {
+        if let Some(i) = &$o.$f {
+            $b.$f.extend(i.iter().map(|(k, v)| (k.trim().to_string(), v.clone())));
+        }
+    };
+    (axis, $o:ident, $b:ident, $f:ident, $other:ident) => {
+        if let Some(v) = &$o.$f {
+            $b.$f = v.clone();
+            if $o.$other.is_none() {
+                $b.$other = Default::default();
+            }
+        }
+    };
+}
+
+grid_fields! {
     /// Methods, in row order.
-    pub methods: Vec<String>,
+    methods: Vec<String> => methods;
     /// Iteration counts per method (methods with an `iterations` option only); a
     /// method not listed uses its default count.
-    pub iterations: BTreeMap<String, Vec<usize>>,
+    iterations: BTreeMap<String, Vec<usize>> => extend;
     /// Time steps (s).
-    pub time_steps: Vec<f64>,
+    time_steps: Vec<f64> => replace;
     /// Spring stiffnesses (N/m), applied to every spring.
-    pub stiffnesses: Vec<f64>,
+    stiffnesses: Vec<f64> => replace;
     /// Rope sizes (nodes): the scenes axis when `scenes` is empty (each rope named by its
     /// shortest spec in the `scene` column: `rope` for 10 nodes, else `rope:nodes=N`).
-    pub nodes: Vec<usize>,
+    nodes: Vec<usize> => axis(scenes);
     /// Scenes axis: specs parsed once (`cloth`, `cloth:nx=20,ny=20`, `block:n=4`, a scene
     /// file; see [`crate::spec`]; written as text in files), each built at every stiffness
     /// (its structural stiffness; shear and bend keep their ratios; a file's every spring).
     /// Empty: the ropes of `nodes`. Not both.
-    pub scenes: Vec<SceneSpec>,
+    scenes: Vec<SceneSpec> => axis(nodes);
     /// Simulated time limit of each run (s).
-    pub horizon: f64,
+    horizon: f64 => replace;
     /// Rest threshold on the kinetic energy (J); `None` (the default): each scene's own,
     /// [`crate::run::scene_rest_threshold`] (1e-3 J on the study's rope).
-    pub rest_threshold: Option<f64>,
+    rest_threshold: Option<f64> => option;
     /// How long Ek must stay below the threshold (s).
-    pub settle: f64,
+    settle: f64 => replace;
     /// Length of the reference trajectory the dynamic metrics compare with (s); 0
     /// skips the reference (its columns are then empty).
-    pub reference_window: f64,
+    reference_window: f64 => replace;
     /// Ends the reference window where the reference stops being trustworthy (m): at the
     /// last sample before the reference and a looser twin of it (DOP853: rtol and atol ×
     /// 100; RK4: its accuracy × 2) differ at some node by more than this. The reference's
@@ -52,16 +142,13 @@ pub struct SweepGrid {
     /// (docs/accuracy.md, "Where the reference is trustworthy"). `None` (the default):
     /// the whole `reference_window`, no twin run.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference_agreement: Option<f64>,
+    reference_agreement: Option<f64> => option;
     /// Compute each row's static bias (its quasi-static fixed point).
-    pub static_bias: bool,
+    static_bias: bool => replace;
     /// Divergence bound F of [`crate::StepCheck`] (see [`RunOptions::blow_up_factor`]).
-    pub blow_up_factor: f64,
+    blow_up_factor: f64 => replace;
     /// Compute the study's base solution and the `error_vs_study_base_*` columns.
-    pub study_base: bool,
-    /// Resource limits every run is checked against before the sweep starts.
-    #[serde(skip)]
-    pub limits: Limits,
+    study_base: bool => replace;
 }
 
 impl Default for SweepGrid {
@@ -149,91 +236,10 @@ impl SweepGrid {
     }
 }
 
-/// A partial grid: what a sweep file, the CLI's flags or Python's arguments set. Every
-/// source goes through [`GridOverrides::apply`], the one merge rule, so the same request
-/// gives the same grid whichever way it is made (flags over a file are the flags applied
-/// to the file applied to the preset): a field given replaces the grid's; `methods` drops the
-/// iteration counts of methods no longer listed; `iterations` replaces the counts of the
-/// methods it names and leaves the others' (the preset's, or the method's default);
-/// `nodes` and `scenes` are one axis: the one given replaces it (both given is an error
-/// of [`SweepGrid::validate`]).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GridOverrides {
-    /// Methods, in row order.
-    pub methods: Option<Vec<String>>,
-    /// Iteration counts per method.
-    pub iterations: Option<BTreeMap<String, Vec<usize>>>,
-    /// Time steps (s).
-    pub time_steps: Option<Vec<f64>>,
-    /// Stiffnesses (N/m).
-    pub stiffnesses: Option<Vec<f64>>,
-    /// Rope sizes (nodes); replaces the scenes axis by these ropes.
-    pub nodes: Option<Vec<usize>>,
-    /// Scenes (specs); replaces the rope sizes by these scenes.
-    pub scenes: Option<Vec<SceneSpec>>,
-    /// Simulated time limit of each run (s).
-    pub horizon: Option<f64>,
-    /// Absolute rest threshold on Ek (J); unset: each scene's own.
-    pub rest_threshold: Option<f64>,
-    /// Settle window (s).
-    pub settle: Option<f64>,
-    /// Reference window (s).
-    pub reference_window: Option<f64>,
-    /// Agreement of the reference with its looser twin (m) that ends the window.
-    pub reference_agreement: Option<f64>,
-    /// Compute the static bias.
-    pub static_bias: Option<bool>,
-    /// Divergence bound F of [`crate::StepCheck`] (default 10).
-    pub blow_up_factor: Option<f64>,
-    /// Compute the study's base solution.
-    pub study_base: Option<bool>,
-}
-
 impl GridOverrides {
     /// Parses a sweep file (TOML with the fields of [`SweepGrid`], all optional).
     pub fn from_toml_str(text: &str) -> Result<Self, Error> {
         toml::from_str(text).map_err(|e| Error::parameter("sweep file", "", e.to_string().trim_end()))
-    }
-
-    /// The grid `base` with these overrides applied (the one rule above).
-    pub fn apply(&self, mut base: SweepGrid) -> SweepGrid {
-        if let Some(m) = &self.methods {
-            base.methods = m.iter().map(|s| s.trim().to_string()).collect();
-            base.iterations.retain(|k, _| base.methods.contains(k));
-        }
-        if let Some(i) = &self.iterations {
-            base.iterations.extend(i.iter().map(|(k, v)| (k.trim().to_string(), v.clone())));
-        }
-        macro_rules! set {
-            ($($f:ident),*) => { $(if let Some(v) = &self.$f { base.$f = v.clone(); })* };
-        }
-        // One axis: the rope sizes or the scenes given replace the other.
-        if self.scenes.is_some() && self.nodes.is_none() {
-            base.nodes = Vec::new();
-        }
-        if self.nodes.is_some() && self.scenes.is_none() {
-            base.scenes = Vec::new();
-        }
-        if self.rest_threshold.is_some() {
-            base.rest_threshold = self.rest_threshold;
-        }
-        if self.reference_agreement.is_some() {
-            base.reference_agreement = self.reference_agreement;
-        }
-        set!(
-            time_steps,
-            stiffnesses,
-            nodes,
-            scenes,
-            horizon,
-            settle,
-            reference_window,
-            static_bias,
-            blow_up_factor,
-            study_base
-        );
-        base
     }
 }
 
@@ -609,6 +615,56 @@ impl RecordingSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sweep file setting one field, for every field: the list must name every field.
+    const ONE_FIELD: &[(&str, &str)] = &[
+        ("methods", "methods = ['xpbd']"),
+        ("iterations", "iterations = { pbd = [7] }"),
+        ("time_steps", "time_steps = [0.02]"),
+        ("stiffnesses", "stiffnesses = [5e3]"),
+        ("nodes", "nodes = [12]"),
+        ("scenes", "scenes = ['cloth:nx=3,ny=3']"),
+        ("horizon", "horizon = 7.0"),
+        ("rest_threshold", "rest_threshold = 0.002"),
+        ("settle", "settle = 0.5"),
+        ("reference_window", "reference_window = 3.0"),
+        ("reference_agreement", "reference_agreement = 0.01"),
+        ("static_bias", "static_bias = false"),
+        ("blow_up_factor", "blow_up_factor = 20.0"),
+        ("study_base", "study_base = false"),
+    ];
+
+    fn fields(grid: &SweepGrid) -> toml::Table {
+        toml::Table::try_from(grid).unwrap()
+    }
+
+    #[test]
+    fn every_field_is_declared_once_and_merges_by_its_rule() {
+        let names: Vec<&str> = ONE_FIELD.iter().map(|(f, _)| *f).collect();
+        assert_eq!(names, GridOverrides::FIELDS, "a field without a test line, or out of order");
+        let base = fields(&SweepGrid::default());
+        for (field, text) in ONE_FIELD {
+            let overrides = GridOverrides::from_toml_str(text).unwrap();
+            let grid = fields(&overrides.apply(SweepGrid::default()));
+            // The field given changed; every other field kept the preset's value, but for
+            // the rule's own companions (methods drop counts, one axis clears the other).
+            let companions: &[&str] = match *field {
+                "methods" => &["iterations"],
+                "nodes" => &["scenes"],
+                "scenes" => &["nodes"],
+                _ => &[],
+            };
+            assert_ne!(grid.get(*field), base.get(*field), "{text}");
+            for (name, value) in &base {
+                if name != field && !companions.contains(&name.as_str()) {
+                    assert_eq!(grid.get(name), Some(value), "{text} changed {name}");
+                }
+            }
+            // The override round-trips through its own serde form (a sweep file's).
+            let back = toml::to_string(&overrides).unwrap();
+            assert_eq!(GridOverrides::from_toml_str(&back).unwrap(), overrides, "{back}");
+        }
+    }
 
     #[test]
     fn one_merge_rule_the_axis_given_last_replaces_the_other() {

@@ -109,7 +109,12 @@ fn load() -> String {
 
 fn time_scene<const D: usize>(name: &str, scene: &Scene<D>) {
     let (steps, rounds) = steps_of(name);
+    // LIMITS_METHODS=vbd,pbd times only those labels (a before/after of one method).
+    let only = std::env::var("LIMITS_METHODS").ok();
     for label in kernels::METHODS {
+        if only.as_deref().is_some_and(|o| !o.split(',').any(|m| m == label)) {
+            continue;
+        }
         let inf = (f64::INFINITY, f64::INFINITY);
         let (mut core, mut bare, mut limit) = (inf, inf, inf);
         let mut outcome = String::from("-");

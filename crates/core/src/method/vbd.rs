@@ -54,7 +54,8 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
-use crate::physics::energy::{NodeSprings, damping_block, max_stretch, spring_hessian, spring_terms};
+use crate::physics::energy::{SpringNeighbours, damping_block, max_stretch, spring_gradient_hessian};
+use crate::physics::linsys::spd_solve;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -162,8 +163,8 @@ pub struct Vbd<const D: usize> {
     config: VbdConfig,
     /// Free vertices grouped by colour.
     colours: Vec<Vec<usize>>,
-    /// Springs of each node, ascending (the table the spring gathers share).
-    springs: NodeSprings,
+    /// Springs of each node, ascending (the spring gathers' table), packed.
+    springs: SpringNeighbours,
     x: Vec<Vector<D>>,
     y: Vec<Vector<D>>,
     /// The shared Chebyshev extrapolation (or none) and its packed free positions.
@@ -204,7 +205,7 @@ impl<const D: usize> Vbd<D> {
             dt,
             config,
             colours,
-            springs: NodeSprings::new(scene),
+            springs: SpringNeighbours::new(scene),
             x: zeros.clone(),
             y: zeros.clone(),
             accelerator: Accelerator::None,
@@ -258,7 +259,7 @@ impl<const D: usize> Vbd<D> {
                                 // SAFETY: each vertex appears once in a colour, so element i is
                                 // read and written by this task only.
                                 unsafe {
-                                    let d = (*o - shared.get(i)).norm();
+                                    let d = (*o - shared.get(i)).norm_squared();
                                     shared.set(i, *o);
                                     d
                                 }
@@ -267,18 +268,19 @@ impl<const D: usize> Vbd<D> {
                         .reduce(|| 0.0, f64::max)
                 });
                 residual = residual.max(moved);
-                continue;
             } else {
-                for (o, &i) in out.iter_mut().zip(colour) {
-                    *o = vertex_update(scene, springs, x, y, inv_dt2, damping, i);
+                // In place: a colour's vertices share no spring, so no update of this
+                // colour reads another's position (the same result as staging them).
+                for &i in colour {
+                    let new = vertex_update(scene, springs, &self.x, y, inv_dt2, damping, i);
+                    residual = residual.max((new - self.x[i]).norm_squared());
+                    self.x[i] = new;
                 }
             }
-            for (o, &i) in self.updates.iter().zip(colour) {
-                residual = residual.max((*o - self.x[i]).norm());
-                self.x[i] = *o;
-            }
         }
-        residual
+        // The largest move's square root once, not a root per vertex: √ is monotone and
+        // correctly rounded, so this is the largest of the moves' norms to the bit.
+        residual.sqrt()
     }
 
     /// ρ of the plain sweeps on the first step from the scene's initial state (at rest).
@@ -317,7 +319,7 @@ impl<const D: usize> Vbd<D> {
 #[allow(clippy::too_many_arguments)]
 fn vertex_update<const D: usize>(
     scene: &Scene<D>,
-    springs: &NodeSprings,
+    springs: &SpringNeighbours,
     x: &[Vector<D>],
     y: &[Vector<D>],
     inv_dt2: f64,
@@ -335,13 +337,15 @@ fn vertex_update<const D: usize>(
             h += SMatrix::<f64, D, D>::identity() * a;
         }
     }
-    for &(k, is_i) in springs.of(i) {
-        let s = &scene.springs()[k];
+    for e in springs.start[i]..springs.start[i + 1] {
         // The spring's terms with this vertex first: the gradient is then ∂Eₛ/∂xᵢ.
-        let other = if is_i { s.j } else { s.i };
-        f -= spring_terms(s, &x[i], &x[other]).gradient;
-        h += spring_hessian(s, &x[i], &x[other], true);
+        let other = springs.other[e];
+        let (gradient, hessian) =
+            spring_gradient_hessian(springs.stiffness[e], springs.rest_length[e], &x[i], &x[other], true);
+        f -= gradient;
+        h += hessian;
         if let Some(d) = damping {
+            let s = &scene.springs()[springs.spring[e]];
             // The element's damping force −Bₛ(vᵢ − vⱼ) and its Hessian term Bₛ/h (the paper's (k_d/h)·Hₛ).
             let b = damping_block(s, &d.rayleigh, &x[i], &x[other]) * d.inv_dt;
             let motion = if d.paper { x[i] - d.xn[i] } else { (x[i] - d.xn[i]) - (x[other] - d.xn[other]) };
@@ -351,8 +355,8 @@ fn vertex_update<const D: usize>(
     }
     // H ⪰ m/dt² I > 0, so Cholesky succeeds unless round-off says otherwise: then the
     // vertex is skipped this sweep (the paper's guard on a singular Hᵢ).
-    match h.cholesky() {
-        Some(c) => x[i] + c.solve(&f),
+    match spd_solve(&h, &f) {
+        Some(dx) => x[i] + dx,
         None => x[i],
     }
 }

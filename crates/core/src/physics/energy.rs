@@ -63,6 +63,40 @@ pub fn spring_hessian<const D: usize>(
     (nnt + (SMatrix::<f64, D, D>::identity() - nnt) * transverse) * spring.stiffness
 }
 
+/// The gradient ∂E/∂xᵢ of [`spring_terms`] and the block of [`spring_hessian`] together,
+/// from one length and one reciprocal 1/l (the two functions divide by l four or five
+/// times): VBD's vertex update needs both for every spring of every vertex, and its
+/// chain per spring is then one square root and one division. Agrees with the two
+/// functions to a few ulps (the products by 1/l round differently from the quotients).
+#[inline]
+pub fn spring_gradient_hessian<const D: usize>(
+    stiffness: f64,
+    rest_length: f64,
+    xi: &Vector<D>,
+    xj: &Vector<D>,
+    project: bool,
+) -> (Vector<D>, SMatrix<f64, D, D>) {
+    let d = xi - xj;
+    let l = d.norm();
+    if l == 0.0 {
+        return (Vector::<D>::zeros(), SMatrix::<f64, D, D>::zeros());
+    }
+    let inv_l = 1.0 / l;
+    let k = stiffness;
+    let gradient = d * (k * (l - rest_length) * inv_l);
+    let n = d * inv_l;
+    let mut transverse = 1.0 - rest_length * inv_l;
+    if project {
+        transverse = transverse.max(0.0);
+    }
+    // k·(n nᵀ + t·(I − n nᵀ)) = k·((1 − t)·n nᵀ + t·I).
+    let mut h = n * n.transpose() * (k * (1.0 - transverse));
+    for a in 0..D {
+        h[(a, a)] += k * transverse;
+    }
+    (gradient, h)
+}
+
 /// Total elastic energy of all springs (J).
 pub fn elastic_energy<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
     let springs = scene.springs();
@@ -202,6 +236,40 @@ impl NodeSprings {
     /// The springs of node `n`: (spring index, whether `n` is its `i` end), ascending.
     pub(crate) fn of(&self, n: usize) -> &[(usize, bool)] {
         &self.entries[self.start[n]..self.start[n + 1]]
+    }
+}
+
+/// Each node's springs packed for a per-node solve's inner loop, in [`NodeSprings`]'
+/// order (node n's are `start[n]..start[n + 1]`): the other end, the stiffness and rest
+/// length side by side, and the spring's index for what is read rarely (its damping).
+/// VBD's vertex update reads these instead of the spring list and each `Spring`.
+pub(crate) struct SpringNeighbours {
+    /// Offsets of each node's entries (n + 1 of them).
+    pub(crate) start: Vec<usize>,
+    /// The spring's other end.
+    pub(crate) other: Vec<usize>,
+    /// Its stiffness k (N/m).
+    pub(crate) stiffness: Vec<f64>,
+    /// Its rest length l₀ (m).
+    pub(crate) rest_length: Vec<f64>,
+    /// Its index in the scene's springs.
+    pub(crate) spring: Vec<usize>,
+}
+
+impl SpringNeighbours {
+    /// The packed table of `scene`.
+    pub(crate) fn new<const D: usize>(scene: &Scene<D>) -> Self {
+        let table = NodeSprings::new(scene);
+        let springs = scene.springs();
+        let entries = &table.entries;
+        let other = |&(k, is_i): &(usize, bool)| if is_i { springs[k].j } else { springs[k].i };
+        Self {
+            other: entries.iter().map(other).collect(),
+            stiffness: entries.iter().map(|&(k, _)| springs[k].stiffness).collect(),
+            rest_length: entries.iter().map(|&(k, _)| springs[k].rest_length).collect(),
+            spring: entries.iter().map(|&(k, _)| k).collect(),
+            start: table.start,
+        }
     }
 }
 
@@ -622,6 +690,33 @@ mod tests {
 
     fn spring() -> Spring {
         Spring { i: 0, j: 1, rest_length: 0.7, stiffness: 123.0, damping: 0.0 }
+    }
+
+    #[test]
+    fn gradient_and_hessian_together_agree_with_the_separate_functions() {
+        let s = spring();
+        let xi = Vector::<3>::new(0.1, -0.2, 0.3);
+        let mut checked = 0;
+        for k in 0..2000 {
+            let t = k as f64 * 0.0137;
+            // Stretched, compressed (l < l0: the projection acts) and zero-length springs.
+            let scale = [0.01, 0.5, 1.0, 3.0][k % 4];
+            let xj =
+                if k % 97 == 0 { xi } else { xi + Vector::<3>::new(t.cos(), t.sin() * 0.3, (2.0 * t).sin()) * scale };
+            for project in [false, true] {
+                let (g, h) = spring_gradient_hessian(s.stiffness, s.rest_length, &xi, &xj, project);
+                let g0 = spring_terms(&s, &xi, &xj).gradient;
+                let h0 = spring_hessian(&s, &xi, &xj, project);
+                // A few ulps of the largest entry (products by 1/l against quotients).
+                let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 8.0 * f64::EPSILON * scale;
+                let (gs, hs) = (g0.amax(), h0.amax().max(s.stiffness * 1e-3));
+                assert!(g.iter().zip(g0.iter()).all(|(a, b)| close(*a, *b, gs)), "{g} vs {g0}");
+                assert!(h.iter().zip(h0.iter()).all(|(a, b)| close(*a, *b, hs)), "{h} vs {h0}");
+                assert!((h - h.transpose()).amax() == 0.0, "symmetric: {h}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4000);
     }
 
     #[test]

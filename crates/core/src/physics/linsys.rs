@@ -605,9 +605,106 @@ impl<'a, const D: usize> Footprint<'a, D> {
     }
 }
 
+/// Solves `h·x = f` for a small symmetric positive definite `h` (D × D) by Cholesky:
+/// nalgebra's `h.cholesky()` then `solve(&f)` — the same operations in the same order
+/// (column j: `aᵣⱼ ← (−aⱼₖ)·aᵣₖ + aᵣⱼ` for k < j, `ljj = √ajj`, `lᵣⱼ = aᵣⱼ/ljj`; then
+/// `L·y = f` forward and `Lᵀ·x = y` backward, the back substitution's dot products
+/// accumulated upwards from 0), so the same bits — written out for a fixed D so that it
+/// inlines: nalgebra's generic factorisation is a call with dynamic views, about a third
+/// of VBD's per-vertex update (docs/performance.md, *Limits*). `None` where nalgebra's
+/// would be: a pivot zero, negative or NaN (only the lower triangle of `h` is read).
+#[inline]
+pub fn spd_solve<const D: usize>(
+    h: &nalgebra::SMatrix<f64, D, D>,
+    f: &nalgebra::SVector<f64, D>,
+) -> Option<nalgebra::SVector<f64, D>> {
+    let mut a = *h;
+    for j in 0..D {
+        for k in 0..j {
+            let factor = -a[(j, k)];
+            for r in j..D {
+                // nalgebra's axpy, factor·aᵣₖ + aᵣⱼ (IEEE addition commutes: the same bits).
+                a[(r, j)] += factor * a[(r, k)];
+            }
+        }
+        let diag = a[(j, j)];
+        // nalgebra's `try_sqrt` after its zero test: None for 0, negative and NaN.
+        if diag <= 0.0 || diag.is_nan() {
+            return None;
+        }
+        let denom = diag.sqrt();
+        a[(j, j)] = denom;
+        for r in j + 1..D {
+            a[(r, j)] /= denom;
+        }
+    }
+    let mut b = *f;
+    for i in 0..D {
+        let coeff = b[i] / a[(i, i)];
+        b[i] = coeff;
+        for r in i + 1..D {
+            b[r] += -coeff * a[(r, i)];
+        }
+    }
+    for i in (0..D).rev() {
+        let mut dot = 0.0;
+        for r in i + 1..D {
+            dot += a[(r, i)] * b[r];
+        }
+        b[i] = (b[i] - dot) / a[(i, i)];
+    }
+    Some(b)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Deterministic values in [−1, 1) (no RNG dependency).
+    fn values(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    fn spd_solve_matches_nalgebra<const D: usize>() {
+        let mut next = values(0x9e37_79b9_7f4a_7c15 + D as u64);
+        let (mut solved, mut refused) = (0, 0);
+        for case in 0..20_000 {
+            let a = nalgebra::SMatrix::<f64, D, D>::from_fn(|_, _| next());
+            // SPD from AᵀA plus a shift spanning 1e-12 … 1e2 (ill-conditioned to easy), and
+            // every 7th case symmetric indefinite, which both must refuse alike.
+            let shift = 10f64.powi((case % 15) - 12);
+            let mut h = a.transpose() * a + nalgebra::SMatrix::<f64, D, D>::identity() * shift;
+            if case % 7 == 0 {
+                h = a + a.transpose();
+            }
+            let f = nalgebra::SVector::<f64, D>::from_fn(|_, _| next() * 1e3);
+            let ours = spd_solve(&h, &f);
+            let theirs = h.cholesky().map(|c| c.solve(&f));
+            match (ours, theirs) {
+                (Some(x), Some(y)) => {
+                    for k in 0..D {
+                        assert_eq!(x[k].to_bits(), y[k].to_bits(), "case {case}: {x} vs {y}");
+                    }
+                    solved += 1;
+                }
+                (None, None) => refused += 1,
+                other => panic!("case {case}: {other:?}"),
+            }
+        }
+        assert!(solved > 10_000 && refused > 100, "{solved} solved, {refused} refused");
+    }
+
+    #[test]
+    fn spd_solve_has_nalgebras_bits_and_refusals() {
+        spd_solve_matches_nalgebra::<2>();
+        spd_solve_matches_nalgebra::<3>();
+    }
 
     #[test]
     fn solves_a_small_spd_system_and_refactors() {

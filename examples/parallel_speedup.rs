@@ -16,7 +16,10 @@ fn options(method: &str) -> MethodOptions {
         "fast-mass-spring" => 30,
         _ => 20,
     };
-    o.insert("iterations".into(), OptionValue::Int(n));
+    // Explicit methods (symplectic Euler, …) have no iteration count to set.
+    if springbench::Methods::builtin().has_iterations(method) {
+        o.insert("iterations".into(), OptionValue::Int(n));
+    }
     if method == "backward-euler" {
         o.insert("tolerance".into(), OptionValue::Float(0.0));
     }

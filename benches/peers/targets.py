@@ -51,7 +51,8 @@ for scene in dict.fromkeys(r["scene"] for r in rows):
         r = get(scene, "newton-cpu", m)
         if r:
             ratio = val(r, "ratio_to_springbench")
-            print(f"| ≥ 5× Newton-CPU | {scene} | {m} | {ratio:.3g}× | {verdict(ratio >= 5)} |")
+            need = 1.5 if m == "xpbd" else 5  # issue 20 item 4: XPBD ≥ 1.5×, VBD ≥ 5× Newton's
+            print(f"| ≥ {need}× Newton-CPU | {scene} | {m} | {ratio:.3g}× | {verdict(ratio >= need)} |")
 
 
 def est(bench):

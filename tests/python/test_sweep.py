@@ -46,7 +46,8 @@ def test_small_sweep_matches_the_cli(repo_root, tmp_path):
 
 def test_every_grid_field_is_an_argument_and_a_sweep_file_is_its_keys(repo_root, tmp_path):
     import inspect
-    import tomllib
+
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+ (tomli before)
 
     # The grid's fields come from core's one list; each is an argument of sweep.
     assert "blow_up_factor" in sb.GRID_FIELDS and "scenes" in sb.GRID_FIELDS

@@ -210,8 +210,8 @@ fn run_on_dask(py: Python<'_>, plan: &SweepPlan, client: &Bound<'_, PyAny>) -> P
         .collect()
 }
 
-/// Runs a sweep like `springbench sweep` (arguments left None take the study's
-/// values; GIL released) and returns one dict per row with sweep.csv's column names,
+/// Runs a sweep like `springbench sweep` (arguments left None take the preset's, the study's by
+/// default; GIL released) and returns one dict per row with sweep.csv's column names,
 /// so `pandas.DataFrame(springbench.sweep())` is the table (accuracy three ways:
 /// `static_bias_max_m`, `error_max_m`, and `trajectory_error_max_m` /
 /// `trajectory_error_rms_m` / `trajectory_error_window_s` against the reference

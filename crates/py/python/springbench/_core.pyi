@@ -520,8 +520,8 @@ def sweep(
     study_base: Optional[bool] = None,
     preset: Optional[str] = None,
 ) -> List[Dict[str, Any]]:
-    """Runs a sweep like `springbench sweep` (arguments left None take the study's
-    values; GIL released) and returns one dict per row with sweep.csv's column names,
+    """Runs a sweep like `springbench sweep` (arguments left None take the preset's, the study's by
+    default; GIL released) and returns one dict per row with sweep.csv's column names,
     so `pandas.DataFrame(springbench.sweep())` is the table (accuracy three ways:
     `static_bias_max_m`, `error_max_m`, and `trajectory_error_max_m` /
     `trajectory_error_rms_m` / `trajectory_error_window_s` against the reference

@@ -50,7 +50,13 @@ macro_rules! grid_fields {
         #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
         #[serde(deny_unknown_fields)]
         pub struct GridOverrides {
-            $($(#[$attr])* pub $field: grid_override!($rule, $ty),)*
+            $(
+                $(#[$attr])*
+                ///
+                /// In an override: `None` (not given) keeps the base grid's value; given, the
+                /// field's merge rule applies (the struct's doc).
+                pub $field: grid_override!($rule, $ty),
+            )*
         }
 
         impl GridOverrides {

@@ -616,12 +616,7 @@ mod tests {
             let sweep = Sweep::try_parse_from(std::iter::once("sweep").chain(flags.iter().copied())).unwrap();
             let grid = fields(&sweep.args.grid().unwrap());
             assert_ne!(grid.get(*field), base.get(*field), "{flags:?} did not set {field}");
-            let companions: &[&str] = match *field {
-                "methods" => &["iterations"],
-                "nodes" => &["scenes"],
-                "scenes" => &["nodes"],
-                _ => &[],
-            };
+            let companions = GridOverrides::companions(field);
             for (name, value) in &base {
                 if name != field && !companions.contains(&name.as_str()) {
                     assert_eq!(grid.get(name), Some(value), "{flags:?} changed {name}");

@@ -7,6 +7,7 @@
 
 pub mod energy;
 pub mod equilibrium;
+pub(crate) mod gather;
 pub mod linsys;
 pub mod modal;
 pub mod spectrum;

@@ -64,6 +64,16 @@ macro_rules! grid_fields {
             /// CLI's flags and Python's `sweep` arguments must each be able to set.
             pub const FIELDS: &'static [&'static str] = &[$(stringify!($field)),*];
 
+            /// The other fields that setting `field` may change by its merge rule: `methods`
+            /// drops `iterations` counts, and one axis clears the other (empty for the
+            /// rest, and for a name that is no field).
+            pub fn companions(field: &str) -> &'static [&'static str] {
+                match field {
+                    $(stringify!($field) => grid_companions!($rule $(, $other)?),)*
+                    _ => &[],
+                }
+            }
+
             /// The grid `base` with these overrides applied (the one rule above).
             pub fn apply(&self, mut base: SweepGrid) -> SweepGrid {
                 $(grid_merge!($rule, self, base, $field $(, $other)?);)*
@@ -77,6 +87,19 @@ macro_rules! grid_fields {
 macro_rules! grid_override {
     (option, $ty:ty) => { $ty };
     ($rule:ident, $ty:ty) => { Option<$ty> };
+}
+
+/// The fields a merge rule also changes (see [`GridOverrides::companions`]).
+macro_rules! grid_companions {
+    (methods) => {
+        &["iterations"]
+    };
+    (axis, $other:ident) => {
+        &[stringify!($other)]
+    };
+    ($rule:ident) => {
+        &[]
+    };
 }
 
 /// One field's merge rule (see [`grid_fields`]).
@@ -648,18 +671,20 @@ mod tests {
     fn every_field_is_declared_once_and_merges_by_its_rule() {
         let names: Vec<&str> = ONE_FIELD.iter().map(|(f, _)| *f).collect();
         assert_eq!(names, GridOverrides::FIELDS, "a field without a test line, or out of order");
+        // The companions derived from the rules, as the rules say.
+        assert_eq!(GridOverrides::companions("methods"), ["iterations"]);
+        assert_eq!(
+            (GridOverrides::companions("nodes"), GridOverrides::companions("scenes")),
+            (&["scenes"][..], &["nodes"][..])
+        );
+        assert!(GridOverrides::companions("horizon").is_empty() && GridOverrides::companions("nope").is_empty());
         let base = fields(&SweepGrid::default());
         for (field, text) in ONE_FIELD {
             let overrides = GridOverrides::from_toml_str(text).unwrap();
             let grid = fields(&overrides.apply(SweepGrid::default()));
             // The field given changed; every other field kept the preset's value, but for
             // the rule's own companions (methods drop counts, one axis clears the other).
-            let companions: &[&str] = match *field {
-                "methods" => &["iterations"],
-                "nodes" => &["scenes"],
-                "scenes" => &["nodes"],
-                _ => &[],
-            };
+            let companions = GridOverrides::companions(field);
             assert_ne!(grid.get(*field), base.get(*field), "{text}");
             for (name, value) in &base {
                 if name != field && !companions.contains(&name.as_str()) {

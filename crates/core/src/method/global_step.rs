@@ -33,8 +33,8 @@ pub(crate) struct GlobalStep<const D: usize> {
     /// ascending, with whether the node is the spring's `i` end), so that each free node
     /// gathers its right-hand side in parallel, in the serial scatter's order and bits.
     gather: Option<NodeSprings>,
-    /// Small scenes: each free node's (node, row of the permuted system), so that the
-    /// right-hand side is assembled where the factor's solve reads it
+    /// Each free node's (node, row of the permuted system), so that the right-hand side
+    /// is assembled where the factor's solve reads it
     /// ([`SparseCholesky::solve_permuted_in_place`]), sparing two copies a solve.
     rows: Vec<(usize, usize)>,
     /// Small scenes: each spring's (i, j) rows in the permuted system, [`PINNED`] for a
@@ -93,7 +93,10 @@ impl<const D: usize> GlobalStep<D> {
         }
         system.factorize(context)?;
         let gather = crate::parallel::is_large(scene.len()).then(|| NodeSprings::new(scene));
-        let (rows, ends) = if gather.is_some() { (Vec::new(), Vec::new()) } else { layout(scene, &system) };
+        let (rows, mut ends) = layout(scene, &system);
+        if gather.is_some() {
+            ends = Vec::new();
+        }
         Ok(Self {
             system,
             pinned_rhs,
@@ -161,12 +164,12 @@ impl<const D: usize> GlobalStep<D> {
         let nf = scene.free_nodes().len();
         let (pinned_rhs, w) = (&self.pinned_rhs, &self.dt2_weight);
         // Gathered straight into the factor's row order, as the small path assembles.
-        let system = &self.system;
+        let rows = &self.rows;
         let rhs = Disjoint::new(&mut self.rhs);
         crate::cpu::parallel(|clock| {
-            scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+            rows.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
                 || clock.clock(),
-                |_, (f, &n)| {
+                |_, (f, &(n, r))| {
                     let mut b = y[n] * scene.mass(n) + pinned_rhs[f];
                     for &(k, is_i) in springs.of(n) {
                         // Springs to a pinned node count at their free end only, as in the scatter.
@@ -177,7 +180,6 @@ impl<const D: usize> GlobalStep<D> {
                             b -= t;
                         }
                     }
-                    let r = system.position(f);
                     for a in 0..D {
                         // SAFETY: entry a·nf + r belongs to free node f alone (rows are a
                         // permutation of the free nodes).
@@ -187,15 +189,13 @@ impl<const D: usize> GlobalStep<D> {
             )
         });
         self.system.solve_permuted_in_place(&mut self.rhs, D);
-        let system = &self.system;
-        let rhs = &self.rhs;
-        let free = scene.free_nodes();
+        let (rows, rhs) = (&self.rows, &self.rhs);
         let out = Disjoint::new(x);
         crate::cpu::parallel(|t| {
-            free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+            rows.par_iter().with_min_len(MIN_TASK_LEN).for_each_init(
                 || t.clock(),
-                |_, (f, &n)| {
-                    let (mut v, r) = (Vector::<D>::zeros(), system.position(f));
+                |_, &(n, r)| {
+                    let mut v = Vector::<D>::zeros();
                     for a in 0..D {
                         v[a] = rhs[a * nf + r];
                     }

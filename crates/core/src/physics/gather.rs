@@ -56,6 +56,7 @@ impl NodeSprings {
     }
 
     /// The springs of node `n`: (spring index, whether `n` is its `i` end), ascending.
+    #[inline]
     pub(crate) fn of(&self, n: usize) -> &[(usize, bool)] {
         &self.entries[self.start[n]..self.start[n + 1]]
     }

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 use crate::error::Error;
 use crate::model::scene::Scene;
+use crate::physics::simplicial::{Lower, NO_ROW, columns_per_task, solve_all, solve_serial};
 
 /// A sparse SPD matrix with a fixed pattern (lower triangle stored, CSC) and its
 /// Cholesky factor.
@@ -53,6 +54,9 @@ struct Simplicial {
     row_idx: Vec<usize>,
     /// 1/Lⱼⱼ of the current factor.
     inv_diag: Vec<f64>,
+    /// A factor whose every column has at most one entry below the diagonal (a rope's):
+    /// that entry's row per column, [`NO_ROW`] for none; `None` for any other factor.
+    chain: Option<Vec<usize>>,
     /// The fill-reducing permutation (forward, inverse), if any.
     perm: Option<(Vec<usize>, Vec<usize>)>,
     /// The permuted right-hand sides (n × max_rhs).
@@ -67,7 +71,22 @@ impl Simplicial {
         let perm = perm.or_else(|| symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())));
         let n = s.nrows();
         let work = if perm.is_some() { vec![0.0; n * max_rhs.max(1)] } else { Vec::new() };
-        Some(Self { col_ptr: s.col_ptr().to_vec(), row_idx: s.row_idx().to_vec(), inv_diag: vec![0.0; n], perm, work })
+        let (col_ptr, row_idx) = (s.col_ptr().to_vec(), s.row_idx().to_vec());
+        let chain = (0..n).all(|j| col_ptr[j + 1] - col_ptr[j] <= 2).then(|| {
+            (0..n).map(|j| if col_ptr[j + 1] - col_ptr[j] == 2 { row_idx[col_ptr[j] + 1] } else { NO_ROW }).collect()
+        });
+        Some(Self { col_ptr, row_idx, inv_diag: vec![0.0; n], chain, perm, work })
+    }
+
+    /// The factor `l` with this pattern.
+    fn lower<'a>(&'a self, l: &'a [f64]) -> Lower<'a> {
+        Lower {
+            col_ptr: &self.col_ptr,
+            row_idx: &self.row_idx,
+            inv_diag: &self.inv_diag,
+            chain: self.chain.as_deref(),
+            l,
+        }
     }
 
     /// Takes the reciprocals of the new factor `l`'s diagonal.
@@ -86,7 +105,13 @@ impl Simplicial {
         let Some((fwd, inv)) = &self.perm else {
             return self.solve_permuted(l, rhs);
         };
-        let (col_ptr, row_idx, inv_diag) = (&self.col_ptr, &self.row_idx, &self.inv_diag);
+        let lower = Lower {
+            col_ptr: &self.col_ptr,
+            row_idx: &self.row_idx,
+            inv_diag: &self.inv_diag,
+            chain: self.chain.as_deref(),
+            l,
+        };
         // Some columns permuted, solved and permuted back: by each task on large scenes,
         // else all at once.
         let columns = |x: &mut [f64], b: &mut [f64]| {
@@ -95,7 +120,7 @@ impl Simplicial {
                     *xi = b[f];
                 }
             }
-            solve_serial(col_ptr, row_idx, inv_diag, l, x);
+            solve_serial(lower, x);
             for (b, x) in b.chunks_exact_mut(n).zip(x.chunks_exact(n)) {
                 for (bi, &v) in b.iter_mut().zip(inv) {
                     *bi = x[v];
@@ -115,90 +140,7 @@ impl Simplicial {
 
     /// Solves the permuted system for each column of `x` (length n each), in place.
     fn solve_permuted(&self, l: &[f64], x: &mut [f64]) {
-        solve_all(&self.col_ptr, &self.row_idx, &self.inv_diag, l, x);
-    }
-}
-
-/// `C` columns of [`Simplicial`]'s solve at once, in the permuted order (column c is
-/// `x[c·n..(c + 1)·n]`): L·y = x, then Lᵀ·z = y. Each column's operations are those of
-/// its own solve; interleaving the columns overlaps their dependency chains (a rope's
-/// solve is one long chain per column), as faer's own solve interleaves up to four.
-#[inline]
-fn solve_columns<const C: usize>(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
-    let n = inv_diag.len();
-    assert!(x.len() == C * n && col_ptr.len() == n + 1 && l.len() == row_idx.len() && col_ptr[n] <= l.len());
-    // Entries k of column j: col_ptr[j] (the diagonal) .. col_ptr[j + 1].
-    let mut k = 0;
-    for j in 0..n {
-        let mut xj = [0.0; C];
-        for c in 0..C {
-            xj[c] = x[c * n + j] * inv_diag[j];
-            x[c * n + j] = xj[c];
-        }
-        k += 1;
-        while k < col_ptr[j + 1] {
-            let (i, lij) = (row_idx[k], l[k]);
-            for c in 0..C {
-                x[c * n + i] -= lij * xj[c];
-            }
-            k += 1;
-        }
-    }
-    for j in (0..n).rev() {
-        let (diagonal, mut k) = (col_ptr[j], col_ptr[j + 1]);
-        let mut acc = [0.0; C];
-        while k > diagonal + 1 {
-            k -= 1;
-            let (i, lij) = (row_idx[k], l[k]);
-            for c in 0..C {
-                acc[c] += lij * x[c * n + i];
-            }
-        }
-        for c in 0..C {
-            x[c * n + j] = (x[c * n + j] - acc[c]) * inv_diag[j];
-        }
-    }
-}
-
-/// How many of a solve's `ncols` columns of length `n` each parallel task takes, `None`
-/// for no parallel tasks: on large scenes with two or more threads, the columns split
-/// evenly over the threads (a column's solve, a chain through the whole factor, dwarfs a
-/// task's cost); a task interleaves its columns ([`solve_serial`]), as one thread
-/// interleaves them all. The columns are independent, so the bits do not depend on the
-/// split.
-fn columns_per_task(n: usize, ncols: usize) -> Option<usize> {
-    let threads = rayon::current_num_threads().min(ncols);
-    (threads > 1 && crate::parallel::is_large(n)).then(|| ncols.div_ceil(threads))
-}
-
-/// [`solve_columns`] on every column of `x` (length n each): split over the threads on
-/// large scenes ([`columns_per_task`]), else [`solve_serial`].
-fn solve_all(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
-    let n = inv_diag.len();
-    if let Some(per_task) = columns_per_task(n, x.len() / n.max(1)) {
-        crate::cpu::parallel(|t| {
-            x.par_chunks_mut(n * per_task)
-                .for_each_init(|| t.clock(), |_, x| solve_serial(col_ptr, row_idx, inv_diag, l, x))
-        });
-        return;
-    }
-    solve_serial(col_ptr, row_idx, inv_diag, l, x);
-}
-
-/// [`solve_columns`] on every column of `x` (length n each), three, two or one at a time.
-fn solve_serial(col_ptr: &[usize], row_idx: &[usize], inv_diag: &[f64], l: &[f64], x: &mut [f64]) {
-    let n = inv_diag.len();
-    let mut rest = x;
-    while !rest.is_empty() {
-        let columns = rest.len() / n;
-        let take = if columns >= 3 { 3 } else { columns };
-        let (now, later) = rest.split_at_mut(take * n);
-        match take {
-            3 => solve_columns::<3>(col_ptr, row_idx, inv_diag, l, now),
-            2 => solve_columns::<2>(col_ptr, row_idx, inv_diag, l, now),
-            _ => solve_columns::<1>(col_ptr, row_idx, inv_diag, l, now),
-        }
-        rest = later;
+        solve_all(self.lower(l), x);
     }
 }
 
@@ -759,7 +701,7 @@ mod tests {
             seed ^= seed << 17;
             seed
         };
-        let (mut simplicial, mut permuted) = (0, 0);
+        let (mut simplicial, mut permuted, mut chains) = (0, 0, 0);
         for case in 0..60 {
             let n = 2 + (next() % 60) as usize;
             // A path (the rope's pattern) in the first cases, random extra entries after.
@@ -785,6 +727,7 @@ mod tests {
             let Some(s) = &ours.simplicial else { continue };
             simplicial += 1;
             permuted += usize::from(s.perm.is_some());
+            chains += usize::from(s.chain.is_some());
             assert_eq!(ours.permuted, s.perm.is_some(), "case {case}: permuted storage iff permuted");
             assert_eq!(bits(&ours.factor), bits(&reference.factor), "case {case}: the factor, n = {n}");
             let ncols = 1 + case % 4;
@@ -820,6 +763,8 @@ mod tests {
             }
         }
         assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
+        // The paths' factors take the chain solve, the others the general one.
+        assert!((10..simplicial - 10).contains(&chains), "{chains} chains of {simplicial}");
     }
 
     /// On a large system the columns are split over the threads' tasks: faer's bits
@@ -827,15 +772,25 @@ mod tests {
     /// or assembled permuted.
     #[test]
     fn parallel_columns_are_bit_equal_to_faers() {
+        parallel_columns_of(true);
+        parallel_columns_of(false);
+    }
+
+    /// [`parallel_columns_are_bit_equal_to_faers`] on a path (a chain factor) or a path
+    /// with a few long-range entries (so that AMD permutes it further).
+    fn parallel_columns_of(path: bool) {
         let n = crate::parallel::PARALLEL_MIN_ITEMS + 5;
-        // A path with a few long-range entries (so that AMD permutes), diagonally dominant.
+        // Diagonally dominant.
         let mut entries: Vec<(usize, usize)> = (1..n).map(|i| (i, i - 1)).collect();
-        entries.extend((0..n / 2).step_by(997).map(|i| (n - 1 - i, i)));
+        if !path {
+            entries.extend((0..n / 2).step_by(997).map(|i| (n - 1 - i, i)));
+        }
         let mut values: Vec<f64> = (0..entries.len()).map(|k| -1.0 - (k % 7) as f64 / 7.0).collect();
         entries.extend((0..n).map(|i| (i, i)));
         values.extend((0..n).map(|i| 6.0 + (i % 5) as f64));
         let (mut sys, mut reference) = pair(n, &entries, &values, 3);
         assert!(sys.simplicial.as_ref().is_some_and(|s| s.perm.is_some()), "a permuted simplicial factor");
+        assert_eq!(sys.simplicial.as_ref().is_some_and(|s| s.chain.is_some()), path, "a chain iff a path");
         for (threads, ncols) in [(1, 2), (2, 2), (2, 3), (3, 3)] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let b: Vec<f64> = (0..n * ncols).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();

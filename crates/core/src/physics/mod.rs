@@ -10,4 +10,5 @@ pub mod equilibrium;
 pub(crate) mod gather;
 pub mod linsys;
 pub mod modal;
+pub(crate) mod simplicial;
 pub mod spectrum;

@@ -19,6 +19,7 @@ use crate::model::scene::{Rayleigh, Scene, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN, is_large};
 use crate::physics::energy::{NodeSprings, damping_block};
 use crate::physics::linsys::{BlockSlots, SparseCholesky};
+use crate::physics::simplicial::{ChainFactor, NO_ROW};
 
 /// A factored global-step matrix with its pinned-node right-hand side.
 pub(crate) struct GlobalStep<const D: usize> {
@@ -40,6 +41,135 @@ pub(crate) struct GlobalStep<const D: usize> {
     /// Small scenes: each spring's (i, j) rows in the permuted system, [`PINNED`] for a
     /// pinned end.
     ends: Vec<(usize, usize)>,
+    /// A chain factor's (a rope's) solve with the assembly inside it.
+    rope: Option<RopeSolve<D>>,
+}
+
+/// The global step of a chain factor (a rope; [`SparseCholesky::chain_factor`]): each
+/// row's right-hand side gathered inside the forward substitution, just before the
+/// substitution needs it, and each solution written to its node inside the backward one.
+/// A rope's substitutions are one dependency chain through the rows (a multiplication and
+/// a subtraction per link); the gathering of the rows ahead is independent of it and runs
+/// in its shadow instead of in passes of its own. The operations and their order are the
+/// general path's (the gather's additions, the solve's updates), so the same bits (tested).
+struct RopeSolve<const D: usize> {
+    tables: RopeRows<D>,
+    /// The rows of the substitutions.
+    z: Vec<Vector<D>>,
+}
+
+/// [`RopeSolve`]'s per-row tables, in the factor's row order.
+struct RopeRows<const D: usize> {
+    factor: ChainFactor,
+    /// The column at which the forward substitution first needs each row (the row
+    /// itself, or the column whose entry below the diagonal is in this row).
+    first: Vec<usize>,
+    /// Each row's node, its mass and its pinned neighbours' columns (dt²·Σ wₛ x̄ₚ).
+    node: Vec<usize>,
+    mass: Vec<f64>,
+    pinned: Vec<Vector<D>>,
+    /// Each row's springs, ascending: `springs[start[r]..start[r + 1]]`, with whether the
+    /// row's node is the spring's i end.
+    start: Vec<usize>,
+    springs: Vec<(usize, bool)>,
+}
+
+impl<const D: usize> RopeRows<D> {
+    /// Row r's right-hand side, `y·m + pinned + Σ ±dt²wₛtₛ` in ascending spring order, as
+    /// the general path assembles it.
+    #[inline(always)]
+    fn rhs(&self, r: usize, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64]) -> Vector<D> {
+        let mut b = y[self.node[r]] * self.mass[r] + self.pinned[r];
+        for &(k, is_i) in &self.springs[self.start[r]..self.start[r + 1]] {
+            let t = targets[k] * w[k];
+            if is_i {
+                b += t;
+            } else {
+                b -= t;
+            }
+        }
+        b
+    }
+}
+
+impl<const D: usize> RopeSolve<D> {
+    /// The solve of `scene` on its factored `system`, `None` unless the factor is a chain.
+    fn of(scene: &Scene<D>, system: &SparseCholesky, pinned_rhs: &[Vector<D>]) -> Option<Self> {
+        let factor = system.chain_factor()?;
+        let rows = factor.below.len();
+        let mut first: Vec<usize> = (0..rows).collect();
+        for (j, &i) in factor.below.iter().enumerate().rev() {
+            if i != NO_ROW {
+                first[i] = first[i].min(j);
+            }
+        }
+        let (mut node, mut mass, mut pinned) = (vec![0; rows], vec![0.0; rows], vec![Vector::<D>::zeros(); rows]);
+        let mut lists = vec![Vec::new(); rows];
+        for (f, &n) in scene.free_nodes().iter().enumerate() {
+            let r = system.position(f);
+            (node[r], mass[r], pinned[r]) = (n, scene.mass(n), pinned_rhs[f]);
+        }
+        for (k, s) in scene.springs().iter().enumerate() {
+            for (end, is_i) in [(s.i, true), (s.j, false)] {
+                if let Some(f) = scene.free_index(end) {
+                    lists[system.position(f)].push((k, is_i));
+                }
+            }
+        }
+        let mut start = vec![0];
+        for l in &lists {
+            start.push(start.last().unwrap() + l.len());
+        }
+        let tables = RopeRows { factor, first, node, mass, pinned, start, springs: lists.concat() };
+        Some(Self { tables, z: vec![Vector::<D>::zeros(); rows] })
+    }
+
+    /// [`GlobalStep::solve`] on the chain: L·Lᵀ·z = b (b gathered on the way), z into `x`.
+    fn solve(&mut self, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64], x: &mut [Vector<D>]) {
+        let t = &self.tables;
+        let (below, off, inv) = (&t.factor.below[..], &t.factor.off[..], &t.factor.inv_diag[..]);
+        let n = below.len();
+        let z = &mut self.z[..n];
+        assert!(off.len() == n && inv.len() == n && t.first.len() == n);
+        // L·y = b. `carry` is row j's value when column j − 1 updated it (not yet stored).
+        let (mut carry, mut carried) = (Vector::<D>::zeros(), false);
+        for j in 0..n {
+            let v = if carried {
+                carry
+            } else if t.first[j] == j {
+                t.rhs(j, y, targets, w)
+            } else {
+                z[j]
+            };
+            let xj = v * inv[j];
+            z[j] = xj;
+            let i = below[j];
+            carried = i == j + 1;
+            if i != NO_ROW {
+                let b = if t.first[i] == j { t.rhs(i, y, targets, w) } else { z[i] };
+                // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
+                let b = b - xj * off[j];
+                if carried {
+                    carry = b;
+                } else {
+                    z[i] = b;
+                }
+            }
+        }
+        // Lᵀ·x = y from the last row up; `next` is row j + 1's solution.
+        let mut next = Vector::<D>::zeros();
+        for j in (0..n).rev() {
+            let i = below[j];
+            // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
+            let mut acc = Vector::<D>::zeros();
+            if i != NO_ROW {
+                acc += if i == j + 1 { next } else { z[i] } * off[j];
+            }
+            next = (z[j] - acc) * inv[j];
+            z[j] = next;
+            x[t.node[j]] = next;
+        }
+    }
 }
 
 /// Two indices: (node, row) in [`GlobalStep::rows`], (row of i, row of j) in [`GlobalStep::ends`].
@@ -97,6 +227,7 @@ impl<const D: usize> GlobalStep<D> {
         if gather.is_some() {
             ends = Vec::new();
         }
+        let rope = RopeSolve::of(scene, &system, &pinned_rhs);
         Ok(Self {
             system,
             pinned_rhs,
@@ -105,6 +236,7 @@ impl<const D: usize> GlobalStep<D> {
             gather,
             rows,
             ends,
+            rope,
         })
     }
 
@@ -112,6 +244,14 @@ impl<const D: usize> GlobalStep<D> {
     /// vector per spring; pinned entries of `x` are left untouched.
     pub(crate) fn solve(&mut self, scene: &Scene<D>, y: &[Vector<D>], targets: &[Vector<D>], x: &mut [Vector<D>]) {
         let nf = scene.free_nodes().len();
+        // A rope takes the fused solve on any number of threads: its substitutions are one
+        // dependency chain per coordinate, which a second thread cannot shorten, and the
+        // large-scene path's parallel gather and column-parallel solve on two threads were
+        // slower than the fused solve on one (docs/performance.md). The same bits either way.
+        if let Some(rope) = &mut self.rope {
+            rope.solve(y, targets, &self.dt2_weight, x);
+            return;
+        }
         if let Some(gather) = self.gather.take() {
             self.solve_large(scene, y, targets, x, &gather);
             self.gather = Some(gather);
@@ -361,7 +501,7 @@ mod tests {
         let mut parallel = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
         let mut serial = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
         assert!(parallel.gather.is_some());
-        serial.gather = None;
+        (serial.gather, serial.rope) = (None, None);
         (serial.rows, serial.ends) = layout(&scene, &serial.system);
         let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
         let targets: Vec<Vector<2>> = (0..scene.springs().len())
@@ -372,5 +512,42 @@ mod tests {
         pool.install(|| parallel.solve(&scene, &y, &targets, &mut a));
         serial.solve(&scene, &y, &targets, &mut b);
         assert!(a.iter().zip(&b).all(|(p, q)| p.iter().zip(q.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
+    }
+
+    /// A rope's fused solve ([`RopeSolve`]) gives the general path's bits, on one and two
+    /// threads: the serial scatter's on the study's 10 nodes and on a large rope (each
+    /// factor has a column whose entry is not in the next row), and the parallel gather's.
+    #[test]
+    fn the_ropes_fused_solve_has_the_general_paths_bits() {
+        for nodes in [10, crate::parallel::PARALLEL_MIN_ITEMS + 7] {
+            let scene: Scene<2> = crate::Rope::with_nodes(nodes).build().unwrap();
+            let weights: Vec<f64> = scene.springs().iter().map(|s| s.stiffness * 1.5).collect();
+            let mut fused = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
+            let rope = fused.rope.as_ref().expect("a rope's factor is a chain");
+            assert!(rope.tables.factor.below.iter().enumerate().any(|(j, &i)| i != NO_ROW && i != j + 1));
+            let mut general = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
+            general.rope = None;
+            let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
+            let targets: Vec<Vector<2>> = (0..scene.springs().len())
+                .map(|k| Vector::<2>::new(0.1 + 1e-4 * (k as f64).cos(), 1e-4 * (k as f64).sin()))
+                .collect();
+            let bits = |v: &[Vector<2>]| v.iter().flat_map(|p| p.iter().map(|u| u.to_bits())).collect::<Vec<_>>();
+            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+            let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+            let mut expected = scene.initial_positions();
+            one.install(|| general.solve(&scene, &y, &targets, &mut expected));
+            for pool in [&one, &two] {
+                let mut got = scene.initial_positions();
+                pool.install(|| fused.solve(&scene, &y, &targets, &mut got));
+                assert_eq!(bits(&got), bits(&expected), "{nodes} nodes, {} threads", pool.current_num_threads());
+            }
+            if general.gather.is_some() {
+                // The parallel gather and column-parallel solve of a large scene, on two threads.
+                let mut got = scene.initial_positions();
+                two.install(|| general.solve(&scene, &y, &targets, &mut got));
+                assert_eq!(bits(&got), bits(&expected), "{nodes} nodes, the parallel path");
+            }
+            assert_ne!(bits(&expected), bits(&scene.initial_positions()));
+        }
     }
 }

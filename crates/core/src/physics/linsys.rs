@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::error::Error;
 use crate::model::scene::Scene;
-use crate::physics::simplicial::{Lower, NO_ROW, columns_per_task, solve_all, solve_serial};
+use crate::physics::simplicial::{ChainFactor, Lower, NO_ROW, columns_per_task, solve_all, solve_serial};
 
 /// A sparse SPD matrix with a fixed pattern (lower triangle stored, CSC) and its
 /// Cholesky factor.
@@ -272,6 +272,18 @@ impl SparseCholesky {
             Some(s) if s.perm.is_some() => s.solve_permuted(&self.factor, x),
             _ => self.solve_in_place(x, ncols),
         }
+    }
+
+    /// The factor's numbers if it is a chain (simplicial, stored permuted, at most one
+    /// entry below the diagonal in each column: a rope's Laplacian), for a solve that
+    /// assembles its right-hand side as it goes (the local/global methods' global step).
+    pub(crate) fn chain_factor(&self) -> Option<ChainFactor> {
+        assert!(self.factored, "chain_factor before factorize");
+        let s = self.simplicial.as_ref().filter(|s| s.perm.is_some() && self.permuted)?;
+        let below = s.chain.clone()?;
+        let off =
+            below.iter().zip(&s.col_ptr).map(|(&i, &d)| if i == NO_ROW { 0.0 } else { self.factor[d + 1] }).collect();
+        Some(ChainFactor { below, off, inv_diag: s.inv_diag.clone() })
     }
 
     /// faer's own solve (supernodal factors; and the tests' check of [`Simplicial`] on

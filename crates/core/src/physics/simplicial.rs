@@ -25,6 +25,17 @@ pub(crate) struct Lower<'a> {
     pub(crate) l: &'a [f64],
 }
 
+/// A chain factor's numbers, column by column: the row of the entry below the diagonal
+/// ([`NO_ROW`] for none), that entry (0 for none) and 1/Lⱼⱼ.
+pub(crate) struct ChainFactor {
+    /// The row of each column's entry below the diagonal.
+    pub(crate) below: Vec<usize>,
+    /// That entry, Lᵢⱼ.
+    pub(crate) off: Vec<f64>,
+    /// 1/Lⱼⱼ.
+    pub(crate) inv_diag: Vec<f64>,
+}
+
 /// No entry below the diagonal in a chain factor's column.
 pub(crate) const NO_ROW: usize = usize::MAX;
 

@@ -70,7 +70,7 @@ pub(crate) fn project_distance_damped<const D: usize>(
 
 /// The correction of [`project_distance_damped`] at endpoint positions `xi`, `xj` (start
 /// of the step `xni`, `xnj`), returned as `(Δxᵢ, −Δxⱼ, residual)` like
-/// [`distance_correction`]; updates `lambda`.
+/// [`project_distance`]; updates `lambda`.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 fn damped_distance_correction<const D: usize>(
@@ -97,37 +97,6 @@ fn damped_distance_correction<const D: usize>(
     let motion = n.dot(&((xi - xni) - (xj - xnj)));
     let residual = c + alpha_tilde * *lambda + gamma * motion;
     let delta_lambda = -residual / denominator;
-    *lambda += delta_lambda;
-    (n * (wi * delta_lambda), n * (wj * delta_lambda), residual)
-}
-
-/// The correction of one distance-constraint update at endpoint positions `xi`, `xj`:
-/// the same arithmetic as [`project_distance`] (which applies it), for callers that
-/// write the endpoints themselves. Returns `(Δxᵢ, −Δxⱼ, residual)` (xᵢ += the first,
-/// xⱼ −= the second) and updates `lambda`; zero corrections when the constraint has no
-/// direction or cannot move.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-fn distance_correction<const D: usize>(
-    xi: &Vector<D>,
-    xj: &Vector<D>,
-    wi: f64,
-    wj: f64,
-    rest_length: f64,
-    alpha_tilde: f64,
-    lambda: &mut f64,
-    s: f64,
-) -> (Vector<D>, Vector<D>, f64) {
-    let d = xi - xj;
-    let l = d.norm();
-    let denominator = wi + wj + alpha_tilde;
-    if l == 0.0 || denominator == 0.0 {
-        return (Vector::<D>::zeros(), Vector::<D>::zeros(), 0.0);
-    }
-    let c = l - rest_length;
-    let residual = c + alpha_tilde * *lambda;
-    let delta_lambda = s * (-c - alpha_tilde * *lambda) / denominator;
-    let n = d / l;
     *lambda += delta_lambda;
     (n * (wi * delta_lambda), n * (wj * delta_lambda), residual)
 }
@@ -215,6 +184,146 @@ impl Order {
     }
 }
 
+/// The springs of an undamped [`coloured_sweep`] in colour order, with everything that
+/// does not change during a step hoisted out of the sweep: the end indices side by side,
+/// the rest length, α̃, s/(wᵢ + wⱼ + α̃) and the inverse masses. Each update then costs one
+/// square root and one reciprocal (eq. 18 rearranged: Δλ = (l₀ − l − α̃λ)·s/(wᵢ + wⱼ + α̃),
+/// Δxᵢ = +wᵢ·Δλ·(xᵢ − xⱼ)/l, Δxⱼ = −wⱼ·Δλ·(xᵢ − xⱼ)/l), where [`project_distance`]
+/// divides four times (by the denominator and by l per coordinate). The same update up to
+/// rounding; the serial sweep — the study's rope, whose bits the baseline fixes — keeps
+/// its own arithmetic. docs/performance.md, "Limits".
+pub(crate) struct ColouredSprings {
+    /// Colour c is `starts[c]..starts[c + 1]`.
+    starts: Vec<usize>,
+    ends: Vec<(u32, u32)>,
+    rest: Vec<f64>,
+    alpha: Vec<f64>,
+    /// s/(wᵢ + wⱼ + α̃); 0 for a spring that cannot move (both ends pinned, α̃ = 0).
+    coefficient: Vec<f64>,
+    weights: Vec<(f64, f64)>,
+    /// Whether any α̃ is non-zero (XPBD); without, the sweep neither reads nor writes λ
+    /// (PBD: α̃λ = 0 whatever λ).
+    compliant: bool,
+}
+
+impl ColouredSprings {
+    /// The table of `colouring` on `scene`: α̃ per spring in colour order (None: 0, PBD)
+    /// and the stiffness factor `s` (XPBD: 1).
+    pub(crate) fn new<const D: usize>(
+        scene: &Scene<D>,
+        colouring: &SpringColouring,
+        alpha_tilde: Option<&[f64]>,
+        s: f64,
+    ) -> Self {
+        let springs = &colouring.springs;
+        let alpha: Vec<f64> = (0..springs.len()).map(|k| alpha_tilde.map_or(0.0, |a| a[k])).collect();
+        let weights: Vec<(f64, f64)> =
+            springs.iter().map(|sp| (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j))).collect();
+        let coefficient = weights
+            .iter()
+            .zip(&alpha)
+            .map(|(&(wi, wj), a)| {
+                let denominator = wi + wj + a;
+                if denominator == 0.0 { 0.0 } else { s / denominator }
+            })
+            .collect();
+        Self {
+            compliant: alpha.iter().any(|&a| a != 0.0),
+            starts: colouring.starts.clone(),
+            ends: springs.iter().map(|sp| (sp.i as u32, sp.j as u32)).collect(),
+            rest: springs.iter().map(|sp| sp.rest_length).collect(),
+            alpha,
+            coefficient,
+            weights,
+        }
+    }
+
+    /// One sweep over `x` (`lambda` in colour order), colour by colour, a colour's
+    /// springs in parallel when it has at least [`PARALLEL_COLOUR_MIN`]: identical
+    /// results on any number of threads. Returns max |C + α̃λ| before the updates (m).
+    pub(crate) fn sweep<const D: usize>(&self, x: &mut [Vector<D>], lambda: &mut [f64]) -> f64 {
+        if self.compliant { self.sweep_with::<D, true>(x, lambda) } else { self.sweep_with::<D, false>(x, lambda) }
+    }
+
+    /// [`ColouredSprings::sweep`], with or without the α̃λ terms (`COMPLIANT`).
+    fn sweep_with<const D: usize, const COMPLIANT: bool>(&self, x: &mut [Vector<D>], lambda: &mut [f64]) -> f64 {
+        assert_eq!(lambda.len(), self.ends.len());
+        let shared = Disjoint::new(x);
+        let mut residual = 0.0f64;
+        for c in 0..self.starts.len() - 1 {
+            let (start, end) = (self.starts[c], self.starts[c + 1]);
+            let lambda = &mut lambda[start..end];
+            let r = if end - start >= PARALLEL_COLOUR_MIN {
+                crate::cpu::parallel(|t| {
+                    lambda
+                        .par_chunks_mut(MIN_TASK_LEN)
+                        .enumerate()
+                        .map_init(
+                            || t.clock(),
+                            |_, (n, chunk)| {
+                                // SAFETY: the springs of one colour share no node.
+                                unsafe { self.project::<D, COMPLIANT>(&shared, chunk, start + n * MIN_TASK_LEN) }
+                            },
+                        )
+                        .reduce(|| 0.0, f64::max)
+                })
+            } else {
+                // SAFETY: one task.
+                unsafe { self.project::<D, COMPLIANT>(&shared, lambda, start) }
+            };
+            residual = residual.max(r);
+        }
+        residual
+    }
+
+    /// The updates of springs `first..first + lambda.len()` (one colour's); returns their
+    /// largest |C + α̃λ| before the update.
+    ///
+    /// # Safety
+    /// No other task may read or write these springs' nodes meanwhile.
+    #[inline]
+    unsafe fn project<const D: usize, const COMPLIANT: bool>(
+        &self,
+        x: &Disjoint<'_, Vector<D>>,
+        lambda: &mut [f64],
+        first: usize,
+    ) -> f64 {
+        let k = first..first + lambda.len();
+        let (ends, rest, alpha) = (&self.ends[k.clone()], &self.rest[k.clone()], &self.alpha[k.clone()]);
+        let (coefficient, weights) = (&self.coefficient[k.clone()], &self.weights[k]);
+        let mut residual = 0.0f64;
+        for (n, lambda) in lambda.iter_mut().enumerate() {
+            let (i, j) = (ends[n].0 as usize, ends[n].1 as usize);
+            // SAFETY: the caller's (`get` checks the bounds).
+            let (xi, xj) = unsafe { (x.get(i), x.get(j)) };
+            let d = xi - xj;
+            let l = d.norm();
+            if l == 0.0 || coefficient[n] == 0.0 {
+                // No direction, or nothing can move: no update, as in `project_distance`.
+                continue;
+            }
+            let stretch = l - rest[n];
+            let delta = if COMPLIANT {
+                residual = residual.max((stretch + alpha[n] * *lambda).abs());
+                let delta = (-stretch - alpha[n] * *lambda) * coefficient[n];
+                *lambda += delta;
+                delta
+            } else {
+                residual = residual.max(stretch.abs());
+                -stretch * coefficient[n]
+            };
+            let f = delta / l;
+            let (wi, wj) = weights[n];
+            // SAFETY: as above.
+            unsafe {
+                x.set(i, xi + d * (f * wi));
+                x.set(j, xj - d * (f * wj));
+            }
+        }
+        residual
+    }
+}
+
 /// A colour with at least this many springs is projected in parallel; smaller colours
 /// (a cloth's corners, a small scene forced to `coloured`) run serially, with the same
 /// result.
@@ -233,68 +342,27 @@ pub(crate) struct SweepDamping<'a, const D: usize> {
     pub(crate) inverse_mass_scale: f64,
 }
 
-/// One coloured Gauss–Seidel sweep of distance constraints over `x` (XPBD eq. 17–18 /
-/// PBD with α̃ = 0 and factor `s`): colour by colour, each colour's updates computed and
-/// written in parallel when it has at least [`PARALLEL_COLOUR_MIN`] springs. `alpha_tilde`
-/// and `lambda` are in colour order (`colouring.springs`). With `damping`, each update is
-/// eq. 26's ([`project_distance_damped`]). Returns max |C + α̃λ| (damped: + γ∇C·(x − xⁿ))
-/// before the updates (m): a maximum, so independent of the split.
+/// One coloured Gauss–Seidel sweep of damped distance constraints over `x` (XPBD eq. 26,
+/// [`project_distance_damped`]): colour by colour, each colour's updates computed and
+/// written in parallel when it has at least [`PARALLEL_COLOUR_MIN`] springs.
+/// `alpha_tilde` and `lambda` are in colour order (`colouring.springs`). Returns
+/// max |C + α̃λ + γ∇C·(x − xⁿ)| before the updates (m): a maximum, so independent of the
+/// split. (The undamped sweep is [`ColouredSprings::sweep`].)
 pub(crate) fn coloured_sweep<const D: usize>(
     scene: &Scene<D>,
     colouring: &SpringColouring,
     x: &mut [Vector<D>],
-    alpha_tilde: Option<&[f64]>,
+    alpha_tilde: &[f64],
     lambda: &mut [f64],
-    s: f64,
-    damping: Option<SweepDamping<'_, D>>,
+    damping: SweepDamping<'_, D>,
 ) -> f64 {
     let mut residual = 0.0f64;
     for c in 0..colouring.colours() {
         let range = colouring.range(c);
         let springs = &colouring.springs[range.clone()];
         let lambda = &mut lambda[range.clone()];
-        let alpha = |k: usize| alpha_tilde.map_or(0.0, |a| a[range.start + k]);
-        if let Some(damping) = damping {
-            residual = residual.max(damped_colour(scene, springs, x, lambda, range.start, &alpha, damping));
-            continue;
-        }
-        if springs.len() >= PARALLEL_COLOUR_MIN {
-            let shared = Disjoint::new(x);
-            let r = crate::cpu::parallel(|t| {
-                lambda
-                    .par_iter_mut()
-                    .enumerate()
-                    .with_min_len(MIN_TASK_LEN)
-                    .map_init(
-                        || t.clock(),
-                        |_, (k, lambda)| {
-                            let sp = &springs[k];
-                            let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
-                            // SAFETY: the springs of one colour share no node (SpringColouring), so
-                            // nodes sp.i and sp.j are read and written by this task only.
-                            unsafe {
-                                let (xi, xj) = (shared.get(sp.i), shared.get(sp.j));
-                                let (dxi, dxj, r) =
-                                    distance_correction(&xi, &xj, wi, wj, sp.rest_length, alpha(k), lambda, s);
-                                shared.set(sp.i, xi + dxi);
-                                shared.set(sp.j, xj - dxj);
-                                r.abs()
-                            }
-                        },
-                    )
-                    .reduce(|| 0.0, f64::max)
-            });
-            residual = residual.max(r);
-        } else {
-            for (k, (sp, lambda)) in springs.iter().zip(lambda.iter_mut()).enumerate() {
-                let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
-                let (dxi, dxj, r) =
-                    distance_correction(&x[sp.i], &x[sp.j], wi, wj, sp.rest_length, alpha(k), lambda, s);
-                x[sp.i] += dxi;
-                x[sp.j] -= dxj;
-                residual = residual.max(r.abs());
-            }
-        }
+        let alpha = |k: usize| alpha_tilde[range.start + k];
+        residual = residual.max(damped_colour(scene, springs, x, lambda, range.start, &alpha, damping));
     }
     residual
 }
@@ -349,4 +417,57 @@ fn damped_colour<const D: usize>(
         residual = residual.max(r.abs());
     }
     residual
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hoisted sweep does [`project_distance`]'s updates, colour by colour, up to
+    /// rounding: PBD (s = 0.9) and XPBD (α̃ > 0, λ carried over two sweeps) on a perturbed
+    /// cloth with a spring of zero length and one between two pinned nodes (no update,
+    /// residual 0 in both).
+    #[test]
+    fn the_hoisted_sweep_is_project_distances_update() {
+        let cloth = crate::Cloth { nx: 6, ny: 5, ..Default::default() }.build().unwrap();
+        let mut springs = cloth.springs().to_vec();
+        let pinned: Vec<usize> = (0..cloth.len()).filter(|&n| cloth.is_pinned(n)).collect();
+        springs.push(Spring { i: pinned[0], j: pinned[1], ..springs[0] });
+        let mut nodes = cloth.nodes().to_vec();
+        nodes[7].position = nodes[8].position;
+        let scene = Scene::new(nodes, springs, cloth.gravity()).unwrap();
+        let colouring = SpringColouring::new(&scene);
+        let m = scene.springs().len();
+        let x0: Vec<Vector<3>> = scene
+            .nodes()
+            .iter()
+            .enumerate()
+            .map(|(n, p)| p.position + Vector::<3>::new(0.0, -0.01 * (n as f64).sin(), 0.003 * (n as f64).cos()))
+            .collect();
+        for (alpha, s) in [(None, 0.9), (Some(1e-3), 1.0)] {
+            let alpha_tilde: Vec<f64> =
+                (0..m).map(|k| alpha.map_or(0.0, |a| a * (1.0 + k as f64 / m as f64))).collect();
+            let table = ColouredSprings::new(&scene, &colouring, alpha.map(|_| alpha_tilde.as_slice()), s);
+            let (mut fast, mut plain) = (x0.clone(), x0.clone());
+            let (mut lf, mut lp) = (vec![0.0; m], vec![0.0; m]);
+            for _ in 0..2 {
+                let rf = table.sweep(&mut fast, &mut lf);
+                let mut rp = 0.0f64;
+                for (k, sp) in colouring.springs.iter().enumerate() {
+                    let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));
+                    let r =
+                        project_distance(&mut plain, sp.i, sp.j, wi, wj, sp.rest_length, alpha_tilde[k], &mut lp[k], s);
+                    rp = rp.max(r.abs());
+                }
+                assert!((rf - rp).abs() <= 1e-14 * rp.max(1e-3), "residual {rf} against {rp}");
+            }
+            assert_ne!(fast, x0);
+            for (a, b) in fast.iter().zip(&plain) {
+                assert!((a - b).norm() <= 1e-14, "{a} against {b}");
+            }
+            if alpha.is_some() {
+                assert!(lf.iter().zip(&lp).all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1e-9)));
+            }
+        }
+    }
 }

@@ -27,7 +27,7 @@
 //! (c·Ċ, β·K(x)·v), and PBD's projection has no force or stiffness model to carry them (its
 //! s ignores k); XPBD models dashpots.
 
-use super::constraint::{Order, SpringColouring, coloured_sweep, project_distance};
+use super::constraint::{ColouredSprings, Order, SpringColouring, project_distance};
 use super::options::{MethodConfig, method_config};
 use super::{
     Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, at_least_one, finish_step,
@@ -94,8 +94,8 @@ pub struct Pbd<const D: usize> {
     /// The stiffness factor applied per projection (s or the corrected s').
     s: f64,
     x: Vec<Vector<D>>,
-    /// The spring colouring when the order is coloured.
-    colouring: Option<SpringColouring>,
+    /// The coloured sweep's springs when the order is coloured.
+    colouring: Option<ColouredSprings>,
     /// PBD has no multipliers; the coloured sweep's λ slots, one per spring (unused).
     lambda: Vec<f64>,
     /// (wᵢ, wⱼ) of each spring in scene order, for the serial sweep: looked up once, not
@@ -111,7 +111,8 @@ impl<const D: usize> Pbd<D> {
         } else {
             config.stiffness
         };
-        let colouring = config.order.is_coloured(scene).then(|| SpringColouring::new(scene));
+        let colouring =
+            config.order.is_coloured(scene).then(|| ColouredSprings::new(scene, &SpringColouring::new(scene), None, s));
         let lambda = vec![0.0; if colouring.is_some() { scene.springs().len() } else { 0 }];
         Self {
             scene: scene.clone(),
@@ -152,7 +153,7 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
         let mut residual = 0.0;
         if let Some(colouring) = &self.colouring {
             for _ in 0..self.iterations {
-                residual = coloured_sweep(&self.scene, colouring, &mut self.x, None, &mut self.lambda, self.s, None);
+                residual = colouring.sweep(&mut self.x, &mut self.lambda);
             }
         }
         for _ in 0..if self.colouring.is_some() { 0 } else { self.iterations } {

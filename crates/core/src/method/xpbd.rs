@@ -34,7 +34,7 @@
 //!   (k = 1e6) of the second mode's β-damping. Use `damping` = β·k for the axial part.
 
 use super::constraint::{
-    Order, SpringColouring, SweepDamping, coloured_sweep, project_distance, project_distance_damped,
+    ColouredSprings, Order, SpringColouring, SweepDamping, coloured_sweep, project_distance, project_distance_damped,
 };
 use super::options::{MethodConfig, method_config};
 use super::{
@@ -100,6 +100,8 @@ pub struct Xpbd<const D: usize> {
     /// The spring colouring when the order is coloured (then `lambda` and `alpha_tilde`
     /// follow its order).
     colouring: Option<SpringColouring>,
+    /// The undamped coloured sweep's springs (coloured and undamped only).
+    coloured: Option<ColouredSprings>,
     lambda: Vec<f64>,
     /// (wᵢ, wⱼ) of each spring in scene order, for the serial sweep: looked up once, not
     /// divided out of the masses in every iteration (the same values, so the same bits).
@@ -136,11 +138,16 @@ impl<const D: usize> Xpbd<D> {
         } else {
             scene.springs().iter().map(|s| (scene.inverse_mass(s.i) * w, scene.inverse_mass(s.j) * w)).collect()
         };
+        let coloured = colouring
+            .as_ref()
+            .filter(|_| damping.is_none())
+            .map(|c| ColouredSprings::new(scene, c, Some(&alpha_tilde), 1.0));
         Self {
             scene: scene.clone(),
             dt,
             alpha_tilde,
             colouring,
+            coloured,
             lambda: vec![0.0; scene.springs().len()],
             weights,
             x: vec![Vector::<D>::zeros(); scene.len()],
@@ -160,15 +167,8 @@ impl<const D: usize> Xpbd<D> {
             if let Some(colouring) = &self.colouring {
                 let damping =
                     SweepDamping { gamma: &d.gamma, xn: &self.sub.positions, inverse_mass_scale: 1.0 / d.mass_scale };
-                residual = coloured_sweep(
-                    &self.scene,
-                    colouring,
-                    &mut self.x,
-                    Some(&self.alpha_tilde),
-                    &mut self.lambda,
-                    1.0,
-                    Some(damping),
-                );
+                residual =
+                    coloured_sweep(&self.scene, colouring, &mut self.x, &self.alpha_tilde, &mut self.lambda, damping);
                 continue;
             }
             residual = 0.0;
@@ -239,17 +239,9 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
                 self.sub.velocities.copy_from_slice(&next.velocities);
                 continue;
             }
-            if let Some(colouring) = &self.colouring {
+            if let Some(table) = &self.coloured {
                 for _ in 0..self.config.iterations {
-                    residual = coloured_sweep(
-                        &self.scene,
-                        colouring,
-                        &mut self.x,
-                        Some(&self.alpha_tilde),
-                        &mut self.lambda,
-                        1.0,
-                        None,
-                    );
+                    residual = table.sweep(&mut self.x, &mut self.lambda);
                 }
             }
             for _ in 0..if self.colouring.is_some() { 0 } else { self.config.iterations } {

@@ -232,13 +232,13 @@ impl<const D: usize> AdmmPd<D> {
                             *z = direction * ((kk * s.rest_length + w2 * l) / (kk + w2));
                             *u += dx - *z;
                             *target = *z - *u;
-                            (dx - *z).norm()
+                            (dx - *z).norm_squared()
                         },
                     )
                     .reduce(|| 0.0, f64::max)
             });
             self.global_solve();
-            return residual;
+            return residual.sqrt();
         }
         let mut residual = 0.0f64;
         for (k, s) in springs.iter().enumerate() {
@@ -252,10 +252,12 @@ impl<const D: usize> AdmmPd<D> {
             self.z[k] = direction * ((kk * s.rest_length + w2 * l) / (kk + w2));
             self.u[k] += dx - self.z[k];
             self.targets[k] = self.z[k] - self.u[k];
-            residual = residual.max((dx - self.z[k]).norm());
+            residual = residual.max((dx - self.z[k]).norm_squared());
         }
         self.global_solve();
-        residual
+        // The largest norm is the root of the largest square (√ is monotone and correctly
+        // rounded): the same bits for one root an iteration instead of one a spring.
+        residual.sqrt()
     }
 
     /// The global step (eq. 13) on `self.targets`, with the scene's damping if any.

@@ -286,11 +286,14 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
         }
         self.accelerator = accelerator;
         let (springs, x, d) = (self.scene.springs(), &self.x, &self.d);
+        // The largest norm is the root of the largest square (√ is monotone and correctly
+        // rounded): the same bits for one root a step instead of one a spring.
         let residual = if is_large(springs.len()) {
-            parallel_max(springs.len(), |k| (x[springs[k].i] - x[springs[k].j] - d[k]).norm())
+            parallel_max(springs.len(), |k| (x[springs[k].i] - x[springs[k].j] - d[k]).norm_squared())
         } else {
-            springs.iter().zip(d).map(|(s, d)| (x[s.i] - x[s.j] - d).norm()).fold(0.0, f64::max)
-        };
+            springs.iter().zip(d).map(|(s, d)| (x[s.i] - x[s.j] - d).norm_squared()).fold(0.0, f64::max)
+        }
+        .sqrt();
         finish_step(&self.scene, current, &self.x, self.dt, next);
         Ok(StepReport {
             iterations: self.config.iterations,

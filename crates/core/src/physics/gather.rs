@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 
 use crate::model::scene::{Scene, Vector};
-use crate::parallel::{MIN_TASK_LEN, deterministic_sum, parallel_max};
+use crate::parallel::{MIN_TASK_LEN, SUM_CHUNKS, chunk, deterministic_sum, parallel_max};
 use crate::physics::energy::{SpringSums, spring_terms};
 
 /// Per-node sums of the springs' gradients for large scenes, in parallel and without a
@@ -124,6 +124,9 @@ impl<const D: usize> SpringGather<D> {
         out: &mut [Vector<D>],
     ) -> SpringSums {
         let springs = scene.springs();
+        if rayon::current_num_threads() == 1 {
+            return scatter_measuring(scene, x, out);
+        }
         self.reserve_measured();
         let (per_spring, measured) = (&mut self.per_spring, &mut self.measured);
         crate::cpu::parallel(|t| {
@@ -195,5 +198,63 @@ impl<const D: usize> SpringGather<D> {
                 },
             )
         });
+    }
+}
+
+/// [`SpringGather::accumulate_measuring`] on one thread: the serial scatter (each node's
+/// springs added in ascending order from zero, the gather's additions) with the energy
+/// summed over [`crate::parallel::deterministic_sum`]'s chunks in its order and the
+/// stretch maximised — the same bits in one pass over the springs instead of two passes
+/// and a per-spring buffer.
+fn scatter_measuring<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], out: &mut [Vector<D>]) -> SpringSums {
+    let springs = scene.springs();
+    out.fill(Vector::<D>::zeros());
+    let mut partials = [0.0f64; SUM_CHUNKS];
+    let mut stretch = 0.0f64;
+    for (c, partial) in partials.iter_mut().enumerate() {
+        // `Iterator::sum`'s start, as each chunk of `deterministic_sum` is summed.
+        let mut energy = -0.0;
+        for s in &springs[chunk(springs.len(), c)] {
+            let terms = spring_terms(s, &x[s.i], &x[s.j]);
+            out[s.i] += terms.gradient;
+            out[s.j] -= terms.gradient;
+            energy += terms.energy;
+            stretch = stretch.max((terms.length - s.rest_length).abs());
+        }
+        *partial = energy;
+    }
+    SpringSums { elastic_j: partials.iter().sum(), max_stretch_m: stretch }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::energy::{elastic_energy, elastic_gradient, max_stretch};
+
+    /// The measuring gather on one thread (the serial scatter) and on two (per-spring
+    /// pass and gather) give the same bits: the gradient, and the energy and stretch of
+    /// [`elastic_energy`] and [`max_stretch`] measured alone.
+    #[test]
+    fn the_measuring_gather_has_the_same_bits_on_one_and_two_threads() {
+        let scene: Scene<2> = crate::Rope::with_nodes(crate::parallel::PARALLEL_MIN_ITEMS + 7).build().unwrap();
+        let x: Vec<Vector<2>> = scene
+            .nodes()
+            .iter()
+            .enumerate()
+            .map(|(n, p)| p.position + Vector::<2>::new(1e-3 * (n as f64).sin(), -2e-3 * (n as f64 * 0.7).cos()))
+            .collect();
+        let bits = |v: &[Vector<2>]| v.iter().flat_map(|p| p.iter().map(|u| u.to_bits())).collect::<Vec<_>>();
+        let mut serial = vec![Vector::<2>::zeros(); scene.len()];
+        elastic_gradient(&scene, &x, &mut serial);
+        let (energy, stretch) = (elastic_energy(&scene, &x), max_stretch(&scene, &x));
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut gather = SpringGather::new(&scene);
+            let mut out = vec![Vector::<2>::zeros(); scene.len()];
+            let sums = pool.install(|| gather.accumulate_measuring(&scene, &x, &mut out));
+            assert_eq!(bits(&out), bits(&serial), "{threads} threads: the gradient");
+            assert_eq!(sums.elastic_j.to_bits(), energy.to_bits(), "{threads} threads: the energy");
+            assert_eq!(sums.max_stretch_m.to_bits(), stretch.to_bits(), "{threads} threads: the stretch");
+        }
     }
 }

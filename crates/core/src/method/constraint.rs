@@ -69,8 +69,8 @@ pub(crate) fn project_distance_damped<const D: usize>(
 }
 
 /// The correction of [`project_distance_damped`] at endpoint positions `xi`, `xj` (start
-/// of the step `xni`, `xnj`), returned as `(Δxᵢ, −Δxⱼ, residual)` like
-/// [`project_distance`]; updates `lambda`.
+/// of the step `xni`, `xnj`), returned as `(Δxᵢ, −Δxⱼ, residual)` (xᵢ += the first, xⱼ −=
+/// the second) for callers that write the endpoints themselves; updates `lambda`.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 fn damped_distance_correction<const D: usize>(
@@ -184,10 +184,11 @@ impl Order {
     }
 }
 
-/// The springs of an undamped [`coloured_sweep`] in colour order, with everything that
-/// does not change during a step hoisted out of the sweep: the end indices side by side,
-/// the rest length, α̃, s/(wᵢ + wⱼ + α̃) and the inverse masses. Each update then costs one
-/// square root and one reciprocal (eq. 18 rearranged: Δλ = (l₀ − l − α̃λ)·s/(wᵢ + wⱼ + α̃),
+/// The springs of the undamped coloured sweep in colour order ([`coloured_sweep`] is the
+/// damped one), with everything that does not change during a step hoisted out of the
+/// sweep: the end indices side by side, the rest length, α̃, s/(wᵢ + wⱼ + α̃) and the
+/// inverse masses. Each update then costs one square root and one division (eq. 18
+/// rearranged: Δλ = (l₀ − l − α̃λ)·s/(wᵢ + wⱼ + α̃),
 /// Δxᵢ = +wᵢ·Δλ·(xᵢ − xⱼ)/l, Δxⱼ = −wⱼ·Δλ·(xᵢ − xⱼ)/l), where [`project_distance`]
 /// divides four times (by the denominator and by l per coordinate). The same update up to
 /// rounding; the serial sweep — the study's rope, whose bits the baseline fixes — keeps
@@ -200,6 +201,8 @@ pub(crate) struct ColouredSprings {
     alpha: Vec<f64>,
     /// s/(wᵢ + wⱼ + α̃); 0 for a spring that cannot move (both ends pinned, α̃ = 0).
     coefficient: Vec<f64>,
+    /// Whether wᵢ + wⱼ + α̃ = 0: no update and no residual, as in [`project_distance`].
+    fixed: Vec<bool>,
     weights: Vec<(f64, f64)>,
     /// Whether any α̃ is non-zero (XPBD); without, the sweep neither reads nor writes λ
     /// (PBD: α̃λ = 0 whatever λ).
@@ -227,10 +230,15 @@ impl ColouredSprings {
                 if denominator == 0.0 { 0.0 } else { s / denominator }
             })
             .collect();
+        let fixed = weights.iter().zip(&alpha).map(|(&(wi, wj), a)| wi + wj + a == 0.0).collect();
+        // u32 halves the table's index traffic; a scene this large is refused long before
+        // (its memory estimate), and a silent wrap would break the colouring's safety.
+        let index = |n: usize| u32::try_from(n).expect("node index fits in u32");
         Self {
             compliant: alpha.iter().any(|&a| a != 0.0),
+            fixed,
             starts: colouring.starts.clone(),
-            ends: springs.iter().map(|sp| (sp.i as u32, sp.j as u32)).collect(),
+            ends: springs.iter().map(|sp| (index(sp.i), index(sp.j))).collect(),
             rest: springs.iter().map(|sp| sp.rest_length).collect(),
             alpha,
             coefficient,
@@ -290,7 +298,7 @@ impl ColouredSprings {
     ) -> f64 {
         let k = first..first + lambda.len();
         let (ends, rest, alpha) = (&self.ends[k.clone()], &self.rest[k.clone()], &self.alpha[k.clone()]);
-        let (coefficient, weights) = (&self.coefficient[k.clone()], &self.weights[k]);
+        let (coefficient, weights, fixed) = (&self.coefficient[k.clone()], &self.weights[k.clone()], &self.fixed[k]);
         let mut residual = 0.0f64;
         for (n, lambda) in lambda.iter_mut().enumerate() {
             let (i, j) = (ends[n].0 as usize, ends[n].1 as usize);
@@ -298,7 +306,7 @@ impl ColouredSprings {
             let (xi, xj) = unsafe { (x.get(i), x.get(j)) };
             let d = xi - xj;
             let l = d.norm();
-            if l == 0.0 || coefficient[n] == 0.0 {
+            if l == 0.0 || fixed[n] {
                 // No direction, or nothing can move: no update, as in `project_distance`.
                 continue;
             }
@@ -425,17 +433,15 @@ mod tests {
 
     /// The hoisted sweep does [`project_distance`]'s updates, colour by colour, up to
     /// rounding: PBD (s = 0.9) and XPBD (α̃ > 0, λ carried over two sweeps) on a perturbed
-    /// cloth with a spring of zero length and one between two pinned nodes (no update,
-    /// residual 0 in both).
+    /// cloth with a spring of zero length (no update, residual 0) and one between two
+    /// pinned nodes (no motion; PBD: no update, residual 0).
     #[test]
     fn the_hoisted_sweep_is_project_distances_update() {
         let cloth = crate::Cloth { nx: 6, ny: 5, ..Default::default() }.build().unwrap();
         let mut springs = cloth.springs().to_vec();
         let pinned: Vec<usize> = (0..cloth.len()).filter(|&n| cloth.is_pinned(n)).collect();
         springs.push(Spring { i: pinned[0], j: pinned[1], ..springs[0] });
-        let mut nodes = cloth.nodes().to_vec();
-        nodes[7].position = nodes[8].position;
-        let scene = Scene::new(nodes, springs, cloth.gravity()).unwrap();
+        let scene = Scene::new(cloth.nodes().to_vec(), springs, cloth.gravity()).unwrap();
         let colouring = SpringColouring::new(&scene);
         let m = scene.springs().len();
         let x0: Vec<Vector<3>> = scene
@@ -443,7 +449,15 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(n, p)| p.position + Vector::<3>::new(0.0, -0.01 * (n as f64).sin(), 0.003 * (n as f64).cos()))
-            .collect();
+            .collect::<Vec<_>>();
+        // A spring of zero length (both its nodes free) in the first colour, so that no
+        // other update moves its nodes before its own.
+        let zero = colouring.springs[colouring.range(0)]
+            .iter()
+            .find(|s| !scene.is_pinned(s.i) && !scene.is_pinned(s.j))
+            .unwrap();
+        let mut x0 = x0;
+        x0[zero.j] = x0[zero.i];
         for (alpha, s) in [(None, 0.9), (Some(1e-3), 1.0)] {
             let alpha_tilde: Vec<f64> =
                 (0..m).map(|k| alpha.map_or(0.0, |a| a * (1.0 + k as f64 / m as f64))).collect();

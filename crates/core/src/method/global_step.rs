@@ -501,8 +501,9 @@ mod tests {
         let mut parallel = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
         let mut serial = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
         assert!(parallel.gather.is_some());
-        (serial.gather, serial.rope) = (None, None);
-        (serial.rows, serial.ends) = layout(&scene, &serial.system);
+        // The large-scene path (not a rope's fused solve) against the small-scene scatter.
+        (serial.gather, serial.rope, parallel.rope) = (None, None, None);
+        serial.ends = layout(&scene, &serial.system).1;
         let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
         let targets: Vec<Vector<2>> = (0..scene.springs().len())
             .map(|k| Vector::<2>::new(1e-4 * (k as f64).cos(), 1e-4 * (k as f64).sin()))
@@ -515,8 +516,9 @@ mod tests {
     }
 
     /// A rope's fused solve ([`RopeSolve`]) gives the general path's bits, on one and two
-    /// threads: the serial scatter's on the study's 10 nodes and on a large rope (each
-    /// factor has a column whose entry is not in the next row), and the parallel gather's.
+    /// threads: the small-scene scatter's on the study's 10 nodes, the large-scene gather's
+    /// on a large rope on one and on two threads (each factor has a column whose entry is
+    /// not in the next row).
     #[test]
     fn the_ropes_fused_solve_has_the_general_paths_bits() {
         for nodes in [10, crate::parallel::PARALLEL_MIN_ITEMS + 7] {

@@ -20,7 +20,7 @@ pub(crate) struct SpringGather<const D: usize> {
     springs: NodeSprings,
     per_spring: Vec<Vector<D>>,
     /// Each spring's energy and stretch of the last [`SpringGather::accumulate_measuring`]
-    /// (empty until it is first called).
+    /// on more than one thread (empty until it is first needed).
     measured: Vec<(f64, f64)>,
 }
 
@@ -116,7 +116,8 @@ impl<const D: usize> SpringGather<D> {
 
     /// [`SpringGather::accumulate`] without scale from zero, also returning the
     /// [`SpringSums`] of `x`: each spring's energy and stretch kept beside its gradient,
-    /// then summed with the chunks of [`super::energy::elastic_energy`] (same bits) and maximised.
+    /// then summed with the chunks of [`super::energy::elastic_energy`] (same bits) and
+    /// maximised; on one thread, the serial scatter with the same sums ([`scatter_measuring`]).
     pub(crate) fn accumulate_measuring(
         &mut self,
         scene: &Scene<D>,

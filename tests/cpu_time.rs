@@ -131,6 +131,8 @@ fn a_probes_time_is_not_the_runs() {
             scene.len()
         );
     }
-    check(&Rope::with_nodes(10).build::<2>().unwrap(), "xpbd", 1e-3, 2000, 20.0);
+    // 60 µs a probe: 0.12 s in all against the run's ~0.01 s (its start-up included); at
+    // 20 µs the run's 0.0105 s under load failed the probe-dwarfs-the-run precondition.
+    check(&Rope::with_nodes(10).build::<2>().unwrap(), "xpbd", 1e-3, 2000, 60.0);
     check(&Rope::with_nodes(PARALLEL_MIN_ITEMS + 1).build::<2>().unwrap(), "symplectic-euler", 1e-4, 20, 2_000.0);
 }

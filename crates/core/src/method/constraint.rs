@@ -222,15 +222,9 @@ impl ColouredSprings {
         let alpha: Vec<f64> = (0..springs.len()).map(|k| alpha_tilde.map_or(0.0, |a| a[k])).collect();
         let weights: Vec<(f64, f64)> =
             springs.iter().map(|sp| (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j))).collect();
-        let coefficient = weights
-            .iter()
-            .zip(&alpha)
-            .map(|(&(wi, wj), a)| {
-                let denominator = wi + wj + a;
-                if denominator == 0.0 { 0.0 } else { s / denominator }
-            })
-            .collect();
-        let fixed = weights.iter().zip(&alpha).map(|(&(wi, wj), a)| wi + wj + a == 0.0).collect();
+        let denominators: Vec<f64> = weights.iter().zip(&alpha).map(|(&(wi, wj), a)| wi + wj + a).collect();
+        let fixed = denominators.iter().map(|&d| d == 0.0).collect();
+        let coefficient = denominators.iter().map(|&d| if d == 0.0 { 0.0 } else { s / d }).collect();
         // u32 halves the table's index traffic; a scene this large is refused long before
         // (its memory estimate), and a silent wrap would break the colouring's safety.
         let index = |n: usize| u32::try_from(n).expect("node index fits in u32");

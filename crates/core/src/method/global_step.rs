@@ -93,26 +93,26 @@ impl<const D: usize> RopeRows<D> {
 }
 
 impl<const D: usize> RopeSolve<D> {
-    /// The solve of `scene` on its factored `system`, `None` unless the factor is a chain.
-    fn of(scene: &Scene<D>, system: &SparseCholesky, pinned_rhs: &[Vector<D>]) -> Option<Self> {
+    /// The solve of `scene` on its factored `system` with its [`layout`] `rows`, `None`
+    /// unless the factor is a chain.
+    fn of(scene: &Scene<D>, system: &SparseCholesky, rows: &[Pair], pinned_rhs: &[Vector<D>]) -> Option<Self> {
         let factor = system.chain_factor()?;
-        let rows = factor.below.len();
-        let mut first: Vec<usize> = (0..rows).collect();
+        let nf = factor.below.len();
+        let mut first: Vec<usize> = (0..nf).collect();
         for (j, &i) in factor.below.iter().enumerate().rev() {
             if i != NO_ROW {
                 first[i] = first[i].min(j);
             }
         }
-        let (mut node, mut mass, mut pinned) = (vec![0; rows], vec![0.0; rows], vec![Vector::<D>::zeros(); rows]);
-        let mut lists = vec![Vec::new(); rows];
-        for (f, &n) in scene.free_nodes().iter().enumerate() {
-            let r = system.position(f);
+        let (mut node, mut mass, mut pinned) = (vec![0; nf], vec![0.0; nf], vec![Vector::<D>::zeros(); nf]);
+        let mut lists = vec![Vec::new(); nf];
+        for (f, &(n, r)) in rows.iter().enumerate() {
             (node[r], mass[r], pinned[r]) = (n, scene.mass(n), pinned_rhs[f]);
         }
         for (k, s) in scene.springs().iter().enumerate() {
             for (end, is_i) in [(s.i, true), (s.j, false)] {
                 if let Some(f) = scene.free_index(end) {
-                    lists[system.position(f)].push((k, is_i));
+                    lists[rows[f].1].push((k, is_i));
                 }
             }
         }
@@ -121,7 +121,7 @@ impl<const D: usize> RopeSolve<D> {
             start.push(start.last().unwrap() + l.len());
         }
         let tables = RopeRows { factor, first, node, mass, pinned, start, springs: lists.concat() };
-        Some(Self { tables, z: vec![Vector::<D>::zeros(); rows] })
+        Some(Self { tables, z: vec![Vector::<D>::zeros(); nf] })
     }
 
     /// [`GlobalStep::solve`] on the chain: L·Lᵀ·z = b (b gathered on the way), z into `x`.
@@ -227,7 +227,7 @@ impl<const D: usize> GlobalStep<D> {
         if gather.is_some() {
             ends = Vec::new();
         }
-        let rope = RopeSolve::of(scene, &system, &pinned_rhs);
+        let rope = RopeSolve::of(scene, &system, &rows, &pinned_rhs);
         Ok(Self {
             system,
             pinned_rhs,

@@ -97,8 +97,8 @@ pub struct Xpbd<const D: usize> {
     config: XpbdConfig,
     /// α̃ = 1/(k h²) per spring, in colour order when coloured.
     alpha_tilde: Vec<f64>,
-    /// The spring colouring when the order is coloured (then `lambda` and `alpha_tilde`
-    /// follow its order).
+    /// The spring colouring of the damped coloured sweep (coloured and damped only; in
+    /// the coloured order `lambda` and `alpha_tilde` follow its order).
     colouring: Option<SpringColouring>,
     /// The undamped coloured sweep's springs (coloured and undamped only).
     coloured: Option<ColouredSprings>,
@@ -142,6 +142,8 @@ impl<const D: usize> Xpbd<D> {
             .as_ref()
             .filter(|_| damping.is_none())
             .map(|c| ColouredSprings::new(scene, c, Some(&alpha_tilde), 1.0));
+        // The table holds what the undamped sweep reads; the colouring is the damped one's.
+        let colouring = colouring.filter(|_| damping.is_some());
         Self {
             scene: scene.clone(),
             dt,
@@ -244,7 +246,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
                     residual = table.sweep(&mut self.x, &mut self.lambda);
                 }
             }
-            for _ in 0..if self.colouring.is_some() { 0 } else { self.config.iterations } {
+            for _ in 0..if self.coloured.is_some() { 0 } else { self.config.iterations } {
                 residual = 0.0f64;
                 for (k, s) in self.scene.springs().iter().enumerate() {
                     let (wi, wj) = self.weights[k];

@@ -173,23 +173,35 @@ pub struct SpringSums {
 }
 
 /// [`elastic_gradient`] that also returns the [`SpringSums`] of `x`: the lengths it computes
-/// anyway give the energy (summed in spring order from −0.0, as `Iterator::sum` does) and
-/// the stretch.
+/// anyway give the energy and the stretch. The energy is summed as [`elastic_energy`] sums
+/// it: in spring order from −0.0 (as `Iterator::sum` does), on a large scene per fixed
+/// chunk of [`deterministic_sum`] and then the chunks in order — so one serial pass has the
+/// bits of the parallel measuring gather too (`gather::SpringGather`, which calls this on
+/// one thread).
 pub fn elastic_gradient_measuring<const D: usize>(
     scene: &Scene<D>,
     x: &[Vector<D>],
     out: &mut [Vector<D>],
 ) -> SpringSums {
     out.fill(Vector::<D>::zeros());
-    let mut sums = SpringSums { elastic_j: -0.0, max_stretch_m: 0.0 };
-    for s in scene.springs() {
-        let t = spring_terms(s, &x[s.i], &x[s.j]);
-        out[s.i] += t.gradient;
-        out[s.j] -= t.gradient;
-        sums.elastic_j += t.energy;
-        sums.max_stretch_m = larger((t.length - s.rest_length).abs(), sums.max_stretch_m);
+    let springs = scene.springs();
+    let chunks = if is_large(springs.len()) { SUM_CHUNKS } else { 1 };
+    let mut partials = [0.0f64; SUM_CHUNKS];
+    let mut max_stretch_m = 0.0;
+    for (c, partial) in partials[..chunks].iter_mut().enumerate() {
+        let range = if chunks == 1 { 0..springs.len() } else { chunk(springs.len(), c) };
+        let mut energy = -0.0;
+        for s in &springs[range] {
+            let t = spring_terms(s, &x[s.i], &x[s.j]);
+            out[s.i] += t.gradient;
+            out[s.j] -= t.gradient;
+            energy += t.energy;
+            max_stretch_m = larger((t.length - s.rest_length).abs(), max_stretch_m);
+        }
+        *partial = energy;
     }
-    sums
+    let elastic_j = if chunks == 1 { partials[0] } else { partials.iter().sum() };
+    SpringSums { elastic_j, max_stretch_m }
 }
 
 /// The damping matrix block B of one spring (N·s/m): the spring's share of C(x) is

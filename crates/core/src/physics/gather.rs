@@ -7,8 +7,8 @@
 use rayon::prelude::*;
 
 use crate::model::scene::{Scene, Vector};
-use crate::parallel::{MIN_TASK_LEN, SUM_CHUNKS, chunk, deterministic_sum, parallel_max};
-use crate::physics::energy::{SpringSums, spring_terms};
+use crate::parallel::{MIN_TASK_LEN, deterministic_sum, parallel_max};
+use crate::physics::energy::{SpringSums, elastic_gradient_measuring, spring_terms};
 
 /// Per-node sums of the springs' gradients for large scenes, in parallel and without a
 /// data race: first every spring's gradient (scaled) into its own slot, then every node
@@ -117,7 +117,8 @@ impl<const D: usize> SpringGather<D> {
     /// [`SpringGather::accumulate`] without scale from zero, also returning the
     /// [`SpringSums`] of `x`: each spring's energy and stretch kept beside its gradient,
     /// then summed with the chunks of [`super::energy::elastic_energy`] (same bits) and
-    /// maximised; on one thread, the serial scatter with the same sums ([`scatter_measuring`]).
+    /// maximised; on one thread, the serial scatter with the same sums
+    /// ([`elastic_gradient_measuring`]).
     pub(crate) fn accumulate_measuring(
         &mut self,
         scene: &Scene<D>,
@@ -126,7 +127,8 @@ impl<const D: usize> SpringGather<D> {
     ) -> SpringSums {
         let springs = scene.springs();
         if rayon::current_num_threads() == 1 {
-            return scatter_measuring(scene, x, out);
+            // One pass over the springs instead of two and a per-spring buffer.
+            return elastic_gradient_measuring(scene, x, out);
         }
         self.reserve_measured();
         let (per_spring, measured) = (&mut self.per_spring, &mut self.measured);
@@ -200,31 +202,6 @@ impl<const D: usize> SpringGather<D> {
             )
         });
     }
-}
-
-/// [`SpringGather::accumulate_measuring`] on one thread: the serial scatter (each node's
-/// springs added in ascending order from zero, the gather's additions) with the energy
-/// summed over [`crate::parallel::deterministic_sum`]'s chunks in its order and the
-/// stretch maximised — the same bits in one pass over the springs instead of two passes
-/// and a per-spring buffer.
-fn scatter_measuring<const D: usize>(scene: &Scene<D>, x: &[Vector<D>], out: &mut [Vector<D>]) -> SpringSums {
-    let springs = scene.springs();
-    out.fill(Vector::<D>::zeros());
-    let mut partials = [0.0f64; SUM_CHUNKS];
-    let mut stretch = 0.0f64;
-    for (c, partial) in partials.iter_mut().enumerate() {
-        // `Iterator::sum`'s start, as each chunk of `deterministic_sum` is summed.
-        let mut energy = -0.0;
-        for s in &springs[chunk(springs.len(), c)] {
-            let terms = spring_terms(s, &x[s.i], &x[s.j]);
-            out[s.i] += terms.gradient;
-            out[s.j] -= terms.gradient;
-            energy += terms.energy;
-            stretch = stretch.max((terms.length - s.rest_length).abs());
-        }
-        *partial = energy;
-    }
-    SpringSums { elastic_j: partials.iter().sum(), max_stretch_m: stretch }
 }
 
 #[cfg(test)]

@@ -175,9 +175,9 @@ pub struct SpringSums {
 /// [`elastic_gradient`] that also returns the [`SpringSums`] of `x`: the lengths it computes
 /// anyway give the energy and the stretch. The energy is summed as [`elastic_energy`] sums
 /// it: in spring order from −0.0 (as `Iterator::sum` does), on a large scene per fixed
-/// chunk of [`deterministic_sum`] and then the chunks in order — so one serial pass has the
-/// bits of the parallel measuring gather too (`gather::SpringGather`, which calls this on
-/// one thread).
+/// chunk of `parallel::deterministic_sum` and then the chunks in order — so one serial pass
+/// has the bits of the parallel measuring gather too (`gather::SpringGather`, which calls
+/// this on one thread).
 pub fn elastic_gradient_measuring<const D: usize>(
     scene: &Scene<D>,
     x: &[Vector<D>],

@@ -19,7 +19,9 @@ use rayon::prelude::*;
 
 use crate::error::Error;
 use crate::model::scene::Scene;
-use crate::physics::simplicial::{ChainFactor, Lower, NO_ROW, columns_per_task, solve_all, solve_serial};
+use crate::physics::simplicial::{
+    ChainFactor, Lower, NO_ROW, UpLooking, Upper, columns_per_task, solve_all, solve_serial,
+};
 
 /// A sparse SPD matrix with a fixed pattern (lower triangle stored, CSC) and its
 /// Cholesky factor.
@@ -38,6 +40,9 @@ pub struct SparseCholesky {
     /// Whether the stored matrix is `P·A·Pᵀ` in its upper triangle ([`permuted_upper`];
     /// P is the simplicial solve's permutation), not A's lower triangle.
     permuted: bool,
+    /// The numeric factorisation of a permuted simplicial factor, done here with faer's
+    /// bits ([`UpLooking`]); `None` where faer factors.
+    up_looking: Option<UpLooking>,
 }
 
 /// faer's simplicial LLᵀ solve (`LltRef::solve_in_place_with_conj` on a simplicial
@@ -180,6 +185,9 @@ impl SparseCholesky {
         // Stored permuted, the solve permutes around the factor as faer would have.
         let permuted = permutation.is_some();
         let simplicial = Simplicial::of(&symbolic, permutation, max_rhs);
+        let up_looking = simplicial.as_ref().filter(|_| permuted).and_then(|s| {
+            UpLooking::new(Upper { col_ptr: &col_ptr, row_idx: &row_idx, values: &values }, &s.col_ptr, &s.row_idx)
+        });
         let this = Self {
             n,
             col_ptr,
@@ -191,6 +199,7 @@ impl SparseCholesky {
             factored: false,
             simplicial,
             permuted,
+            up_looking,
         };
         (this, slots)
     }
@@ -210,6 +219,13 @@ impl SparseCholesky {
 
     /// Numeric Cholesky factorisation of the current values, in place.
     pub fn factorize(&mut self, context: &'static str) -> Result<(), Error> {
+        if let (Some(up), Some(s)) = (&mut self.up_looking, &mut self.simplicial) {
+            let a = Upper { col_ptr: &self.col_ptr, row_idx: &self.row_idx, values: &self.values };
+            up.factorize(a, &s.col_ptr, &s.row_idx, &mut self.factor, &mut s.inv_diag)
+                .map_err(|_| Error::NotPositiveDefinite { context })?;
+            self.factored = true;
+            return Ok(());
+        }
         // The permuted storage keeps faer's row order within a column, unsorted.
         let pattern = SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
         let matrix = SparseColMatRef::new(pattern, &self.values);
@@ -741,7 +757,20 @@ mod tests {
             permuted += usize::from(s.perm.is_some());
             chains += usize::from(s.chain.is_some());
             assert_eq!(ours.permuted, s.perm.is_some(), "case {case}: permuted storage iff permuted");
+            assert_eq!(ours.up_looking.is_some(), ours.permuted, "case {case}: factored here iff permuted");
             assert_eq!(bits(&ours.factor), bits(&reference.factor), "case {case}: the factor, n = {n}");
+            if ours.permuted {
+                // A refused pivot midway leaves nothing behind for the next factorisation.
+                let before = ours.factor.clone();
+                let c = n / 2;
+                let k = (ours.col_ptr[c]..ours.col_ptr[c + 1]).find(|&k| ours.row_idx[k] == c).unwrap();
+                let saved = ours.values[k];
+                ours.values_mut()[k] = -1.0;
+                assert!(ours.factorize("test").is_err(), "case {case}: a negative pivot is refused");
+                ours.values_mut()[k] = saved;
+                ours.factorize("test").unwrap();
+                assert_eq!(bits(&ours.factor), bits(&before), "case {case}: refactored after a refusal");
+            }
             let ncols = 1 + case % 4;
             let b: Vec<f64> = (0..n * ncols).map(|_| (next() % 20001) as f64 / 1e4 - 1.0).collect();
             let (mut mine, mut faers) = (b.clone(), b.clone());

@@ -6,7 +6,8 @@
 //! rows in reverse node order, every column's entry but one in the next row; the fast
 //! mass-spring and ADMM-PD global steps). A rope's solve is nothing but one dependency
 //! chain through the rows, so its speed is that chain's latency: there the running row
-//! stays in registers from one column to the next.
+//! stays in registers from one column to the next. And the numeric factorisation of such
+//! a factor ([`UpLooking`]): faer's up-looking LLᵀ with each row's reach found once.
 
 use rayon::prelude::*;
 
@@ -174,5 +175,134 @@ pub(crate) fn solve_serial(f: Lower, x: &mut [f64]) {
             _ => solve_columns::<1>(f, now),
         }
         rest = later;
+    }
+}
+
+/// faer's up-looking numeric LLᵀ of a simplicial factor (`factorize_simplicial_numeric_llt`
+/// on an upper-stored matrix in the factor's own order, no regularisation), with each
+/// row's elimination reach found once instead of at every factorisation: the pattern is
+/// fixed, so the reach faer's `ereach` walks for row k — the columns j < k with Lₖⱼ ≠ 0,
+/// in its order — is the same every time, and so is the slot of Lₖⱼ in column j. A Newton
+/// solve refactors every iteration, and the walk was a fifth of a rope's step. The
+/// arithmetic is faer's, in its order, so the factor has faer's bits (tested).
+pub(crate) struct UpLooking {
+    /// Row k's reach is `reach[reach_ptr[k]..reach_ptr[k + 1]]`: (column j, slot of Lₖⱼ).
+    reach_ptr: Vec<usize>,
+    reach: Vec<(usize, usize)>,
+    /// The dense row being eliminated (all zero between rows).
+    x: Vec<f64>,
+}
+
+/// The matrix to factor: P·A·Pᵀ's upper triangle in CSC order, rows unsorted in a column.
+#[derive(Clone, Copy)]
+pub(crate) struct Upper<'a> {
+    pub(crate) col_ptr: &'a [usize],
+    pub(crate) row_idx: &'a [usize],
+    pub(crate) values: &'a [f64],
+}
+
+impl UpLooking {
+    /// The reaches of the matrix pattern `a` (values unused) in the factor pattern
+    /// (`l_col_ptr`, `l_row_idx`: CSC, the diagonal first, rows sorted); `None` if the
+    /// factor pattern is not the one the matrix's elimination gives.
+    pub(crate) fn new(a: Upper, l_col_ptr: &[usize], l_row_idx: &[usize]) -> Option<Self> {
+        let n = l_col_ptr.len().checked_sub(1)?;
+        if a.col_ptr.len() != n + 1 {
+            return None;
+        }
+        // The elimination tree: a column's parent is its first row below the diagonal.
+        let parent: Vec<usize> = (0..n)
+            .map(|j| if l_col_ptr[j + 1] - l_col_ptr[j] > 1 { l_row_idx[l_col_ptr[j] + 1] } else { NO_ROW })
+            .collect();
+        let (mut visited, mut stack) = (vec![NO_ROW; n], vec![0usize; n]);
+        let mut next_slot: Vec<usize> = l_col_ptr[..n].iter().map(|&p| p + 1).collect();
+        let mut reach_ptr = Vec::with_capacity(n + 1);
+        let mut reach = Vec::with_capacity(l_row_idx.len().saturating_sub(n));
+        reach_ptr.push(0);
+        for k in 0..n {
+            // faer's `ereach`: each entry's path up the tree until a visited node, the
+            // paths stacked from the top in the order the entries come.
+            let mut top = n;
+            visited[k] = k;
+            for &start in &a.row_idx[a.col_ptr[k]..a.col_ptr[k + 1]] {
+                if start >= k {
+                    continue;
+                }
+                let (mut i, mut len) = (start, 0);
+                while visited[i] != k {
+                    stack[len] = i;
+                    len += 1;
+                    visited[i] = k;
+                    i = *parent.get(i)?;
+                    if i == NO_ROW {
+                        return None;
+                    }
+                }
+                stack.copy_within(..len, top - len);
+                top -= len;
+            }
+            for &j in &stack[top..n] {
+                let slot = next_slot[j];
+                if slot >= l_col_ptr[j + 1] || l_row_idx[slot] != k {
+                    return None;
+                }
+                next_slot[j] += 1;
+                reach.push((j, slot));
+            }
+            reach_ptr.push(reach.len());
+        }
+        let complete = (0..n).all(|j| next_slot[j] == l_col_ptr[j + 1]);
+        complete.then(|| Self { reach_ptr, reach, x: vec![0.0; n] })
+    }
+
+    /// Factors `a` into `l` (its pattern `l_col_ptr`, `l_row_idx`, as given to
+    /// [`Self::new`]) and writes 1/Lⱼⱼ to `inv_diag`; `Err(k)` at the first pivot that is
+    /// not positive (row k), as faer refuses it.
+    pub(crate) fn factorize(
+        &mut self,
+        a: Upper,
+        l_col_ptr: &[usize],
+        l_row_idx: &[usize],
+        l: &mut [f64],
+        inv_diag: &mut [f64],
+    ) -> Result<(), usize> {
+        let n = self.x.len();
+        assert!(
+            a.col_ptr.len() == n + 1
+                && l_col_ptr.len() == n + 1
+                && inv_diag.len() == n
+                && l.len() == l_row_idx.len()
+                && a.values.len() == a.row_idx.len()
+        );
+        let x = &mut self.x[..];
+        for k in 0..n {
+            for (&i, &v) in a.row_idx[a.col_ptr[k]..a.col_ptr[k + 1]].iter().zip(&a.values[a.col_ptr[k]..]) {
+                x[i] += v;
+            }
+            let mut d = x[k];
+            x[k] = 0.0;
+            for &(j, slot) in &self.reach[self.reach_ptr[k]..self.reach_ptr[k + 1]] {
+                let xj = x[j];
+                x[j] = 0.0;
+                // faer's xⱼ·(1/Lⱼⱼ), 1/Lⱼⱼ the value it recomputes here each time.
+                let lkj = xj * inv_diag[j];
+                let start = l_col_ptr[j] + 1;
+                for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start..slot]) {
+                    x[i] -= lij * lkj;
+                }
+                d -= lkj * lkj;
+                l[slot] = lkj;
+            }
+            // faer's test, which refuses NaN too.
+            if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                // Leave the row zero for the next factorisation.
+                x.fill(0.0);
+                return Err(k);
+            }
+            let diagonal = d.sqrt();
+            l[l_col_ptr[k]] = diagonal;
+            inv_diag[k] = diagonal.recip();
+        }
+        Ok(())
     }
 }

@@ -221,12 +221,7 @@ impl<const D: usize> Newton<D> {
         }
         for (k, s) in scene.springs().iter().enumerate() {
             let h = spring_hessian(s, &self.x[s.i], &self.x[s.j], true) * h2;
-            for end in [s.i, s.j] {
-                if let Some(f) = scene.free_index(end) {
-                    self.slots.add_diagonal(values, f, |a, b| h[(a, b)]);
-                }
-            }
-            self.slots.add_off_diagonal(values, k, |a, b| -h[(a, b)]);
+            self.slots.add_spring(values, k, &h);
         }
         if self.damped {
             add_damping_matrix(scene, &self.x, h2 / self.h_v, &self.slots, values);

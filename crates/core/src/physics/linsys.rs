@@ -14,6 +14,7 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+use nalgebra::SMatrix;
 
 use rayon::prelude::*;
 
@@ -499,7 +500,15 @@ pub struct BlockSlots {
     /// Per spring, `block²` slots of block (max(fi, fj), min(fi, fj)), row-major; empty
     /// for springs with a pinned end.
     off_diagonal: Vec<Option<Box<[usize]>>>,
+    /// Per spring, every slot [`Self::add_spring`] adds to, in its order: the lower
+    /// triangle of end i's diagonal block, then end j's ([`NO_SLOT`] for a pinned end),
+    /// then the off-diagonal block ([`NO_SLOT`] if an end is pinned); `2·t + block²`
+    /// slots a spring, t = block·(block + 1)/2.
+    spring_slots: Vec<usize>,
 }
+
+/// No slot: the block of a pinned end.
+const NO_SLOT: usize = usize::MAX;
 
 impl BlockSlots {
     /// Builds the pattern of `scene` with blocks of size `block` (the scene's dimension
@@ -510,12 +519,62 @@ impl BlockSlots {
         let (entries, spring_blocks) = block_entries(scene, block);
         let (system, slots) = SparseCholesky::new(nf * block, &entries, max_rhs);
         let bb = block * block;
+        let diagonal = slots[..nf * bb].to_vec();
+        let mut spring_slots = Vec::with_capacity(scene.springs().len() * (block * (block + 1) + bb));
+        for (s, off) in scene.springs().iter().zip(&spring_blocks) {
+            for end in [s.i, s.j] {
+                let f = scene.free_index(end);
+                for r in 0..block {
+                    for c in 0..=r {
+                        spring_slots.push(f.map_or(NO_SLOT, |f| diagonal[f * bb + r * block + c]));
+                    }
+                }
+            }
+            match off {
+                &Some(start) => spring_slots.extend_from_slice(&slots[start..start + bb]),
+                None => spring_slots.extend(std::iter::repeat_n(NO_SLOT, bb)),
+            }
+        }
         let this = Self {
             block,
-            diagonal: slots[..nf * bb].to_vec(),
+            diagonal,
             off_diagonal: spring_blocks.iter().map(|s| s.map(|start| slots[start..start + bb].into())).collect(),
+            spring_slots,
         };
         (system, this)
+    }
+
+    /// Adds spring `spring`'s Hessian block `h` (D = the block size) to the matrix: `h`
+    /// to both ends' diagonal blocks and −`h` to their off-diagonal block — the additions
+    /// of [`Self::add_diagonal`] on end i, then on end j (free ends only), then
+    /// [`Self::add_off_diagonal`], in their order (so the same bits), through one table.
+    #[inline]
+    pub fn add_spring<const D: usize>(&self, values: &mut [f64], spring: usize, h: &SMatrix<f64, D, D>) {
+        assert_eq!(self.block, D, "block size");
+        let t = D * (D + 1) / 2;
+        let stride = 2 * t + D * D;
+        let slots = &self.spring_slots[spring * stride..(spring + 1) * stride];
+        for end in 0..2 {
+            let ends = &slots[end * t..(end + 1) * t];
+            if ends[0] == NO_SLOT {
+                continue;
+            }
+            let mut k = 0;
+            for r in 0..D {
+                for c in 0..=r {
+                    values[ends[k]] += h[(r, c)];
+                    k += 1;
+                }
+            }
+        }
+        let off = &slots[2 * t..];
+        if off[0] != NO_SLOT {
+            for r in 0..D {
+                for c in 0..D {
+                    values[off[r * D + c]] += -h[(r, c)];
+                }
+            }
+        }
     }
 
     /// Adds `value(a, b)` to diagonal block of free node `f` (lower entries only, so a
@@ -696,6 +755,36 @@ mod tests {
         // Not positive definite: a clear error, not a panic.
         sys.values_mut()[slots[0]] = -4.0;
         assert!(sys.factorize("test").is_err());
+    }
+
+    /// [`BlockSlots::add_spring`] makes the additions of `add_diagonal` on each free end and
+    /// then `add_off_diagonal`, bit for bit: on a pinned cloth (springs with one and with
+    /// no pinned end) with values that do not commute in floating point.
+    #[test]
+    fn add_spring_is_the_three_block_additions() {
+        let cloth = crate::Cloth { nx: 5, ny: 4, ..Default::default() }.build().unwrap();
+        let (mut a, slots) = BlockSlots::build(&cloth, 3, 1);
+        let (mut b, _) = BlockSlots::build(&cloth, 3, 1);
+        let pinned =
+            cloth.springs().iter().filter(|s| cloth.free_index(s.i).is_none() || cloth.free_index(s.j).is_none());
+        assert!(pinned.count() > 0, "springs with a pinned end");
+        let block =
+            |k: usize| SMatrix::<f64, 3, 3>::from_fn(|r, c| 1.0 / (3.0 + (7 * k + 3 * r.min(c) + r.max(c)) as f64));
+        for pass in 0..2 {
+            for k in 0..cloth.springs().len() {
+                let h = block(k + pass);
+                slots.add_spring(a.values_mut(), k, &h);
+                let s = &cloth.springs()[k];
+                for end in [s.i, s.j] {
+                    if let Some(f) = cloth.free_index(end) {
+                        slots.add_diagonal(b.values_mut(), f, |r, c| h[(r, c)]);
+                    }
+                }
+                slots.add_off_diagonal(b.values_mut(), k, |r, c| -h[(r, c)]);
+            }
+        }
+        assert!(a.values.iter().any(|&v| v != 0.0));
+        assert_eq!(bits(&a.values), bits(&b.values));
     }
 
     /// Two systems of the same entries and values: stored as [`SparseCholesky::new`] stores

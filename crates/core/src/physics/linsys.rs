@@ -55,9 +55,9 @@ pub struct SparseCholesky {
 /// (docs/performance.md). `1/d` is computed once per factorisation: the same value
 /// faer computes at every use. Tests: bit-equal to faer's on random patterns.
 struct Simplicial {
-    /// L's pattern (CSC, the diagonal first in each column).
+    /// L's pattern (CSC, the diagonal first in each column), row indices as u32.
     col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    row_idx: Vec<u32>,
     /// 1/Lⱼⱼ of the current factor.
     inv_diag: Vec<f64>,
     /// A factor whose every column has at most one entry below the diagonal (a rope's):
@@ -77,9 +77,13 @@ impl Simplicial {
         let perm = perm.or_else(|| symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())));
         let n = s.nrows();
         let work = if perm.is_some() { vec![0.0; n * max_rhs.max(1)] } else { Vec::new() };
-        let (col_ptr, row_idx) = (s.col_ptr().to_vec(), s.row_idx().to_vec());
+        // A factor too large for u32 row indices is left to faer.
+        let row_idx: Vec<u32> = s.row_idx().iter().map(|&i| u32::try_from(i).ok()).collect::<Option<_>>()?;
+        let col_ptr = s.col_ptr().to_vec();
         let chain = (0..n).all(|j| col_ptr[j + 1] - col_ptr[j] <= 2).then(|| {
-            (0..n).map(|j| if col_ptr[j + 1] - col_ptr[j] == 2 { row_idx[col_ptr[j] + 1] } else { NO_ROW }).collect()
+            (0..n)
+                .map(|j| if col_ptr[j + 1] - col_ptr[j] == 2 { row_idx[col_ptr[j] + 1] as usize } else { NO_ROW })
+                .collect()
         });
         Some(Self { col_ptr, row_idx, inv_diag: vec![0.0; n], chain, perm, work })
     }
@@ -166,7 +170,8 @@ impl SparseCholesky {
             let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
             col_ptr[c] + rows.binary_search(&r).expect("entry is in the pattern")
         });
-        let stored = if permute { permuted_upper(&col_ptr, &row_idx, &amd) } else { None };
+        // Stored permuted only where the solve done here can take it (u32 row indices).
+        let stored = if permute && u32::try_from(n).is_ok() { permuted_upper(&col_ptr, &row_idx, &amd) } else { None };
         let (col_ptr, row_idx, symbolic, permutation, slots) = match stored {
             Some((new_col_ptr, new_row_idx, symbolic, perm, place)) => {
                 let slots = lower_slots.map(|k| place[k]).collect();
@@ -446,11 +451,20 @@ pub fn factor_bytes<const D: usize>(scene: &Scene<D>, block: usize, max_rhs: usi
     // indices) is counted as the pattern's size again plus four integers per column.
     let pattern = 2 * (col_ptr.len() + row_idx.len()) * int + row_idx.len() * 8 + 4 * nf * block * int;
     // A simplicial factor's own solve ([`Simplicial`]): L's pattern copied (n + 1 column
-    // pointers, one row index per factor entry), 1/Lⱼⱼ, the permutation both ways, the
-    // permuted right-hand sides.
+    // pointers, one u32 row index per factor entry), 1/Lⱼⱼ, the permutation both ways, the
+    // permuted right-hand sides; its own factorisation ([`UpLooking`]): three u32 per
+    // entry below the diagonal, one per matrix entry, n + 1 row pointers, the dense row.
     let n = nf * block;
     let own_solve = match symbolic.raw() {
-        SymbolicCholeskyRaw::Simplicial(_) => (symbolic.len_val() + 1 + 3 * n) * int + (n + n * max_rhs.max(1)) * 8,
+        SymbolicCholeskyRaw::Simplicial(_) => {
+            let below = symbolic.len_val().saturating_sub(n);
+            (1 + 3 * n) * int
+                + symbolic.len_val() * 4
+                + (n + n * max_rhs.max(1)) * 8
+                + (3 * below + row_idx.len()) * 4
+                + (n + 1) * int
+                + n * 8
+        }
         SymbolicCholeskyRaw::Supernodal(_) => 0,
     };
     (symbolic.len_val() * 8 + req.unaligned_bytes_required() + pattern + own_solve) as f64

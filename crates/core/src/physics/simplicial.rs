@@ -16,7 +16,8 @@ use rayon::prelude::*;
 pub(crate) struct Lower<'a> {
     /// L's pattern (CSC, the diagonal first in each column).
     pub(crate) col_ptr: &'a [usize],
-    pub(crate) row_idx: &'a [usize],
+    /// The row indices as u32: a large factor's solves stream them.
+    pub(crate) row_idx: &'a [u32],
     /// 1/Lⱼⱼ.
     pub(crate) inv_diag: &'a [f64],
     /// For a chain factor, the row of each column's entry below the diagonal ([`NO_ROW`]
@@ -112,7 +113,7 @@ fn solve_columns<const C: usize>(f: Lower, x: &mut [f64]) {
         }
         k += 1;
         while k < col_ptr[j + 1] {
-            let (i, lij) = (row_idx[k], l[k]);
+            let (i, lij) = (row_idx[k] as usize, l[k]);
             for c in 0..C {
                 x[c * n + i] -= lij * xj[c];
             }
@@ -124,7 +125,7 @@ fn solve_columns<const C: usize>(f: Lower, x: &mut [f64]) {
         let mut acc = [0.0; C];
         while k > diagonal + 1 {
             k -= 1;
-            let (i, lij) = (row_idx[k], l[k]);
+            let (i, lij) = (row_idx[k] as usize, l[k]);
             for c in 0..C {
                 acc[c] += lij * x[c * n + i];
             }
@@ -186,9 +187,13 @@ pub(crate) fn solve_serial(f: Lower, x: &mut [f64]) {
 /// solve refactors every iteration, and the walk was a fifth of a rope's step. The
 /// arithmetic is faer's, in its order, so the factor has faer's bits (tested).
 pub(crate) struct UpLooking {
-    /// Row k's reach is `reach[reach_ptr[k]..reach_ptr[k + 1]]`: (column j, slot of Lₖⱼ).
+    /// Row k's reach is `reach[reach_ptr[k]..reach_ptr[k + 1]]`: column j, the slot after
+    /// Lⱼⱼ and the slot of Lₖⱼ (u32, as the row indices below: a large scene's
+    /// factorisation streams these tables, and half the bytes is less time).
     reach_ptr: Vec<usize>,
-    reach: Vec<(usize, usize)>,
+    reach: Vec<[u32; 3]>,
+    /// The matrix's row indices, as u32.
+    a_row: Vec<u32>,
     /// The dense row being eliminated (all zero between rows).
     x: Vec<f64>,
 }
@@ -205,14 +210,14 @@ impl UpLooking {
     /// The reaches of the matrix pattern `a` (values unused) in the factor pattern
     /// (`l_col_ptr`, `l_row_idx`: CSC, the diagonal first, rows sorted); `None` if the
     /// factor pattern is not the one the matrix's elimination gives.
-    pub(crate) fn new(a: Upper, l_col_ptr: &[usize], l_row_idx: &[usize]) -> Option<Self> {
+    pub(crate) fn new(a: Upper, l_col_ptr: &[usize], l_row_idx: &[u32]) -> Option<Self> {
         let n = l_col_ptr.len().checked_sub(1)?;
         if a.col_ptr.len() != n + 1 {
             return None;
         }
         // The elimination tree: a column's parent is its first row below the diagonal.
         let parent: Vec<usize> = (0..n)
-            .map(|j| if l_col_ptr[j + 1] - l_col_ptr[j] > 1 { l_row_idx[l_col_ptr[j] + 1] } else { NO_ROW })
+            .map(|j| if l_col_ptr[j + 1] - l_col_ptr[j] > 1 { l_row_idx[l_col_ptr[j] + 1] as usize } else { NO_ROW })
             .collect();
         let (mut visited, mut stack) = (vec![NO_ROW; n], vec![0usize; n]);
         let mut next_slot: Vec<usize> = l_col_ptr[..n].iter().map(|&p| p + 1).collect();
@@ -243,16 +248,17 @@ impl UpLooking {
             }
             for &j in &stack[top..n] {
                 let slot = next_slot[j];
-                if slot >= l_col_ptr[j + 1] || l_row_idx[slot] != k {
+                if slot >= l_col_ptr[j + 1] || l_row_idx[slot] as usize != k {
                     return None;
                 }
                 next_slot[j] += 1;
-                reach.push((j, slot));
+                reach.push([u32::try_from(j).ok()?, u32::try_from(l_col_ptr[j] + 1).ok()?, u32::try_from(slot).ok()?]);
             }
             reach_ptr.push(reach.len());
         }
         let complete = (0..n).all(|j| next_slot[j] == l_col_ptr[j + 1]);
-        complete.then(|| Self { reach_ptr, reach, x: vec![0.0; n] })
+        let a_row = a.row_idx.iter().map(|&i| u32::try_from(i).ok()).collect::<Option<_>>()?;
+        complete.then(|| Self { reach_ptr, reach, a_row, x: vec![0.0; n] })
     }
 
     /// Factors `a` into `l` (its pattern `l_col_ptr`, `l_row_idx`, as given to
@@ -262,7 +268,7 @@ impl UpLooking {
         &mut self,
         a: Upper,
         l_col_ptr: &[usize],
-        l_row_idx: &[usize],
+        l_row_idx: &[u32],
         l: &mut [f64],
         inv_diag: &mut [f64],
     ) -> Result<(), usize> {
@@ -274,21 +280,23 @@ impl UpLooking {
                 && l.len() == l_row_idx.len()
                 && a.values.len() == a.row_idx.len()
         );
+        assert!(self.a_row.len() == a.row_idx.len());
         let x = &mut self.x[..];
         for k in 0..n {
-            for (&i, &v) in a.row_idx[a.col_ptr[k]..a.col_ptr[k + 1]].iter().zip(&a.values[a.col_ptr[k]..]) {
-                x[i] += v;
+            let entries = a.col_ptr[k]..a.col_ptr[k + 1];
+            for (&i, &v) in self.a_row[entries.clone()].iter().zip(&a.values[entries]) {
+                x[i as usize] += v;
             }
             let mut d = x[k];
             x[k] = 0.0;
-            for &(j, slot) in &self.reach[self.reach_ptr[k]..self.reach_ptr[k + 1]] {
+            for &[j, start, slot] in &self.reach[self.reach_ptr[k]..self.reach_ptr[k + 1]] {
+                let (j, start, slot) = (j as usize, start as usize, slot as usize);
                 let xj = x[j];
                 x[j] = 0.0;
                 // faer's xⱼ·(1/Lⱼⱼ), 1/Lⱼⱼ the value it recomputes here each time.
                 let lkj = xj * inv_diag[j];
-                let start = l_col_ptr[j] + 1;
                 for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start..slot]) {
-                    x[i] -= lij * lkj;
+                    x[i as usize] -= lij * lkj;
                 }
                 d -= lkj * lkj;
                 l[slot] = lkj;

@@ -85,7 +85,11 @@ pub(crate) struct Newton<const D: usize> {
     trial: Vec<Vector<D>>,
     /// h²·r = M(u − y) + h²∇E(u) over all nodes (rows of pinned nodes unused).
     r: Vec<Vector<D>>,
+    /// Newton's step, in the factor's permuted order: unknown i (free node i / D, axis
+    /// i % D) is `dx[at[i]]` (`SparseCholesky::positions`), so that the solve reads and
+    /// writes it in place (two copies a solve fewer; the same bits).
     dx: Vec<f64>,
+    at: Vec<usize>,
     /// max k·l₀ and max m·(extent + 1 m): the scales of the residual's round-off floor.
     spring_scale: f64,
     mass_extent: f64,
@@ -120,6 +124,7 @@ impl<const D: usize> Newton<D> {
             config,
             context,
             dx: vec![0.0; system.dim()],
+            at: system.positions().map_or_else(|| (0..system.dim()).collect(), <[usize]>::to_vec),
             system,
             slots,
             x: vec![Vector::<D>::zeros(); n],
@@ -246,10 +251,10 @@ impl<const D: usize> Newton<D> {
             self.factor(scene, h2)?;
             for (f, &n) in scene.free_nodes().iter().enumerate() {
                 for a in 0..D {
-                    self.dx[f * D + a] = -self.r[n][a];
+                    self.dx[self.at[f * D + a]] = -self.r[n][a];
                 }
             }
-            self.system.solve_in_place(&mut self.dx, 1);
+            self.system.solve_permuted_in_place(&mut self.dx, 1);
             let mut alpha = 1.0;
             if self.config.line_search && self.damped {
                 // Armijo on ‖r‖ (module docs): r is not a gradient with damping.
@@ -258,7 +263,7 @@ impl<const D: usize> Newton<D> {
                     self.trial.copy_from_slice(&self.x);
                     for (f, &n) in scene.free_nodes().iter().enumerate() {
                         for a in 0..D {
-                            self.trial[n][a] += alpha * self.dx[f * D + a];
+                            self.trial[n][a] += alpha * self.dx[self.at[f * D + a]];
                         }
                     }
                     std::mem::swap(&mut self.x, &mut self.trial);
@@ -278,13 +283,13 @@ impl<const D: usize> Newton<D> {
                     .free_nodes()
                     .iter()
                     .enumerate()
-                    .map(|(f, &n)| (0..D).map(|a| self.r[n][a] * self.dx[f * D + a]).sum::<f64>())
+                    .map(|(f, &n)| (0..D).map(|a| self.r[n][a] * self.dx[self.at[f * D + a]]).sum::<f64>())
                     .sum();
                 for _ in 0..40 {
                     self.trial.copy_from_slice(&self.x);
                     for (f, &n) in scene.free_nodes().iter().enumerate() {
                         for a in 0..D {
-                            self.trial[n][a] += alpha * self.dx[f * D + a];
+                            self.trial[n][a] += alpha * self.dx[self.at[f * D + a]];
                         }
                     }
                     if self.potential(scene, h2, &self.trial) <= phi0 + 1e-4 * alpha * slope {
@@ -295,7 +300,7 @@ impl<const D: usize> Newton<D> {
             }
             for (f, &n) in scene.free_nodes().iter().enumerate() {
                 for a in 0..D {
-                    self.x[n][a] += alpha * self.dx[f * D + a];
+                    self.x[n][a] += alpha * self.dx[self.at[f * D + a]];
                 }
             }
             used += 1;

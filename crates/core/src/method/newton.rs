@@ -108,6 +108,7 @@ impl<const D: usize> Newton<D> {
     /// The solver for `scene`; `context` names the matrix in a factorisation error.
     pub(crate) fn new(scene: &Scene<D>, config: NewtonConfig, context: &'static str) -> Self {
         let (system, slots) = BlockSlots::build(scene, D, 1);
+        let slots = slots.with_spring_table(scene);
         let n = scene.len();
         let spring_scale = scene.springs().iter().map(|s| s.stiffness * s.rest_length).fold(0.0, f64::max);
         let extent = scene.nodes().iter().map(|n| n.position.amax()).fold(0.0, f64::max) + 1.0;
@@ -226,7 +227,7 @@ impl<const D: usize> Newton<D> {
         }
         for (k, s) in scene.springs().iter().enumerate() {
             let h = spring_hessian(s, &self.x[s.i], &self.x[s.j], true) * h2;
-            self.slots.add_spring(values, k, &h);
+            self.slots.add_spring(values, scene, k, &h);
         }
         if self.damped {
             add_damping_matrix(scene, &self.x, h2 / self.h_v, &self.slots, values);

@@ -4,7 +4,9 @@
 //! and the columns of the fixed nodes move to the right-hand side (callers precompute
 //! that vector once per scene). [`SparseCholesky`] wraps faer's low-level sparse
 //! Cholesky: symbolic analysis once per sparsity pattern, numeric refactorisation in
-//! place, solves in place, all scratch allocated up front.
+//! place, solves in place, all scratch allocated up front. A simplicial factor is
+//! refactored and solved by core itself with faer's bits (`physics/simplicial.rs`); a
+//! supernodal one by faer.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -182,18 +184,25 @@ impl SparseCholesky {
                 (col_ptr, row_idx, amd, None, slots)
             }
         };
-        let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(max_rhs.max(1), Par::Seq),
-        ]);
         let factor = vec![0.0; symbolic.len_val()];
         let values = vec![0.0; row_idx.len()];
         // Stored permuted, the solve permutes around the factor as faer would have.
         let permuted = permutation.is_some();
         let simplicial = Simplicial::of(&symbolic, permutation, max_rhs);
+        // Permuted storage is solved only by `Simplicial` (faer would take it unpermuted).
+        assert!(!permuted || simplicial.is_some(), "permuted storage without its solve");
         let up_looking = simplicial.as_ref().filter(|_| permuted).and_then(|s| {
             UpLooking::new(Upper { col_ptr: &col_ptr, row_idx: &row_idx, values: &values }, &s.col_ptr, &s.row_idx)
         });
+        // faer's scratch only where faer factors or solves.
+        let req = if up_looking.is_some() {
+            StackReq::EMPTY
+        } else {
+            StackReq::any_of(&[
+                symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(max_rhs.max(1), Par::Seq),
+            ])
+        };
         let this = Self {
             n,
             col_ptr,
@@ -517,12 +526,13 @@ pub struct BlockSlots {
     /// Per spring, every slot [`Self::add_spring`] adds to, in its order: the lower
     /// triangle of end i's diagonal block, then end j's ([`NO_SLOT`] for a pinned end),
     /// then the off-diagonal block ([`NO_SLOT`] if an end is pinned); `2·t + block²`
-    /// slots a spring, t = block·(block + 1)/2.
-    spring_slots: Vec<usize>,
+    /// slots a spring, t = block·(block + 1)/2. Built only for a matrix assembled every
+    /// step ([`Self::with_spring_table`]: Newton's); empty otherwise.
+    spring_slots: Vec<u32>,
 }
 
 /// No slot: the block of a pinned end.
-const NO_SLOT: usize = usize::MAX;
+const NO_SLOT: u32 = u32::MAX;
 
 impl BlockSlots {
     /// Builds the pattern of `scene` with blocks of size `block` (the scene's dimension
@@ -533,38 +543,59 @@ impl BlockSlots {
         let (entries, spring_blocks) = block_entries(scene, block);
         let (system, slots) = SparseCholesky::new(nf * block, &entries, max_rhs);
         let bb = block * block;
-        let diagonal = slots[..nf * bb].to_vec();
-        let mut spring_slots = Vec::with_capacity(scene.springs().len() * (block * (block + 1) + bb));
-        for (s, off) in scene.springs().iter().zip(&spring_blocks) {
-            for end in [s.i, s.j] {
-                let f = scene.free_index(end);
-                for r in 0..block {
-                    for c in 0..=r {
-                        spring_slots.push(f.map_or(NO_SLOT, |f| diagonal[f * bb + r * block + c]));
-                    }
-                }
-            }
-            match off {
-                &Some(start) => spring_slots.extend_from_slice(&slots[start..start + bb]),
-                None => spring_slots.extend(std::iter::repeat_n(NO_SLOT, bb)),
-            }
-        }
         let this = Self {
             block,
-            diagonal,
+            diagonal: slots[..nf * bb].to_vec(),
             off_diagonal: spring_blocks.iter().map(|s| s.map(|start| slots[start..start + bb].into())).collect(),
-            spring_slots,
+            spring_slots: Vec::new(),
         };
         (system, this)
     }
 
-    /// Adds spring `spring`'s Hessian block `h` (D = the block size) to the matrix: `h`
+    /// These slots with the per-spring table [`Self::add_spring`] reads (`2·t + block²`
+    /// u32 a spring, t = block·(block + 1)/2; [`Footprint::newton_factor_bytes`] counts
+    /// it), for a matrix assembled every step. Without it (or if a slot does not fit in
+    /// u32), `add_spring` makes the same additions through the block calls.
+    pub fn with_spring_table<const D: usize>(mut self, scene: &Scene<D>) -> Self {
+        let (b, bb) = (self.block, self.block * self.block);
+        let slot = |k: usize| u32::try_from(k).ok().filter(|&k| k != NO_SLOT);
+        let mut table = Vec::with_capacity(scene.springs().len() * (b * (b + 1) + bb));
+        for (k, s) in scene.springs().iter().enumerate() {
+            for end in [s.i, s.j] {
+                let f = scene.free_index(end);
+                for r in 0..b {
+                    for c in 0..=r {
+                        table.push(f.map_or(Some(NO_SLOT), |f| slot(self.diagonal[f * bb + r * b + c])));
+                    }
+                }
+            }
+            match &self.off_diagonal[k] {
+                Some(slots) => table.extend(slots.iter().map(|&k| slot(k))),
+                None => table.extend(std::iter::repeat_n(Some(NO_SLOT), bb)),
+            }
+        }
+        if let Some(table) = table.into_iter().collect::<Option<Vec<u32>>>() {
+            self.spring_slots = table;
+        }
+        self
+    }
+
+    /// Adds spring `spring` of `scene`'s Hessian block `h` (D = the block size) to the matrix: `h`
     /// to both ends' diagonal blocks and −`h` to their off-diagonal block — the additions
     /// of [`Self::add_diagonal`] on end i, then on end j (free ends only), then
     /// [`Self::add_off_diagonal`], in their order (so the same bits), through one table.
     #[inline]
-    pub fn add_spring<const D: usize>(&self, values: &mut [f64], spring: usize, h: &SMatrix<f64, D, D>) {
+    pub fn add_spring<const D: usize>(
+        &self,
+        values: &mut [f64],
+        scene: &Scene<D>,
+        spring: usize,
+        h: &SMatrix<f64, D, D>,
+    ) {
         assert_eq!(self.block, D, "block size");
+        if self.spring_slots.is_empty() {
+            return self.add_spring_by_blocks(values, scene, spring, h);
+        }
         let t = D * (D + 1) / 2;
         let stride = 2 * t + D * D;
         let slots = &self.spring_slots[spring * stride..(spring + 1) * stride];
@@ -576,7 +607,7 @@ impl BlockSlots {
             let mut k = 0;
             for r in 0..D {
                 for c in 0..=r {
-                    values[ends[k]] += h[(r, c)];
+                    values[ends[k] as usize] += h[(r, c)];
                     k += 1;
                 }
             }
@@ -585,10 +616,25 @@ impl BlockSlots {
         if off[0] != NO_SLOT {
             for r in 0..D {
                 for c in 0..D {
-                    values[off[r * D + c]] += -h[(r, c)];
+                    values[off[r * D + c] as usize] += -h[(r, c)];
                 }
             }
         }
+    }
+
+    /// [`Self::add_spring`] without its table: the three block calls.
+    fn add_spring_by_blocks<const D: usize>(
+        &self,
+        values: &mut [f64],
+        scene: &Scene<D>,
+        spring: usize,
+        h: &SMatrix<f64, D, D>,
+    ) {
+        let s = &scene.springs()[spring];
+        for f in [s.i, s.j].into_iter().filter_map(|end| scene.free_index(end)) {
+            self.add_diagonal(values, f, |r, c| h[(r, c)]);
+        }
+        self.add_off_diagonal(values, spring, |r, c| -h[(r, c)]);
     }
 
     /// Adds `value(a, b)` to diagonal block of free node `f` (lower entries only, so a
@@ -638,7 +684,9 @@ impl<'a, const D: usize> Footprint<'a, D> {
     /// Bytes of Newton's D × D-block system over the free nodes and its factor
     /// (backward Euler, the exact equilibrium).
     pub fn newton_factor_bytes(&self) -> f64 {
-        *self.newton.get_or_init(|| factor_bytes(self.scene, D, 1))
+        // Newton's per-spring slot table too (BlockSlots::with_spring_table).
+        let table = (self.scene.springs().len() * (D * (D + 1) + D * D) * 4) as f64;
+        *self.newton.get_or_init(|| factor_bytes(self.scene, D, 1) + table)
     }
 
     /// Bytes of the scalar (Laplacian-pattern) system with D right-hand sides and its
@@ -772,22 +820,26 @@ mod tests {
     }
 
     /// [`BlockSlots::add_spring`] makes the additions of `add_diagonal` on each free end and
-    /// then `add_off_diagonal`, bit for bit: on a pinned cloth (springs with one and with
-    /// no pinned end) with values that do not commute in floating point.
+    /// then `add_off_diagonal`, bit for bit, with its table and without: on a pinned cloth
+    /// (springs with one and with no pinned end) with blocks that are not symmetric (so
+    /// that a transposed or swapped slot shows) and values that do not commute.
     #[test]
     fn add_spring_is_the_three_block_additions() {
         let cloth = crate::Cloth { nx: 5, ny: 4, ..Default::default() }.build().unwrap();
-        let (mut a, slots) = BlockSlots::build(&cloth, 3, 1);
+        let (mut a, untabled) = BlockSlots::build(&cloth, 3, 1);
+        let slots = untabled.clone().with_spring_table(&cloth);
+        assert!(!slots.spring_slots.is_empty() && untabled.spring_slots.is_empty());
         let (mut b, _) = BlockSlots::build(&cloth, 3, 1);
+        let (mut c, _) = BlockSlots::build(&cloth, 3, 1);
         let pinned =
             cloth.springs().iter().filter(|s| cloth.free_index(s.i).is_none() || cloth.free_index(s.j).is_none());
         assert!(pinned.count() > 0, "springs with a pinned end");
-        let block =
-            |k: usize| SMatrix::<f64, 3, 3>::from_fn(|r, c| 1.0 / (3.0 + (7 * k + 3 * r.min(c) + r.max(c)) as f64));
+        let block = |k: usize| SMatrix::<f64, 3, 3>::from_fn(|r, c| 1.0 / (3.0 + (7 * k + 3 * r + c) as f64));
         for pass in 0..2 {
             for k in 0..cloth.springs().len() {
                 let h = block(k + pass);
-                slots.add_spring(a.values_mut(), k, &h);
+                slots.add_spring(a.values_mut(), &cloth, k, &h);
+                untabled.add_spring(c.values_mut(), &cloth, k, &h);
                 let s = &cloth.springs()[k];
                 for end in [s.i, s.j] {
                     if let Some(f) = cloth.free_index(end) {
@@ -798,7 +850,8 @@ mod tests {
             }
         }
         assert!(a.values.iter().any(|&v| v != 0.0));
-        assert_eq!(bits(&a.values), bits(&b.values));
+        assert_eq!(bits(&a.values), bits(&b.values), "with the table");
+        assert_eq!(bits(&c.values), bits(&b.values), "without");
     }
 
     /// Two systems of the same entries and values: stored as [`SparseCholesky::new`] stores
@@ -863,7 +916,8 @@ mod tests {
             assert_eq!(ours.up_looking.is_some(), ours.permuted, "case {case}: factored here iff permuted");
             assert_eq!(bits(&ours.factor), bits(&reference.factor), "case {case}: the factor, n = {n}");
             if ours.permuted {
-                // A refused pivot midway leaves nothing behind for the next factorisation.
+                // Refactoring after a pivot refused midway gives the same factor (the dense row
+                // is zero again).
                 let before = ours.factor.clone();
                 let c = n / 2;
                 let k = (ours.col_ptr[c]..ours.col_ptr[c + 1]).find(|&k| ours.row_idx[k] == c).unwrap();

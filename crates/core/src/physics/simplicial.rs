@@ -303,8 +303,9 @@ impl UpLooking {
             }
             // faer's test, which refuses NaN too.
             if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                // Leave the row zero for the next factorisation.
-                x.fill(0.0);
+                // The row is zero again already: every entry it touched is k or in k's
+                // reach, each reset when taken.
+                debug_assert!(x.iter().all(|&v| v == 0.0));
                 return Err(k);
             }
             let diagonal = d.sqrt();

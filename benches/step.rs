@@ -19,7 +19,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use springbench::linsys::{BlockSlots, SparseCholesky};
+use springbench::blocks::BlockSlots;
+use springbench::linsys::SparseCholesky;
 use springbench::method::catalogue::accelerated_labels;
 use springbench::{Cloth, MethodOptions, OptionValue, Rope, Scene, State, build_integrator, method_info, methods};
 

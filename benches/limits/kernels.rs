@@ -22,7 +22,8 @@
 // is read from several arrays. The sparse variants are one per solver, built once.
 #![allow(clippy::needless_range_loop, clippy::large_enum_variant)]
 
-use springbench::linsys::{BlockSlots, SparseCholesky};
+use springbench::blocks::BlockSlots;
+use springbench::linsys::SparseCholesky;
 use springbench::parallel::PARALLEL_MIN_ITEMS;
 use springbench::{MethodOptions, OptionValue, Scene, State, method_info};
 

@@ -31,7 +31,7 @@ pub mod study;
 // The old flat paths (`springbench_core::scene::Scene`, …) kept for the CLI, Python,
 // tests and examples; inside core the layered paths are used.
 pub use model::{builders, input, mesh, scene, spec, units};
-pub use physics::{energy, equilibrium, linsys, modal, spectrum};
+pub use physics::{blocks, energy, equilibrium, linsys, modal, spectrum};
 pub use run::{custom, fixed_point, metrics, simulation};
 pub use study::sweep::recording;
 pub use study::{advise, analysis, animation, conclusions, convergence, estimate, stability, suite, sweep};

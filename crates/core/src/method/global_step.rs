@@ -17,8 +17,9 @@ use rayon::prelude::*;
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN, is_large};
+use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::{NodeSprings, damping_block};
-use crate::physics::linsys::{BlockSlots, SparseCholesky};
+use crate::physics::linsys::SparseCholesky;
 use crate::physics::simplicial::{ChainFactor, NO_ROW};
 
 /// A factored global-step matrix with its pinned-node right-hand side.

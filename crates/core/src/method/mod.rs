@@ -101,7 +101,7 @@ pub struct Resources {
 
 /// The scene's factorisation sizes, shared by the resource estimates (defined in the
 /// physics layer, where the equilibrium's memory check reads it too).
-pub use crate::physics::linsys::Footprint;
+pub use crate::physics::blocks::Footprint;
 
 /// A method option's value.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

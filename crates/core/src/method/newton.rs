@@ -31,10 +31,11 @@ use super::{MethodOptions, at_least_one, non_negative, parse_config};
 use crate::error::Error;
 use crate::model::scene::{Scene, Vector};
 use crate::parallel::is_large;
+use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::{
     SpringGather, add_damping_force, add_damping_matrix, elastic_energy, spring_hessian, spring_terms,
 };
-use crate::physics::linsys::{BlockSlots, SparseCholesky};
+use crate::physics::linsys::SparseCholesky;
 
 method_config! {
     /// Newton's settings: the configuration of backward Euler, implicit midpoint and BDF2,

@@ -34,8 +34,9 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
-use crate::physics::linsys::{BlockSlots, SparseCholesky};
+use crate::physics::linsys::SparseCholesky;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {

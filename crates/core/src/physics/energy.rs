@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::model::scene::{Rayleigh, Scene, Spring, Vector};
 use crate::parallel::{SUM_CHUNKS, chunk, deterministic_sum, is_large, parallel_max};
-use crate::physics::linsys::BlockSlots;
+use crate::physics::blocks::BlockSlots;
 
 // The node-to-spring tables and the parallel gather live in `gather`; re-exported here,
 // beside the spring terms they sum, so the methods' paths stay `energy::…`.

@@ -37,8 +37,8 @@
 
 use crate::error::{Error, SceneError};
 use crate::model::scene::{Scene, Vector};
+use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::{elastic_energy, elastic_gradient, gravity_energy, spring_hessian};
-use crate::physics::linsys::BlockSlots;
 
 /// Scenes with at most this many free coordinates keep the solver's original path, Newton
 /// with the projected Hessian only (see [`equilibrium_with`]).
@@ -104,7 +104,7 @@ pub fn equilibrium_cancellable<const D: usize>(
     options: &EquilibriumOptions,
     cancel: &crate::cancel::Cancel,
 ) -> Result<Equilibrium<D>, Error> {
-    check_equilibrium_memory(&crate::physics::linsys::Footprint::new(scene), &options.limits)?;
+    check_equilibrium_memory(&crate::physics::blocks::Footprint::new(scene), &options.limits)?;
     cancel.check("equilibrium")?;
     let free = scene.free_nodes();
     let (mut system, slots) = BlockSlots::build(scene, D, 1);
@@ -298,7 +298,7 @@ fn unanchored_node<const D: usize>(scene: &Scene<D>) -> Option<usize> {
 /// Refuses, before it is built, an exact equilibrium (Newton on the D × D-block system,
 /// its factor with fill-in) above `limits`' memory.
 pub fn check_equilibrium_memory<const D: usize>(
-    footprint: &crate::physics::linsys::Footprint<D>,
+    footprint: &crate::physics::blocks::Footprint<D>,
     limits: &crate::model::limits::Limits,
 ) -> Result<(), Error> {
     let scene = footprint.scene;

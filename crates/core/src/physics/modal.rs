@@ -27,8 +27,8 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::error::Error;
 use crate::model::scene::{Scene, Vector};
+use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::spring_hessian;
-use crate::physics::linsys::BlockSlots;
 
 /// Scenes with at most this many free coordinates are solved densely by [`Solver::Auto`].
 pub const DENSE_MAX_DOFS: usize = 400;

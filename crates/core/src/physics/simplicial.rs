@@ -6,8 +6,9 @@
 //! rows in reverse node order, every column's entry but one in the next row; the fast
 //! mass-spring and ADMM-PD global steps). A rope's solve is nothing but one dependency
 //! chain through the rows, so its speed is that chain's latency: there the running row
-//! stays in registers from one column to the next. And the numeric factorisation of such
-//! a factor ([`UpLooking`]): faer's up-looking LLᵀ with each row's reach found once.
+//! stays in registers from one column to the next. Also the numeric factorisation of any
+//! simplicial factor stored permuted ([`UpLooking`]): faer's up-looking LLᵀ with each
+//! row's reach found once.
 
 use rayon::prelude::*;
 

@@ -69,6 +69,23 @@ pub(crate) fn parallel_max(len: usize, value: impl Fn(usize) -> f64 + Sync) -> f
     })
 }
 
+/// `a` and `b` at once on the pool ([`rayon::join`]), each charged to the run as one of
+/// its parallel tasks ([`crate::cpu::parallel`]).
+pub(crate) fn join<RA: Send, RB: Send>(a: impl FnOnce() -> RA + Send, b: impl FnOnce() -> RB + Send) -> (RA, RB) {
+    crate::cpu::parallel(|t| {
+        rayon::join(
+            || {
+                let _clock = t.clock();
+                a()
+            },
+            || {
+                let _clock = t.clock();
+                b()
+            },
+        )
+    })
+}
+
 /// A slice shared by the tasks of one parallel loop, each task writing only indices no
 /// other task touches (the springs of one colour share no node): the graph colouring,
 /// not the borrow checker, proves the writes disjoint.

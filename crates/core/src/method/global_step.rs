@@ -126,49 +126,106 @@ impl<const D: usize> RopeSolve<D> {
     }
 
     /// [`GlobalStep::solve`] on the chain: L·Lᵀ·z = b (b gathered on the way), z into `x`.
+    /// A large rope's two-ended factor (`physics/split.rs`) on two or more threads: both
+    /// parts at once, the top rows between; the same operations in the same order per
+    /// row, so the same bits.
     fn solve(&mut self, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64], x: &mut [Vector<D>]) {
         let t = &self.tables;
-        let (below, off, inv) = (&t.factor.below[..], &t.factor.off[..], &t.factor.inv_diag[..]);
-        let n = below.len();
+        let n = t.factor.below.len();
         let z = &mut self.z[..n];
-        assert!(off.len() == n && inv.len() == n && t.first.len() == n);
-        // L·y = b. `carry` is row j's value when column j − 1 updated it (not yet stored).
+        assert!(t.factor.off.len() == n && t.factor.inv_diag.len() == n && t.first.len() == n);
+        let x = &Disjoint::new(x);
+        let Some(split) = t.factor.split.as_ref().filter(|_| rayon::current_num_threads() > 1) else {
+            t.forward(z, 0, y, targets, w);
+            t.backward(z, 0, &[], n, x);
+            return;
+        };
+        let (mid, top_row) = (split.mid, split.top);
+        let (parts, top) = z.split_at_mut(top_row);
+        let (a, b) = parts.split_at_mut(mid);
+        crate::parallel::join(|| t.forward(a, 0, y, targets, w), || t.forward(b, mid, y, targets, w));
+        // The top rows the parts update: their right-hand sides, then the parts' updates
+        // in column order, as the serial loop makes them.
+        for (r, zr) in (top_row..n).zip(top.iter_mut()) {
+            if t.first[r] < top_row {
+                *zr = t.rhs(r, y, targets, w);
+            }
+        }
+        let (below, off) = (&t.factor.below, &t.factor.off);
+        for &(j, _) in &split.into_top {
+            let zj = if j < mid { a[j] } else { b[j - mid] };
+            let i = below[j] - top_row;
+            top[i] -= zj * off[j];
+        }
+        t.forward(top, top_row, y, targets, w);
+        t.backward(top, top_row, &[], n, x);
+        let top = &*top;
+        crate::parallel::join(|| t.backward(a, 0, top, top_row, x), || t.backward(b, mid, top, top_row, x));
+    }
+}
+
+impl<const D: usize> RopeRows<D> {
+    /// L·y = b on rows `lo..lo + z.len()` (a part's, or all of them), each row's
+    /// right-hand side gathered where the substitution first needs it; an entry below the
+    /// diagonal in a row past them is left to the caller (`physics/split.rs`).
+    #[inline(always)]
+    fn forward(&self, z: &mut [Vector<D>], lo: usize, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64]) {
+        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let hi = lo + z.len();
+        // `carry` is row j's value when column j − 1 updated it (not yet stored).
         let (mut carry, mut carried) = (Vector::<D>::zeros(), false);
-        for j in 0..n {
+        for j in lo..hi {
             let v = if carried {
                 carry
-            } else if t.first[j] == j {
-                t.rhs(j, y, targets, w)
+            } else if self.first[j] == j {
+                self.rhs(j, y, targets, w)
             } else {
-                z[j]
+                z[j - lo]
             };
             let xj = v * inv[j];
-            z[j] = xj;
+            z[j - lo] = xj;
+            // NO_ROW is past every part.
             let i = below[j];
-            carried = i == j + 1;
-            if i != NO_ROW {
-                let b = if t.first[i] == j { t.rhs(i, y, targets, w) } else { z[i] };
+            carried = i == j + 1 && i < hi;
+            if i < hi {
+                let b = if self.first[i] == j { self.rhs(i, y, targets, w) } else { z[i - lo] };
                 // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
                 let b = b - xj * off[j];
                 if carried {
                     carry = b;
                 } else {
-                    z[i] = b;
+                    z[i - lo] = b;
                 }
             }
         }
-        // Lᵀ·x = y from the last row up; `next` is row j + 1's solution.
+    }
+
+    /// Lᵀ·x = y on rows `lo..lo + z.len()` from the last up, rows past them read from
+    /// `top` (rows `top_lo..`, solved already), each solution written to its node in `x`.
+    #[inline(always)]
+    fn backward(&self, z: &mut [Vector<D>], lo: usize, top: &[Vector<D>], top_lo: usize, x: &Disjoint<Vector<D>>) {
+        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let hi = lo + z.len();
+        // `next` is row j + 1's solution.
         let mut next = Vector::<D>::zeros();
-        for j in (0..n).rev() {
+        for j in (lo..hi).rev() {
             let i = below[j];
             // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
             let mut acc = Vector::<D>::zeros();
             if i != NO_ROW {
-                acc += if i == j + 1 { next } else { z[i] } * off[j];
+                let zi = if i >= hi {
+                    top[i - top_lo]
+                } else if i == j + 1 {
+                    next
+                } else {
+                    z[i - lo]
+                };
+                acc += zi * off[j];
             }
-            next = (z[j] - acc) * inv[j];
-            z[j] = next;
-            x[t.node[j]] = next;
+            next = (z[j - lo] - acc) * inv[j];
+            z[j - lo] = next;
+            // SAFETY: a row is one node's, and the parts at once write their own rows'.
+            unsafe { x.set(self.node[j], next) };
         }
     }
 }

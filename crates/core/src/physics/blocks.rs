@@ -11,6 +11,7 @@ use nalgebra::SMatrix;
 
 use crate::model::scene::Scene;
 use crate::physics::linsys::{SparseCholesky, analyse};
+use crate::physics::ordering::two_ended_order;
 
 /// Bytes a [`SparseCholesky`] of `scene`'s pattern with `block × block` blocks (see
 /// [`BlockSlots::build`]) and `max_rhs` right-hand sides holds once built: the matrix
@@ -21,7 +22,8 @@ use crate::physics::linsys::{SparseCholesky, analyse};
 pub fn factor_bytes<const D: usize>(scene: &Scene<D>, block: usize, max_rhs: usize) -> f64 {
     let nf = scene.free_nodes().len();
     let entries = block_entries(scene, block).0;
-    let (col_ptr, row_idx, symbolic) = analyse(nf * block, &entries);
+    let order = two_ended_order(scene, block);
+    let (col_ptr, row_idx, symbolic) = analyse(nf * block, &entries, order.as_deref());
     let req = StackReq::any_of(&[
         symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
         symbolic.solve_in_place_scratch::<f64>(max_rhs.max(1), Par::Seq),
@@ -108,11 +110,13 @@ const NO_SLOT: u32 = u32::MAX;
 impl BlockSlots {
     /// Builds the pattern of `scene` with blocks of size `block` (the scene's dimension
     /// for Newton's matrix, 1 for the Laplacian of the local/global methods) and a
-    /// Cholesky system for it.
+    /// Cholesky system for it, eliminated in AMD's order or, on a large rope, from both
+    /// ends (`physics/ordering.rs`).
     pub fn build<const D: usize>(scene: &Scene<D>, block: usize, max_rhs: usize) -> (SparseCholesky, Self) {
         let nf = scene.free_nodes().len();
         let (entries, spring_blocks) = block_entries(scene, block);
-        let (system, slots) = SparseCholesky::new(nf * block, &entries, max_rhs);
+        let order = two_ended_order(scene, block);
+        let (system, slots) = SparseCholesky::with_order(nf * block, &entries, max_rhs, order.as_deref());
         let bb = block * block;
         let this = Self {
             block,

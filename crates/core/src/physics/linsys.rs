@@ -10,6 +10,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
@@ -23,6 +24,7 @@ use crate::error::Error;
 use crate::physics::simplicial::{
     ChainFactor, Lower, NO_ROW, UpLooking, Upper, columns_per_task, solve_all, solve_serial,
 };
+use crate::physics::split::Split;
 
 /// A sparse SPD matrix with a fixed pattern (lower triangle stored, CSC) and its
 /// Cholesky factor.
@@ -63,6 +65,8 @@ struct Simplicial {
     /// A factor whose every column has at most one entry below the diagonal (a rope's):
     /// that entry's row per column, [`NO_ROW`] for none; `None` for any other factor.
     chain: Option<Vec<usize>>,
+    /// The fork of a large rope's two-ended factor (`physics/split.rs`), if it has one.
+    split: Option<Split>,
     /// The fill-reducing permutation (forward, inverse), if any.
     perm: Option<(Vec<usize>, Vec<usize>)>,
     /// The permuted right-hand sides (n × max_rhs).
@@ -85,7 +89,8 @@ impl Simplicial {
                 .map(|j| if col_ptr[j + 1] - col_ptr[j] == 2 { row_idx[col_ptr[j] + 1] as usize } else { NO_ROW })
                 .collect()
         });
-        Some(Self { col_ptr, row_idx, inv_diag: vec![0.0; n], chain, perm, work })
+        let split = Split::of(&col_ptr, &row_idx);
+        Some(Self { col_ptr, row_idx, inv_diag: vec![0.0; n], chain, split, perm, work })
     }
 
     /// The factor `l` with this pattern.
@@ -95,6 +100,7 @@ impl Simplicial {
             row_idx: &self.row_idx,
             inv_diag: &self.inv_diag,
             chain: self.chain.as_deref(),
+            split: self.split.as_ref(),
             l,
         }
     }
@@ -120,6 +126,7 @@ impl Simplicial {
             row_idx: &self.row_idx,
             inv_diag: &self.inv_diag,
             chain: self.chain.as_deref(),
+            split: self.split.as_ref(),
             l,
         };
         // Some columns permuted, solved and permuted back: by each task on large scenes,
@@ -159,13 +166,31 @@ impl SparseCholesky {
     /// duplicates allowed) of an `n × n` matrix, for solves with up to `max_rhs`
     /// right-hand sides. Returns the system and, for each entry, its value slot.
     pub fn new(n: usize, entries: &[(usize, usize)], max_rhs: usize) -> (Self, Vec<usize>) {
-        Self::with_storage(n, entries, max_rhs, true)
+        Self::with_storage(n, entries, max_rhs, None, true)
     }
 
-    /// [`Self::new`], the matrix stored permuted where possible ([`permuted_upper`]) or
-    /// always as A's lower triangle, which faer permutes itself (the tests' reference).
-    fn with_storage(n: usize, entries: &[(usize, usize)], max_rhs: usize, permute: bool) -> (Self, Vec<usize>) {
-        let (col_ptr, row_idx, amd) = analyse(n, entries);
+    /// [`Self::new`] with the elimination order `order` (the forward permutation,
+    /// `order[new] = old`) instead of AMD's, if given: a large rope's two-ended order
+    /// (`physics/ordering.rs`), whose factor two threads share.
+    pub(crate) fn with_order(
+        n: usize,
+        entries: &[(usize, usize)],
+        max_rhs: usize,
+        order: Option<&[usize]>,
+    ) -> (Self, Vec<usize>) {
+        Self::with_storage(n, entries, max_rhs, order, true)
+    }
+
+    /// [`Self::with_order`], the matrix stored permuted where possible ([`permuted_upper`])
+    /// or always as A's lower triangle, which faer permutes itself (the tests' reference).
+    fn with_storage(
+        n: usize,
+        entries: &[(usize, usize)],
+        max_rhs: usize,
+        order: Option<&[usize]>,
+        permute: bool,
+    ) -> (Self, Vec<usize>) {
+        let (col_ptr, row_idx, amd) = analyse(n, entries, order);
         let lower_slots = entries.iter().map(|&(r, c)| {
             let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
             col_ptr[c] + rows.binary_search(&r).expect("entry is in the pattern")
@@ -234,7 +259,7 @@ impl SparseCholesky {
     pub fn factorize(&mut self, context: &'static str) -> Result<(), Error> {
         if let (Some(up), Some(s)) = (&mut self.up_looking, &mut self.simplicial) {
             let a = Upper { col_ptr: &self.col_ptr, row_idx: &self.row_idx, values: &self.values };
-            up.factorize(a, &s.col_ptr, &s.row_idx, &mut self.factor, &mut s.inv_diag)
+            up.factorize(a, &s.col_ptr, &s.row_idx, &mut self.factor, &mut s.inv_diag, s.split.as_ref())
                 .map_err(|_| Error::NotPositiveDefinite { context })?;
             self.factored = true;
             return Ok(());
@@ -312,7 +337,7 @@ impl SparseCholesky {
         let below = s.chain.clone()?;
         let off =
             below.iter().zip(&s.col_ptr).map(|(&i, &d)| if i == NO_ROW { 0.0 } else { self.factor[d + 1] }).collect();
-        Some(ChainFactor { below, off, inv_diag: s.inv_diag.clone() })
+        Some(ChainFactor { below, off, inv_diag: s.inv_diag.clone(), split: s.split.clone() })
     }
 
     /// faer's own solve (supernodal factors; and the tests' check of [`Simplicial`] on
@@ -345,13 +370,28 @@ impl SparseCholesky {
 
 /// The CSC lower pattern (`col_ptr`, `row_idx`) of the entries `(row, col)` (row ≥ col,
 /// duplicates allowed, every diagonal added) of an `n × n` matrix and faer's symbolic
-/// Cholesky analysis of it (AMD ordering, supernodal structure): no numeric work.
-pub(crate) fn analyse(n: usize, entries: &[(usize, usize)]) -> (Vec<usize>, Vec<usize>, SymbolicCholesky<usize>) {
+/// Cholesky analysis of it (AMD ordering, or the forward permutation `order` if given;
+/// supernodal structure): no numeric work.
+pub(crate) fn analyse(
+    n: usize,
+    entries: &[(usize, usize)],
+    order: Option<&[usize]>,
+) -> (Vec<usize>, Vec<usize>, SymbolicCholesky<usize>) {
     let (col_ptr, row_idx) = csc_pattern(n, entries.iter().map(|&(r, c)| (c, r)));
     let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-    let symbolic =
-        factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
-            .expect("symbolic Cholesky of a valid pattern");
+    let inverse = order.map(|fwd| {
+        let mut inv = vec![0; n];
+        for (new, &old) in fwd.iter().enumerate() {
+            inv[old] = new;
+        }
+        inv
+    });
+    let ordering = match (order, &inverse) {
+        (Some(fwd), Some(inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n)),
+        _ => SymmetricOrdering::Amd,
+    };
+    let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, ordering, CholeskySymbolicParams::default())
+        .expect("symbolic Cholesky of a valid pattern");
     (col_ptr, row_idx, symbolic)
 }
 
@@ -565,8 +605,19 @@ mod tests {
     /// Two systems of the same entries and values: stored as [`SparseCholesky::new`] stores
     /// it, and as A's lower triangle that faer permutes itself (the reference).
     fn pair(n: usize, entries: &[(usize, usize)], values: &[f64], max_rhs: usize) -> (SparseCholesky, SparseCholesky) {
-        let (mut ours, ours_slots) = SparseCholesky::new(n, entries, max_rhs);
-        let (mut reference, reference_slots) = SparseCholesky::with_storage(n, entries, max_rhs, false);
+        pair_in_order(n, entries, values, max_rhs, None)
+    }
+
+    /// [`pair`] eliminated in `order` (AMD's if `None`).
+    fn pair_in_order(
+        n: usize,
+        entries: &[(usize, usize)],
+        values: &[f64],
+        max_rhs: usize,
+        order: Option<&[usize]>,
+    ) -> (SparseCholesky, SparseCholesky) {
+        let (mut ours, ours_slots) = SparseCholesky::with_order(n, entries, max_rhs, order);
+        let (mut reference, reference_slots) = SparseCholesky::with_storage(n, entries, max_rhs, order, false);
         for (k, v) in values.iter().enumerate() {
             ours.values_mut()[ours_slots[k]] += v;
             reference.values_mut()[reference_slots[k]] += v;
@@ -671,6 +722,62 @@ mod tests {
         assert!(simplicial >= 40 && permuted >= 10, "{simplicial} simplicial factors, {permuted} permuted");
         // The paths' factors take the chain solve, the others the general one.
         assert!((10..simplicial - 10).contains(&chains), "{chains} chains of {simplicial}");
+    }
+
+    /// A large rope's block system eliminated from both ends (`physics/ordering.rs`) forks
+    /// (`physics/split.rs`), and its factorisation and solve on two and three threads,
+    /// both parts at once, have the bits of faer's in the same order; the solution is
+    /// AMD's order's to round-off.
+    #[test]
+    fn a_large_ropes_two_ended_factor_has_faers_bits_on_two_threads() {
+        use crate::model::scene::{Rope, Scene};
+        let rope: Scene<2> = Rope::with_nodes(crate::parallel::PARALLEL_MIN_ITEMS + 4).build().unwrap();
+        let m = rope.free_nodes().len();
+        for block in [1, 2] {
+            let order = crate::physics::ordering::two_ended_order(&rope, block).unwrap();
+            let (mut entries, mut values) = (Vec::new(), Vec::new());
+            for f in 0..m {
+                for a in 0..block {
+                    for b in 0..=a {
+                        entries.push((f * block + a, f * block + b));
+                        // Diagonally dominant: positive definite.
+                        values.push(if a == b { 8.0 + (f % 7) as f64 / 7.0 } else { 0.3 });
+                    }
+                    if f + 1 < m {
+                        for b in 0..block {
+                            entries.push(((f + 1) * block + a, f * block + b));
+                            values.push(-1.0 - ((f + a + b) % 5) as f64 / 10.0);
+                        }
+                    }
+                }
+            }
+            let n = m * block;
+            let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
+            let (_, mut faers) = pair_in_order(n, &entries, &values, 1, Some(&order));
+            let mut expected = b.clone();
+            faers.faer_solve(&mut expected, 1);
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (ours, reference) = pool.install(|| pair_in_order(n, &entries, &values, 1, Some(&order)));
+                let mut ours = ours;
+                let s = ours.simplicial.as_ref().unwrap();
+                assert!(ours.up_looking.is_some() && s.split.is_some(), "block {block}: forked");
+                assert_eq!(bits(&ours.factor), bits(&reference.factor), "block {block}, {threads} threads: the factor");
+                let pos = ours.positions().unwrap().to_vec();
+                let mut x = vec![0.0; n];
+                for i in 0..n {
+                    x[pos[i]] = b[i];
+                }
+                pool.install(|| ours.solve_permuted_in_place(&mut x, 1));
+                let solved: Vec<f64> = (0..n).map(|i| x[pos[i]]).collect();
+                assert_eq!(bits(&solved), bits(&expected), "block {block}, {threads} threads: the solve");
+            }
+            let (_, mut amd) = pair(n, &entries, &values, 1);
+            let mut other = b.clone();
+            amd.faer_solve(&mut other, 1);
+            let gap = other.iter().zip(&expected).map(|(u, v)| (u - v).abs()).fold(0.0, f64::max);
+            assert!(gap > 0.0 && gap < 1e-12, "block {block}: AMD's order's solution {gap} apart");
+        }
     }
 
     /// On a large system the columns are split over the threads' tasks: faer's bits

@@ -11,5 +11,7 @@ pub mod equilibrium;
 pub(crate) mod gather;
 pub mod linsys;
 pub mod modal;
+pub(crate) mod ordering;
 pub(crate) mod simplicial;
 pub mod spectrum;
+pub(crate) mod split;

@@ -10,7 +10,11 @@
 //! simplicial factor stored permuted ([`UpLooking`]): faer's up-looking LLᵀ with each
 //! row's reach found once.
 
+use std::ops::Range;
+
 use rayon::prelude::*;
+
+use crate::physics::split::Split;
 
 /// A simplicial factor L (its values `l`) with its pattern, as the solves read it.
 #[derive(Clone, Copy)]
@@ -24,6 +28,8 @@ pub(crate) struct Lower<'a> {
     /// For a chain factor, the row of each column's entry below the diagonal ([`NO_ROW`]
     /// for none); `None` for any other factor.
     pub(crate) chain: Option<&'a [usize]>,
+    /// The fork of a large rope's two-ended factor, whose two parts two threads solve.
+    pub(crate) split: Option<&'a Split>,
     /// L's values, in the pattern's order.
     pub(crate) l: &'a [f64],
 }
@@ -37,6 +43,8 @@ pub(crate) struct ChainFactor {
     pub(crate) off: Vec<f64>,
     /// 1/Lⱼⱼ.
     pub(crate) inv_diag: Vec<f64>,
+    /// The factor's fork, if it has one (`physics/split.rs`).
+    pub(crate) split: Option<Split>,
 }
 
 /// No entry below the diagonal in a chain factor's column.
@@ -148,10 +156,19 @@ pub(crate) fn columns_per_task(n: usize, ncols: usize) -> Option<usize> {
     (threads > 1 && crate::parallel::is_large(n)).then(|| ncols.div_ceil(threads))
 }
 
-/// [`solve_columns`] on every column of `x` (length n each): split over the threads on
-/// large scenes ([`columns_per_task`]), else [`solve_serial`].
+/// [`solve_columns`] on every column of `x` (length n each): on two or more threads, a
+/// forked factor's parts at once, or the columns split over the threads on large scenes
+/// ([`columns_per_task`]); else [`solve_serial`].
 pub(crate) fn solve_all(f: Lower, x: &mut [f64]) {
     let n = f.inv_diag.len();
+    // A forked factor's column on two threads, both parts at once (`physics/split.rs`):
+    // the same bits as the serial solve.
+    if let Some(split) = f.split.filter(|_| rayon::current_num_threads() > 1 && n > 0) {
+        for column in x.chunks_exact_mut(n) {
+            crate::physics::split::solve(f, split, column);
+        }
+        return;
+    }
     if let Some(per_task) = columns_per_task(n, x.len() / n.max(1)) {
         crate::cpu::parallel(|t| x.par_chunks_mut(n * per_task).for_each_init(|| t.clock(), |_, x| solve_serial(f, x)));
         return;
@@ -264,7 +281,10 @@ impl UpLooking {
 
     /// Factors `a` into `l` (its pattern `l_col_ptr`, `l_row_idx`, as given to
     /// [`Self::new`]) and writes 1/Lⱼⱼ to `inv_diag`; `Err(k)` at the first pivot that is
-    /// not positive (row k), as faer refuses it.
+    /// not positive (row k), as faer refuses it. With the factor's fork `split` and two or
+    /// more threads, the two parts' rows at once (a part's rows reach only its own rows,
+    /// and touch only its own columns), then the top rows: each row's operations are the
+    /// same, so the same bits.
     pub(crate) fn factorize(
         &mut self,
         a: Upper,
@@ -272,6 +292,7 @@ impl UpLooking {
         l_row_idx: &[u32],
         l: &mut [f64],
         inv_diag: &mut [f64],
+        split: Option<&Split>,
     ) -> Result<(), usize> {
         let n = self.x.len();
         assert!(
@@ -282,25 +303,73 @@ impl UpLooking {
                 && a.values.len() == a.row_idx.len()
         );
         assert!(self.a_row.len() == a.row_idx.len());
-        let x = &mut self.x[..];
-        for k in 0..n {
+        let tables =
+            Tables { reach_ptr: &self.reach_ptr, reach: &self.reach, a_row: &self.a_row, l_col_ptr, l_row_idx };
+        let Some(split) = split.filter(|_| rayon::current_num_threads() > 1) else {
+            return tables.rows(a, 0..n, &mut self.x, l, inv_diag, 0, 0);
+        };
+        let (mid, top) = (split.mid, split.top);
+        let (x_parts, _) = self.x.split_at_mut(top);
+        let (xa, xb) = x_parts.split_at_mut(mid);
+        let (l_parts, _) = l.split_at_mut(l_col_ptr[top]);
+        let (la, lb) = l_parts.split_at_mut(l_col_ptr[mid]);
+        let (inv_parts, _) = inv_diag.split_at_mut(top);
+        let (ia, ib) = inv_parts.split_at_mut(mid);
+        let (ra, rb) = crate::parallel::join(
+            || tables.rows(a, 0..mid, xa, la, ia, 0, 0),
+            || tables.rows(a, mid..top, xb, lb, ib, mid, l_col_ptr[mid]),
+        );
+        // The first refusal in row order, as the serial loop stops at.
+        ra?;
+        rb?;
+        tables.rows(a, top..n, &mut self.x, l, inv_diag, 0, 0)
+    }
+}
+
+/// [`UpLooking`]'s tables with the factor pattern, for [`Tables::rows`].
+#[derive(Clone, Copy)]
+struct Tables<'a> {
+    reach_ptr: &'a [usize],
+    reach: &'a [[u32; 3]],
+    a_row: &'a [u32],
+    l_col_ptr: &'a [usize],
+    l_row_idx: &'a [u32],
+}
+
+impl Tables<'_> {
+    /// Rows `rows` of the factorisation, on slices that start at row `lo` (`x`,
+    /// `inv_diag`) and at slot `l_lo` (`l`): a part's own, or all of them (the top rows
+    /// read every row).
+    #[allow(clippy::too_many_arguments)]
+    fn rows(
+        &self,
+        a: Upper,
+        rows: Range<usize>,
+        x: &mut [f64],
+        l: &mut [f64],
+        inv_diag: &mut [f64],
+        lo: usize,
+        l_lo: usize,
+    ) -> Result<(), usize> {
+        let Self { reach_ptr, reach, a_row, l_col_ptr, l_row_idx } = *self;
+        for k in rows {
             let entries = a.col_ptr[k]..a.col_ptr[k + 1];
-            for (&i, &v) in self.a_row[entries.clone()].iter().zip(&a.values[entries]) {
-                x[i as usize] += v;
+            for (&i, &v) in a_row[entries.clone()].iter().zip(&a.values[entries]) {
+                x[i as usize - lo] += v;
             }
-            let mut d = x[k];
-            x[k] = 0.0;
-            for &[j, start, slot] in &self.reach[self.reach_ptr[k]..self.reach_ptr[k + 1]] {
+            let mut d = x[k - lo];
+            x[k - lo] = 0.0;
+            for &[j, start, slot] in &reach[reach_ptr[k]..reach_ptr[k + 1]] {
                 let (j, start, slot) = (j as usize, start as usize, slot as usize);
-                let xj = x[j];
-                x[j] = 0.0;
+                let xj = x[j - lo];
+                x[j - lo] = 0.0;
                 // faer's xⱼ·(1/Lⱼⱼ), 1/Lⱼⱼ the value it recomputes here each time.
-                let lkj = xj * inv_diag[j];
-                for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start..slot]) {
-                    x[i as usize] -= lij * lkj;
+                let lkj = xj * inv_diag[j - lo];
+                for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start - l_lo..slot - l_lo]) {
+                    x[i as usize - lo] -= lij * lkj;
                 }
                 d -= lkj * lkj;
-                l[slot] = lkj;
+                l[slot - l_lo] = lkj;
             }
             // faer's test, which refuses NaN too.
             if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
@@ -310,8 +379,8 @@ impl UpLooking {
                 return Err(k);
             }
             let diagonal = d.sqrt();
-            l[l_col_ptr[k]] = diagonal;
-            inv_diag[k] = diagonal.recip();
+            l[l_col_ptr[k] - l_lo] = diagonal;
+            inv_diag[k - lo] = diagonal.recip();
         }
         Ok(())
     }

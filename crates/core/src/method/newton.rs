@@ -30,12 +30,14 @@ use super::options::method_config;
 use super::{MethodOptions, at_least_one, non_negative, parse_config};
 use crate::error::Error;
 use crate::model::scene::{Scene, Vector};
-use crate::parallel::is_large;
+use crate::parallel::{Disjoint, MIN_TASK_LEN, is_large, parallel_max};
 use crate::physics::blocks::BlockSlots;
 use crate::physics::energy::{
     SpringGather, add_damping_force, add_damping_matrix, elastic_energy, spring_hessian, spring_terms,
 };
 use crate::physics::linsys::SparseCholesky;
+use nalgebra::SMatrix;
+use rayon::prelude::*;
 
 method_config! {
     /// Newton's settings: the configuration of backward Euler, implicit midpoint and BDF2,
@@ -96,6 +98,9 @@ pub(crate) struct Newton<const D: usize> {
     mass_extent: f64,
     /// The parallel residual of large scenes (same bits as the serial one).
     gather: Option<SpringGather<D>>,
+    /// Large scenes: each spring's h²-scaled Hessian block, for the parallel assembly
+    /// ([`BlockSlots::assemble_gathered`]; empty otherwise).
+    blocks: Vec<SMatrix<f64, D, D>>,
     /// Whether the scene is damped; then `base` b and `h_v` give the damping's velocity
     /// v(u) = (u − b)/h_v, and `v`, `fd` are scratch (all three empty when undamped).
     damped: bool,
@@ -123,6 +128,11 @@ impl<const D: usize> Newton<D> {
             v: vec![Vector::<D>::zeros(); damped_len],
             fd: vec![Vector::<D>::zeros(); damped_len],
             gather: is_large(scene.springs().len()).then(|| SpringGather::new(scene)),
+            blocks: if is_large(scene.springs().len()) {
+                vec![SMatrix::zeros(); scene.springs().len()]
+            } else {
+                Vec::new()
+            },
             config,
             context,
             dx: vec![0.0; system.dim()],
@@ -203,13 +213,16 @@ impl<const D: usize> Newton<D> {
                 self.r[n] -= self.fd[n] * h2;
             }
         }
-        let mut worst = 0.0f64;
-        for &n in scene.free_nodes() {
-            for &c in self.r[n].iter() {
-                // A non-finite iterate must never look converged.
-                worst = if c.is_finite() { worst.max(c.abs()) } else { f64::INFINITY };
-            }
-        }
+        // A non-finite iterate must never look converged. A maximum: the order (and the
+        // parallel split of large scenes) does not matter.
+        let size = |c: f64| if c.is_finite() { c.abs() } else { f64::INFINITY };
+        let free = scene.free_nodes();
+        let worst = if self.gather.is_some() {
+            let r = &self.r;
+            parallel_max(free.len(), |f| r[free[f]].iter().fold(0.0, |w: f64, &c| w.max(size(c))))
+        } else {
+            free.iter().flat_map(|&n| self.r[n].iter()).fold(0.0, |w: f64, &c| w.max(size(c)))
+        };
         worst / h2
     }
 
@@ -221,6 +234,23 @@ impl<const D: usize> Newton<D> {
     /// Assembles M + h²·H(u) (+ (h²/h_v)·C(u) with damping) and factors it.
     fn factor(&mut self, scene: &Scene<D>, h2: f64) -> Result<(), Error> {
         let values = self.system.values_mut();
+        // Large scenes on two or more threads: the Hessian blocks, then the matrix, in
+        // parallel, with the serial loop's bits.
+        if let Some(gather) = self.gather.as_ref().filter(|_| rayon::current_num_threads() > 1) {
+            let x = &self.x;
+            crate::cpu::parallel(|t| {
+                self.blocks
+                    .par_iter_mut()
+                    .zip(scene.springs())
+                    .with_min_len(MIN_TASK_LEN)
+                    .for_each_init(|| t.clock(), |_, (h, s)| *h = spring_hessian(s, &x[s.i], &x[s.j], true) * h2)
+            });
+            self.slots.assemble_gathered(values, scene, gather.springs(), &self.blocks);
+            if self.damped {
+                add_damping_matrix(scene, &self.x, h2 / self.h_v, &self.slots, values);
+            }
+            return self.system.factorize(self.context);
+        }
         values.fill(0.0);
         for (f, &n) in scene.free_nodes().iter().enumerate() {
             let m = scene.mass(n);
@@ -234,6 +264,59 @@ impl<const D: usize> Newton<D> {
             add_damping_matrix(scene, &self.x, h2 / self.h_v, &self.slots, values);
         }
         self.system.factorize(self.context)
+    }
+
+    /// dx = −r over the free nodes, in the factor's order (in parallel on large scenes).
+    fn fill_step(&mut self, scene: &Scene<D>) {
+        let (r, at, free) = (&self.r, &self.at, scene.free_nodes());
+        if self.gather.is_none() {
+            for (f, &n) in free.iter().enumerate() {
+                for a in 0..D {
+                    self.dx[at[f * D + a]] = -r[n][a];
+                }
+            }
+            return;
+        }
+        let dx = Disjoint::new(&mut self.dx);
+        crate::cpu::parallel(|t| {
+            free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (f, &n)| {
+                    for a in 0..D {
+                        // SAFETY: `at` is a permutation: unknown f·D + a's entry is its own.
+                        unsafe { dx.set(at[f * D + a], -r[n][a]) };
+                    }
+                },
+            )
+        });
+    }
+
+    /// u += α·dx over the free nodes (in parallel on large scenes).
+    fn take_step(&mut self, scene: &Scene<D>, alpha: f64) {
+        let (dx, at, free) = (&self.dx, &self.at, scene.free_nodes());
+        let step = |f: usize, x: &mut Vector<D>| {
+            for a in 0..D {
+                x[a] += alpha * dx[at[f * D + a]];
+            }
+        };
+        if self.gather.is_none() {
+            for (f, &n) in free.iter().enumerate() {
+                step(f, &mut self.x[n]);
+            }
+            return;
+        }
+        let x = Disjoint::new(&mut self.x);
+        crate::cpu::parallel(|t| {
+            free.par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (f, &n)| {
+                    // SAFETY: each free node is its own.
+                    let mut v = unsafe { x.get(n) };
+                    step(f, &mut v);
+                    unsafe { x.set(n, v) };
+                },
+            )
+        });
     }
 
     /// Solves r(u) = 0 with scale `h2` = h² (s²) from u⁰ = `start` (pinned nodes keep
@@ -251,11 +334,7 @@ impl<const D: usize> Newton<D> {
         let mut used = 0;
         while used < self.config.iterations && residual > tolerance {
             self.factor(scene, h2)?;
-            for (f, &n) in scene.free_nodes().iter().enumerate() {
-                for a in 0..D {
-                    self.dx[self.at[f * D + a]] = -self.r[n][a];
-                }
-            }
+            self.fill_step(scene);
             self.system.solve_permuted_in_place(&mut self.dx, 1);
             let mut alpha = 1.0;
             if self.config.line_search && self.damped {
@@ -300,11 +379,7 @@ impl<const D: usize> Newton<D> {
                     alpha *= 0.5;
                 }
             }
-            for (f, &n) in scene.free_nodes().iter().enumerate() {
-                for a in 0..D {
-                    self.x[n][a] += alpha * self.dx[self.at[f * D + a]];
-                }
-            }
+            self.take_step(scene, alpha);
             used += 1;
             residual = self.residual(scene, h2);
         }

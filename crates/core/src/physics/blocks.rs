@@ -9,7 +9,11 @@ use faer::dyn_stack::StackReq;
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use nalgebra::SMatrix;
 
+use rayon::prelude::*;
+
 use crate::model::scene::Scene;
+use crate::parallel::{Disjoint, MIN_TASK_LEN};
+use crate::physics::gather::NodeSprings;
 use crate::physics::linsys::{SparseCholesky, analyse};
 use crate::physics::ordering::two_ended_order;
 
@@ -240,6 +244,61 @@ impl BlockSlots {
     }
 }
 
+impl BlockSlots {
+    /// Writes the whole matrix into `values` — each free node's `mass(node)·I` diagonal
+    /// block plus, for each spring k, `blocks[k]` on its free ends' diagonal blocks and
+    /// −`blocks[k]` on its off-diagonal block — in parallel, each entry computed where it
+    /// is stored: a diagonal entry starts from 0, adds its node's mass (0 off the
+    /// diagonal), then its node's springs' entries in ascending spring order (`springs`);
+    /// an off-diagonal block is its spring's alone (scenes have no two springs between the
+    /// same nodes). Those are the additions, in their order per entry, of the serial
+    /// assembly (values zeroed, [`Self::add_diagonal`] of the masses, [`Self::add_spring`]
+    /// in spring order), so the same bits (tested); every stored entry is written.
+    pub(crate) fn assemble_gathered<const D: usize>(
+        &self,
+        values: &mut [f64],
+        scene: &Scene<D>,
+        springs: &NodeSprings,
+        blocks: &[SMatrix<f64, D, D>],
+    ) {
+        assert!(self.block == D && blocks.len() == scene.springs().len());
+        let bb = D * D;
+        let values = Disjoint::new(values);
+        crate::cpu::parallel(|t| {
+            scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (f, &n)| {
+                    let mass = scene.mass(n);
+                    for r in 0..D {
+                        for c in 0..=r {
+                            let mut v = 0.0;
+                            v += if r == c { mass } else { 0.0 };
+                            for &(k, _) in springs.of(n) {
+                                v += blocks[k][(r, c)];
+                            }
+                            // SAFETY: node f's diagonal block is its own.
+                            unsafe { values.set(self.diagonal[f * bb + r * D + c], v) };
+                        }
+                    }
+                },
+            );
+            self.off_diagonal.par_iter().zip(blocks).with_min_len(MIN_TASK_LEN).for_each_init(
+                || t.clock(),
+                |_, (slots, h)| {
+                    let Some(slots) = slots else { return };
+                    for r in 0..D {
+                        for c in 0..D {
+                            // SAFETY: a spring's off-diagonal block is its own (no two
+                            // springs join the same nodes).
+                            unsafe { values.set(slots[r * D + c], 0.0 + -h[(r, c)]) };
+                        }
+                    }
+                },
+            );
+        });
+    }
+}
+
 /// A scene and the sizes of the sparse factorisations a method may build for it,
 /// computed on first use (a symbolic analysis each) and shared by every method and time
 /// step estimated on the same scene.
@@ -259,8 +318,11 @@ impl<'a, const D: usize> Footprint<'a, D> {
     /// Bytes of Newton's D × D-block system over the free nodes and its factor
     /// (backward Euler, the exact equilibrium).
     pub fn newton_factor_bytes(&self) -> f64 {
-        // Newton's per-spring slot table too (BlockSlots::with_spring_table).
-        let table = (self.scene.springs().len() * (D * (D + 1) + D * D) * 4) as f64;
+        // Newton's per-spring slot table too (BlockSlots::with_spring_table), and on large
+        // scenes its per-spring Hessian blocks (the parallel assembly's).
+        let springs = self.scene.springs().len();
+        let blocks = if crate::parallel::is_large(springs) { springs * D * D * 8 } else { 0 };
+        let table = (springs * (D * (D + 1) + D * D) * 4 + blocks) as f64;
         *self.newton.get_or_init(|| factor_bytes(self.scene, D, 1) + table)
     }
 
@@ -313,5 +375,37 @@ mod tests {
         assert!(a.iter().any(|&v| v != 0), "something was added");
         assert_eq!(a, b, "with the table");
         assert_eq!(c, b, "without");
+    }
+
+    /// [`BlockSlots::assemble_gathered`] writes the serial assembly's bits (zeroed values,
+    /// the masses, [`BlockSlots::add_spring`] in spring order) into every stored entry,
+    /// whatever was there, on one and two threads: a pinned cloth (springs with a pinned
+    /// end), blocks that are not symmetric, values that do not commute.
+    #[test]
+    fn the_gathered_assembly_is_the_serial_one() {
+        let cloth = crate::Cloth { nx: 6, ny: 5, ..Default::default() }.build().unwrap();
+        let (mut serial, slots) = BlockSlots::build(&cloth, 3, 1);
+        let slots = slots.with_spring_table(&cloth);
+        let blocks: Vec<SMatrix<f64, 3, 3>> = (0..cloth.springs().len())
+            .map(|k| SMatrix::from_fn(|r, c| 1.0 / (3.0 + (7 * k + 3 * r + c) as f64) - 0.1))
+            .collect();
+        let values = serial.values_mut();
+        values.fill(0.0);
+        for (f, &n) in cloth.free_nodes().iter().enumerate() {
+            let m = cloth.mass(n);
+            slots.add_diagonal(values, f, |a, b| if a == b { m } else { 0.0 });
+        }
+        for (k, h) in blocks.iter().enumerate() {
+            slots.add_spring(values, &cloth, k, h);
+        }
+        let expected = bits(values);
+        let springs = NodeSprings::new(&cloth);
+        for threads in [1, 2] {
+            let (mut gathered, _) = BlockSlots::build(&cloth, 3, 1);
+            gathered.values_mut().fill(f64::NAN);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| slots.assemble_gathered(gathered.values_mut(), &cloth, &springs, &blocks));
+            assert_eq!(bits(gathered.values_mut()), expected, "{threads} threads");
+        }
     }
 }

@@ -106,6 +106,11 @@ impl<const D: usize> SpringGather<D> {
         }
     }
 
+    /// Each node's springs, ascending.
+    pub(crate) fn springs(&self) -> &NodeSprings {
+        &self.springs
+    }
+
     /// Sizes the buffer of [`SpringGather::accumulate_measuring`] (once: its steps then
     /// do not allocate).
     pub(crate) fn reserve_measured(&mut self) {

@@ -136,14 +136,14 @@ impl<const D: usize> RopeSolve<D> {
         assert!(t.factor.off.len() == n && t.factor.inv_diag.len() == n && t.first.len() == n);
         let x = &Disjoint::new(x);
         let Some(split) = t.factor.split.as_ref().filter(|_| rayon::current_num_threads() > 1) else {
-            t.forward(z, 0, y, targets, w);
-            t.backward(z, 0, &[], n, x);
+            t.forward::<false>(z, 0, y, targets, w);
+            t.backward::<false>(z, 0, &[], n, x);
             return;
         };
         let (mid, top_row) = (split.mid, split.top);
         let (parts, top) = z.split_at_mut(top_row);
         let (a, b) = parts.split_at_mut(mid);
-        crate::parallel::join(|| t.forward(a, 0, y, targets, w), || t.forward(b, mid, y, targets, w));
+        crate::parallel::join(|| t.forward::<true>(a, 0, y, targets, w), || t.forward::<true>(b, mid, y, targets, w));
         // The top rows the parts update: their right-hand sides, then the parts' updates
         // in column order, as the serial loop makes them.
         for (r, zr) in (top_row..n).zip(top.iter_mut()) {
@@ -157,21 +157,36 @@ impl<const D: usize> RopeSolve<D> {
             let i = below[j] - top_row;
             top[i] -= zj * off[j];
         }
-        t.forward(top, top_row, y, targets, w);
-        t.backward(top, top_row, &[], n, x);
+        t.forward::<true>(top, top_row, y, targets, w);
+        t.backward::<true>(top, top_row, &[], n, x);
         let top = &*top;
-        crate::parallel::join(|| t.backward(a, 0, top, top_row, x), || t.backward(b, mid, top, top_row, x));
+        crate::parallel::join(
+            || t.backward::<true>(a, 0, top, top_row, x),
+            || t.backward::<true>(b, mid, top, top_row, x),
+        );
     }
 }
 
 impl<const D: usize> RopeRows<D> {
     /// L·y = b on rows `lo..lo + z.len()` (a part's, or all of them), each row's
     /// right-hand side gathered where the substitution first needs it; an entry below the
-    /// diagonal in a row past them is left to the caller (`physics/split.rs`).
+    /// diagonal in a row past them is left to the caller (`physics/split.rs`). `PART`
+    /// false: all the rows, without the part's bounds checks.
     #[inline(always)]
-    fn forward(&self, z: &mut [Vector<D>], lo: usize, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64]) {
+    fn forward<const PART: bool>(
+        &self,
+        z: &mut [Vector<D>],
+        lo: usize,
+        y: &[Vector<D>],
+        targets: &[Vector<D>],
+        w: &[f64],
+    ) {
         let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
+        // Lets the compiler drop the bounds checks of the loop's indexing.
+        let n = below.len();
+        assert!(hi <= n && off.len() == n && inv.len() == n && self.first.len() == n && self.node.len() == n);
         // `carry` is row j's value when column j − 1 updated it (not yet stored).
         let (mut carry, mut carried) = (Vector::<D>::zeros(), false);
         for j in lo..hi {
@@ -186,8 +201,8 @@ impl<const D: usize> RopeRows<D> {
             z[j - lo] = xj;
             // NO_ROW is past every part.
             let i = below[j];
-            carried = i == j + 1 && i < hi;
-            if i < hi {
+            carried = i == j + 1 && (!PART || i < hi);
+            if if PART { i < hi } else { i != NO_ROW } {
                 let b = if self.first[i] == j { self.rhs(i, y, targets, w) } else { z[i - lo] };
                 // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
                 let b = b - xj * off[j];
@@ -202,10 +217,22 @@ impl<const D: usize> RopeRows<D> {
 
     /// Lᵀ·x = y on rows `lo..lo + z.len()` from the last up, rows past them read from
     /// `top` (rows `top_lo..`, solved already), each solution written to its node in `x`.
+    /// `PART` false: all the rows.
     #[inline(always)]
-    fn backward(&self, z: &mut [Vector<D>], lo: usize, top: &[Vector<D>], top_lo: usize, x: &Disjoint<Vector<D>>) {
+    fn backward<const PART: bool>(
+        &self,
+        z: &mut [Vector<D>],
+        lo: usize,
+        top: &[Vector<D>],
+        top_lo: usize,
+        x: &Disjoint<Vector<D>>,
+    ) {
         let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
+        // Lets the compiler drop the bounds checks of the loop's indexing.
+        let n = below.len();
+        assert!(hi <= n && off.len() == n && inv.len() == n && self.first.len() == n && self.node.len() == n);
         // `next` is row j + 1's solution.
         let mut next = Vector::<D>::zeros();
         for j in (lo..hi).rev() {
@@ -213,7 +240,7 @@ impl<const D: usize> RopeRows<D> {
             // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
             let mut acc = Vector::<D>::zeros();
             if i != NO_ROW {
-                let zi = if i >= hi {
+                let zi = if PART && i >= hi {
                     top[i - top_lo]
                 } else if i == j + 1 {
                     next

@@ -306,7 +306,7 @@ impl UpLooking {
         let tables =
             Tables { reach_ptr: &self.reach_ptr, reach: &self.reach, a_row: &self.a_row, l_col_ptr, l_row_idx };
         let Some(split) = split.filter(|_| rayon::current_num_threads() > 1) else {
-            return tables.rows(a, 0..n, &mut self.x, l, inv_diag, 0, 0);
+            return tables.rows::<false>(a, 0..n, &mut self.x, l, inv_diag, 0, 0);
         };
         let (mid, top) = (split.mid, split.top);
         let (x_parts, _) = self.x.split_at_mut(top);
@@ -316,13 +316,13 @@ impl UpLooking {
         let (inv_parts, _) = inv_diag.split_at_mut(top);
         let (ia, ib) = inv_parts.split_at_mut(mid);
         let (ra, rb) = crate::parallel::join(
-            || tables.rows(a, 0..mid, xa, la, ia, 0, 0),
-            || tables.rows(a, mid..top, xb, lb, ib, mid, l_col_ptr[mid]),
+            || tables.rows::<true>(a, 0..mid, xa, la, ia, 0, 0),
+            || tables.rows::<true>(a, mid..top, xb, lb, ib, mid, l_col_ptr[mid]),
         );
         // The first refusal in row order, as the serial loop stops at.
         ra?;
         rb?;
-        tables.rows(a, top..n, &mut self.x, l, inv_diag, 0, 0)
+        tables.rows::<false>(a, top..n, &mut self.x, l, inv_diag, 0, 0)
     }
 }
 
@@ -338,10 +338,11 @@ struct Tables<'a> {
 
 impl Tables<'_> {
     /// Rows `rows` of the factorisation, on slices that start at row `lo` (`x`,
-    /// `inv_diag`) and at slot `l_lo` (`l`): a part's own, or all of them (the top rows
-    /// read every row).
+    /// `inv_diag`) and at slot `l_lo` (`l`) if `OFFSET` (a part's own), else on the whole
+    /// of them (without the offsets' arithmetic, which a small scene's factorisation
+    /// would pay per entry).
     #[allow(clippy::too_many_arguments)]
-    fn rows(
+    fn rows<const OFFSET: bool>(
         &self,
         a: Upper,
         rows: Range<usize>,
@@ -352,6 +353,11 @@ impl Tables<'_> {
         l_lo: usize,
     ) -> Result<(), usize> {
         let Self { reach_ptr, reach, a_row, l_col_ptr, l_row_idx } = *self;
+        let (lo, l_lo) = if OFFSET { (lo, l_lo) } else { (0, 0) };
+        if !OFFSET {
+            // Lets the compiler drop bounds checks, as the whole factorisation's did.
+            assert!(l.len() == l_row_idx.len() && inv_diag.len() == x.len() && l_col_ptr.len() == x.len() + 1);
+        }
         for k in rows {
             let entries = a.col_ptr[k]..a.col_ptr[k + 1];
             for (&i, &v) in a_row[entries.clone()].iter().zip(&a.values[entries]) {

@@ -126,24 +126,33 @@ impl<const D: usize> RopeSolve<D> {
     }
 
     /// [`GlobalStep::solve`] on the chain: L·Lᵀ·z = b (b gathered on the way), z into `x`.
-    /// A large rope's two-ended factor (`physics/split.rs`) on two or more threads: both
-    /// parts at once, the top rows between; the same operations in the same order per
-    /// row, so the same bits.
+    /// A large rope's two-ended factor (`physics/split.rs`): both parts at once (on two
+    /// threads, or in turn on one), the top rows between; the same operations in the same
+    /// order per row, so the same bits.
     fn solve(&mut self, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64], x: &mut [Vector<D>]) {
         let t = &self.tables;
         let n = t.factor.below.len();
         let z = &mut self.z[..n];
         assert!(t.factor.off.len() == n && t.factor.inv_diag.len() == n && t.first.len() == n);
         let x = &Disjoint::new(x);
-        let Some(split) = t.factor.split.as_ref().filter(|_| rayon::current_num_threads() > 1) else {
+        let Some(split) = t.factor.split.as_ref() else {
             t.forward::<false>(z, 0, y, targets, w);
             t.backward::<false>(z, 0, &[], n, x);
             return;
         };
+        // Two threads take a part each; one thread takes both in turn.
+        let threads = rayon::current_num_threads() > 1;
         let (mid, top_row) = (split.mid, split.top);
         let (parts, top) = z.split_at_mut(top_row);
         let (a, b) = parts.split_at_mut(mid);
-        crate::parallel::join(|| t.forward::<true>(a, 0, y, targets, w), || t.forward::<true>(b, mid, y, targets, w));
+        if threads {
+            crate::parallel::join(
+                || t.forward::<true>(a, 0, y, targets, w),
+                || t.forward::<true>(b, mid, y, targets, w),
+            );
+        } else {
+            t.forward_pair(a, b, y, targets, w);
+        }
         // The top rows the parts update: their right-hand sides, then the parts' updates
         // in column order, as the serial loop makes them.
         for (r, zr) in (top_row..n).zip(top.iter_mut()) {
@@ -160,12 +169,20 @@ impl<const D: usize> RopeSolve<D> {
         t.forward::<true>(top, top_row, y, targets, w);
         t.backward::<true>(top, top_row, &[], n, x);
         let top = &*top;
-        crate::parallel::join(
-            || t.backward::<true>(a, 0, top, top_row, x),
-            || t.backward::<true>(b, mid, top, top_row, x),
-        );
+        if threads {
+            crate::parallel::join(
+                || t.backward::<true>(a, 0, top, top_row, x),
+                || t.backward::<true>(b, mid, top, top_row, x),
+            );
+        } else {
+            t.backward_pair(a, b, top, top_row, x);
+        }
     }
 }
+
+/// The state a forward substitution carries from one row to the next: row j's value when
+/// column j − 1 updated it (not yet stored), and whether it did.
+type Carry<const D: usize> = (Vector<D>, bool);
 
 impl<const D: usize> RopeRows<D> {
     /// L·y = b on rows `lo..lo + z.len()` (a part's, or all of them), each row's
@@ -181,36 +198,90 @@ impl<const D: usize> RopeRows<D> {
         targets: &[Vector<D>],
         w: &[f64],
     ) {
-        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
         let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
-        // Lets the compiler drop the bounds checks of the loop's indexing.
-        let n = below.len();
-        assert!(hi <= n && off.len() == n && inv.len() == n && self.first.len() == n && self.node.len() == n);
-        // `carry` is row j's value when column j − 1 updated it (not yet stored).
-        let (mut carry, mut carried) = (Vector::<D>::zeros(), false);
+        self.check(hi);
+        let mut carry = (Vector::<D>::zeros(), false);
         for j in lo..hi {
-            let v = if carried {
-                carry
-            } else if self.first[j] == j {
-                self.rhs(j, y, targets, w)
+            self.forward_row::<PART>(&mut carry, z, lo, j, y, targets, w);
+        }
+    }
+
+    /// [`Self::forward`] on both parts of a fork at once on one thread, a row of each in
+    /// turn: two independent dependency chains, whose latencies overlap.
+    fn forward_pair(
+        &self,
+        a: &mut [Vector<D>],
+        b: &mut [Vector<D>],
+        y: &[Vector<D>],
+        targets: &[Vector<D>],
+        w: &[f64],
+    ) {
+        let mid = a.len();
+        self.check(mid + b.len());
+        let (mut ca, mut cb) = ((Vector::<D>::zeros(), false), (Vector::<D>::zeros(), false));
+        let both = a.len().min(b.len());
+        for t in 0..both {
+            self.forward_row::<true>(&mut ca, a, 0, t, y, targets, w);
+            self.forward_row::<true>(&mut cb, b, mid, mid + t, y, targets, w);
+        }
+        for t in both..a.len() {
+            self.forward_row::<true>(&mut ca, a, 0, t, y, targets, w);
+        }
+        for t in both..b.len() {
+            self.forward_row::<true>(&mut cb, b, mid, mid + t, y, targets, w);
+        }
+    }
+
+    /// Asserts the tables' lengths, which lets the compiler drop the bounds checks of the
+    /// substitutions' indexing up to row `hi`.
+    #[inline(always)]
+    fn check(&self, hi: usize) {
+        let n = self.factor.below.len();
+        assert!(
+            hi <= n
+                && self.factor.off.len() == n
+                && self.factor.inv_diag.len() == n
+                && self.first.len() == n
+                && self.node.len() == n
+        );
+    }
+
+    /// Row j of [`Self::forward`] on the rows `z` holds (from `lo`).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn forward_row<const PART: bool>(
+        &self,
+        (carry, carried): &mut Carry<D>,
+        z: &mut [Vector<D>],
+        lo: usize,
+        j: usize,
+        y: &[Vector<D>],
+        targets: &[Vector<D>],
+        w: &[f64],
+    ) {
+        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let hi = lo + z.len();
+        let v = if *carried {
+            *carry
+        } else if self.first[j] == j {
+            self.rhs(j, y, targets, w)
+        } else {
+            z[j - lo]
+        };
+        let xj = v * inv[j];
+        z[j - lo] = xj;
+        // NO_ROW is past every part.
+        let i = below[j];
+        *carried = i == j + 1 && (!PART || i < hi);
+        if if PART { i < hi } else { i != NO_ROW } {
+            let b = if self.first[i] == j { self.rhs(i, y, targets, w) } else { z[i - lo] };
+            // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
+            let b = b - xj * off[j];
+            if *carried {
+                *carry = b;
             } else {
-                z[j - lo]
-            };
-            let xj = v * inv[j];
-            z[j - lo] = xj;
-            // NO_ROW is past every part.
-            let i = below[j];
-            carried = i == j + 1 && (!PART || i < hi);
-            if if PART { i < hi } else { i != NO_ROW } {
-                let b = if self.first[i] == j { self.rhs(i, y, targets, w) } else { z[i - lo] };
-                // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
-                let b = b - xj * off[j];
-                if carried {
-                    carry = b;
-                } else {
-                    z[i - lo] = b;
-                }
+                z[i - lo] = b;
             }
         }
     }
@@ -227,33 +298,74 @@ impl<const D: usize> RopeRows<D> {
         top_lo: usize,
         x: &Disjoint<Vector<D>>,
     ) {
-        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
         let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
-        // Lets the compiler drop the bounds checks of the loop's indexing.
-        let n = below.len();
-        assert!(hi <= n && off.len() == n && inv.len() == n && self.first.len() == n && self.node.len() == n);
+        self.check(hi);
         // `next` is row j + 1's solution.
         let mut next = Vector::<D>::zeros();
         for j in (lo..hi).rev() {
-            let i = below[j];
-            // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
-            let mut acc = Vector::<D>::zeros();
-            if i != NO_ROW {
-                let zi = if PART && i >= hi {
-                    top[i - top_lo]
-                } else if i == j + 1 {
-                    next
-                } else {
-                    z[i - lo]
-                };
-                acc += zi * off[j];
-            }
-            next = (z[j - lo] - acc) * inv[j];
-            z[j - lo] = next;
-            // SAFETY: a row is one node's, and the parts at once write their own rows'.
-            unsafe { x.set(self.node[j], next) };
+            self.backward_row::<PART>(&mut next, z, lo, j, top, top_lo, x);
         }
+    }
+
+    /// [`Self::backward`] on both parts of a fork at once on one thread, a row of each in
+    /// turn (as [`Self::forward_pair`]).
+    fn backward_pair(
+        &self,
+        a: &mut [Vector<D>],
+        b: &mut [Vector<D>],
+        top: &[Vector<D>],
+        top_lo: usize,
+        x: &Disjoint<Vector<D>>,
+    ) {
+        let (la, lb, mid) = (a.len(), b.len(), a.len());
+        self.check(mid + lb);
+        let (mut na, mut nb) = (Vector::<D>::zeros(), Vector::<D>::zeros());
+        let both = la.min(lb);
+        for t in 0..both {
+            self.backward_row::<true>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
+            self.backward_row::<true>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
+        }
+        for t in both..la {
+            self.backward_row::<true>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
+        }
+        for t in both..lb {
+            self.backward_row::<true>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
+        }
+    }
+
+    /// Row j of [`Self::backward`]; `next` is row j + 1's solution, then row j's.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn backward_row<const PART: bool>(
+        &self,
+        next: &mut Vector<D>,
+        z: &mut [Vector<D>],
+        lo: usize,
+        j: usize,
+        top: &[Vector<D>],
+        top_lo: usize,
+        x: &Disjoint<Vector<D>>,
+    ) {
+        let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
+        let hi = lo + z.len();
+        let i = below[j];
+        // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
+        let mut acc = Vector::<D>::zeros();
+        if i != NO_ROW {
+            let zi = if PART && i >= hi {
+                top[i - top_lo]
+            } else if i == j + 1 {
+                *next
+            } else {
+                z[i - lo]
+            };
+            acc += zi * off[j];
+        }
+        *next = (z[j - lo] - acc) * inv[j];
+        z[j - lo] = *next;
+        // SAFETY: a row is one node's, and the parts at once write their own rows'.
+        unsafe { x.set(self.node[j], *next) };
     }
 }
 

@@ -62,7 +62,9 @@ fn memory_estimates_include_fill_in_and_option_sized_buffers() {
             "--max-memory",
             "2",
         ],
-        &["memory of the run of backward-euler: estimated 4.6 GiB, above the limit of 2.0 GiB"],
+        // The factor's 4.6 GiB and the Newton solver's per-spring slot table and Hessian
+        // blocks (its parallel assembly's).
+        &["memory of the run of backward-euler: estimated 4.7 GiB, above the limit of 2.0 GiB"],
         60,
     );
     // The run of a method without a factor still compares with the exact equilibrium.

@@ -72,7 +72,7 @@ impl NewtonConfig {
 /// What a Newton-solved method's run needs (see [`super::Resources`]): Newton's sparse
 /// matrix and its factor with fill-in, and at most `iterations` Newton iterations a step.
 pub(crate) fn resources<const D: usize>(fp: &super::Footprint<D>, iterations: usize) -> super::Resources {
-    super::Resources { bytes: fp.newton_factor_bytes(), work_per_step: iterations as f64 }
+    super::Resources { bytes: fp.newton_solver_bytes(), work_per_step: iterations as f64 }
 }
 
 /// Newton's solver of `r(u) = 0` for one scene: matrix, pattern and buffers allocated once.

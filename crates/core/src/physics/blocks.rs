@@ -132,7 +132,7 @@ impl BlockSlots {
     }
 
     /// These slots with the per-spring table [`Self::add_spring`] reads (`2·t + block²`
-    /// u32 a spring, t = block·(block + 1)/2; [`Footprint::newton_factor_bytes`] counts
+    /// u32 a spring, t = block·(block + 1)/2; [`Footprint::newton_solver_bytes`] counts
     /// it), for a matrix assembled every step. Without it (or if a slot does not fit in
     /// u32), `add_spring` makes the same additions through the block calls.
     pub fn with_spring_table<const D: usize>(mut self, scene: &Scene<D>) -> Self {
@@ -315,15 +315,20 @@ impl<'a, const D: usize> Footprint<'a, D> {
         Self { scene, newton: Default::default(), laplacian: Default::default() }
     }
 
-    /// Bytes of Newton's D × D-block system over the free nodes and its factor
-    /// (backward Euler, the exact equilibrium).
+    /// Bytes of Newton's D × D-block system over the free nodes and its factor (the
+    /// exact equilibrium's; backward Euler's with [`Self::newton_solver_bytes`]).
     pub fn newton_factor_bytes(&self) -> f64 {
-        // Newton's per-spring slot table too (BlockSlots::with_spring_table), and on large
-        // scenes its per-spring Hessian blocks (the parallel assembly's).
+        *self.newton.get_or_init(|| factor_bytes(self.scene, D, 1))
+    }
+
+    /// [`Self::newton_factor_bytes`] and what the Newton solver of the implicit methods
+    /// adds to it: its per-spring slot table ([`BlockSlots::with_spring_table`]) and, on
+    /// large scenes, its per-spring Hessian blocks (the parallel assembly's).
+    pub fn newton_solver_bytes(&self) -> f64 {
         let springs = self.scene.springs().len();
         let blocks = if crate::parallel::is_large(springs) { springs * D * D * 8 } else { 0 };
-        let table = (springs * (D * (D + 1) + D * D) * 4 + blocks) as f64;
-        *self.newton.get_or_init(|| factor_bytes(self.scene, D, 1) + table)
+        let table = springs * (D * (D + 1) + D * D) * 4;
+        self.newton_factor_bytes() + (table + blocks) as f64
     }
 
     /// Bytes of the scalar (Laplacian-pattern) system with D right-hand sides and its

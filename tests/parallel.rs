@@ -75,6 +75,19 @@ fn every_parallel_method_gives_the_same_bits_on_one_and_two_threads_on_a_large_r
     }
 }
 
+/// A damped large rope: backward Euler's parallel assembly with the damping matrix added
+/// after it, with and without the damped line search.
+#[test]
+fn damped_backward_euler_gives_the_same_bits_on_one_and_two_threads_on_a_large_rope() {
+    let scene = large_rope().with_rayleigh(springbench::Rayleigh { mass: 0.2, stiffness: 1e-3 }).unwrap();
+    for opts in [
+        options(&[("tolerance", OptionValue::Float(0.0)), ("iterations", OptionValue::Int(2))]),
+        options(&[("line_search", OptionValue::Bool(true))]),
+    ] {
+        assert_thread_count_independent("backward-euler", &scene, &opts);
+    }
+}
+
 #[test]
 fn coloured_pbd_xpbd_and_vbd_give_the_same_bits_on_one_and_two_threads_on_a_large_cloth() {
     let cloth = Cloth { nx: 100, ny: 100, ..Cloth::default() }.build().unwrap();

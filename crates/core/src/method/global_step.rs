@@ -724,6 +724,8 @@ mod tests {
             let mut fused = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
             let rope = fused.rope.as_ref().expect("a rope's factor is a chain");
             assert!(rope.tables.factor.below.iter().enumerate().any(|(j, &i)| i != NO_ROW && i != j + 1));
+            // The large rope is eliminated from both ends: its factor forks (the split paths).
+            assert_eq!(rope.tables.factor.split.is_some(), nodes > 10, "{nodes} nodes");
             let mut general = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
             general.rope = None;
             let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();

@@ -65,7 +65,10 @@ struct Simplicial {
     /// A factor whose every column has at most one entry below the diagonal (a rope's):
     /// that entry's row per column, [`NO_ROW`] for none; `None` for any other factor.
     chain: Option<Vec<usize>>,
-    /// The fork of a large rope's two-ended factor (`physics/split.rs`), if it has one.
+    /// The factor's fork (`physics/split.rs`), if it has one (a large rope's two-ended
+    /// factor does): its factorisation and the in-place permuted solve
+    /// ([`SparseCholesky::solve_permuted_in_place`]) take both parts at once on two
+    /// threads; the solve that permutes ([`SparseCholesky::solve_in_place`]) stays serial.
     split: Option<Split>,
     /// The fill-reducing permutation (forward, inverse), if any.
     perm: Option<(Vec<usize>, Vec<usize>)>,
@@ -733,7 +736,7 @@ mod tests {
         use crate::model::scene::{Rope, Scene};
         let rope: Scene<2> = Rope::with_nodes(crate::parallel::PARALLEL_MIN_ITEMS + 4).build().unwrap();
         let m = rope.free_nodes().len();
-        for block in [1, 2] {
+        for block in [1, 2, 3] {
             let order = crate::physics::ordering::two_ended_order(&rope, block).unwrap();
             let (mut entries, mut values) = (Vec::new(), Vec::new());
             for f in 0..m {
@@ -762,6 +765,7 @@ mod tests {
                 let mut ours = ours;
                 let s = ours.simplicial.as_ref().unwrap();
                 assert!(ours.up_looking.is_some() && s.split.is_some(), "block {block}: forked");
+                let (mid, top) = (s.split.as_ref().unwrap().mid, s.split.as_ref().unwrap().top);
                 assert_eq!(bits(&ours.factor), bits(&reference.factor), "block {block}, {threads} threads: the factor");
                 let pos = ours.positions().unwrap().to_vec();
                 let mut x = vec![0.0; n];
@@ -771,6 +775,41 @@ mod tests {
                 pool.install(|| ours.solve_permuted_in_place(&mut x, 1));
                 let solved: Vec<f64> = (0..n).map(|i| x[pos[i]]).collect();
                 assert_eq!(bits(&solved), bits(&expected), "block {block}, {threads} threads: the solve");
+                // Pivots refused in both parts: the first in row order is reported, as the
+                // serial loop stops there, and the factor after the fix is the same.
+                let pivot = |sys: &SparseCholesky, row: usize| {
+                    (sys.col_ptr[row]..sys.col_ptr[row + 1]).find(|&k| sys.row_idx[k] == row).unwrap()
+                };
+                let (ka, kb) = (pivot(&ours, 7), pivot(&ours, mid + 3));
+                let (va, vb) = (ours.values[ka], ours.values[kb]);
+                let before = ours.factor.clone();
+                for (k_a, k_b, first) in [(true, true, 7), (false, true, mid + 3)] {
+                    let sys = &mut ours;
+                    if k_a {
+                        sys.values_mut()[ka] = -1.0;
+                    }
+                    if k_b {
+                        sys.values_mut()[kb] = -1.0;
+                    }
+                    let (up, simplicial) = (sys.up_looking.as_mut().unwrap(), sys.simplicial.as_mut().unwrap());
+                    let a = Upper { col_ptr: &sys.col_ptr, row_idx: &sys.row_idx, values: &sys.values };
+                    let refused = pool.install(|| {
+                        up.factorize(
+                            a,
+                            &simplicial.col_ptr,
+                            &simplicial.row_idx,
+                            &mut sys.factor,
+                            &mut simplicial.inv_diag,
+                            simplicial.split.as_ref(),
+                        )
+                    });
+                    assert_eq!(refused, Err(first), "block {block}, {threads} threads: the first refusal");
+                    sys.values_mut()[ka] = va;
+                    sys.values_mut()[kb] = vb;
+                }
+                assert!(top > mid + 3);
+                pool.install(|| ours.factorize("test")).unwrap();
+                assert_eq!(bits(&ours.factor), bits(&before), "block {block}, {threads} threads: refactored");
             }
             let (_, mut amd) = pair(n, &entries, &values, 1);
             let mut other = b.clone();

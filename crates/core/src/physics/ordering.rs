@@ -5,7 +5,7 @@
 //! nothing to take. Eliminated from both ends instead — the first half from one end, the
 //! second half from the other, the middle node last — the factor has no more fill (a
 //! path eliminated from a leaf has none) and two independent chains that meet only at
-//! the middle node, which `simplicial::Split` finds in the factor and the factorisation
+//! the middle node, which `physics/split.rs` finds in the factor and the factorisation
 //! and solves run on two threads. Only scenes large enough to run in parallel
 //! ([`crate::parallel::is_large`] free nodes) take it, so the study's rope keeps AMD's
 //! order and its bits; the order does not depend on the thread count, so neither do the

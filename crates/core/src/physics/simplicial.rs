@@ -28,7 +28,8 @@ pub(crate) struct Lower<'a> {
     /// For a chain factor, the row of each column's entry below the diagonal ([`NO_ROW`]
     /// for none); `None` for any other factor.
     pub(crate) chain: Option<&'a [usize]>,
-    /// The fork of a large rope's two-ended factor, whose two parts two threads solve.
+    /// The factor's fork (`physics/split.rs`; a large rope's two-ended factor has one),
+    /// whose two parts [`solve_all`] solves on two threads.
     pub(crate) split: Option<&'a Split>,
     /// L's values, in the pattern's order.
     pub(crate) l: &'a [f64],

@@ -1,7 +1,7 @@
-//! A simplicial factor whose elimination tree forks into two independent subtrees below a
-//! chain of top rows ([`Split`]; what a large rope's two-ended order gives,
-//! `physics/ordering.rs`), and its triangular solve on two threads ([`solve`]) with the
-//! bits of the serial one.
+//! A simplicial factor whose elimination tree forks into two independent parts below a
+//! chain of top rows ([`Split`]; a large rope's two-ended order gives one,
+//! `physics/ordering.rs`, and any large simplicial factor that forks so takes it), and its
+//! triangular solve on two threads ([`solve`]) with the bits of the serial one.
 //!
 //! Rows `0..mid` (part A) and `mid..top` (part B) never meet: L's column j has entries
 //! only in j's ancestors, and neither part is an ancestor of the other. So the forward
@@ -16,9 +16,9 @@ use std::ops::Range;
 
 use crate::physics::simplicial::{Lower, NO_ROW};
 
-/// Where a factor's elimination tree forks: rows `0..mid` and `mid..top` are two
-/// subtrees, each large enough to be worth a thread, joined only by the chain of rows
-/// `top..n`.
+/// Where a factor's elimination tree forks: rows `0..mid` and `mid..top` are two parts,
+/// each large enough to be worth a thread, that no column of the other reaches (checked
+/// entry by entry), joined only by the chain of rows `top..n`.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Split {
     /// The first row of part B.
@@ -215,6 +215,43 @@ mod tests {
                 assert_eq!(bits(&x), bits(&serial), "block {block}, {threads} threads");
             }
         }
+    }
+
+    /// `two_ended_factor`'s pattern with the row entries of column `j` replaced by `rows`.
+    fn with_column(col_ptr: &[usize], row_idx: &[u32], j: usize, rows: &[u32]) -> (Vec<usize>, Vec<u32>) {
+        let (mut ptr, mut idx) = (vec![0], Vec::new());
+        for c in 0..col_ptr.len() - 1 {
+            if c == j {
+                idx.extend_from_slice(rows);
+            } else {
+                idx.extend_from_slice(&row_idx[col_ptr[c]..col_ptr[c + 1]]);
+            }
+            ptr.push(idx.len());
+        }
+        (ptr, idx)
+    }
+
+    #[test]
+    fn a_fork_with_an_entry_across_or_a_part_too_small_is_refused() {
+        let nodes = PARALLEL_MIN_ITEMS + 1;
+        let (col_ptr, row_idx, ..) = two_ended_factor(nodes, 1, 5);
+        let split = Split::of(&col_ptr, &row_idx).unwrap();
+        let (mid, top) = (split.mid, split.top);
+        // Column 10 of part A with an entry in a row of part B as well (still a lower
+        // pattern, the tree unchanged: its first entry below the diagonal is row 11).
+        let (p, r) = with_column(&col_ptr, &row_idx, 10, &[10, 11, (mid + 3) as u32]);
+        assert!(Split::of(&p, &r).is_none(), "an entry from part A into part B");
+        // The same entry in a top row is what the parts' columns may have.
+        let (p, r) = with_column(&col_ptr, &row_idx, 10, &[10, 11, top as u32]);
+        assert_eq!(Split::of(&p, &r).map(|s| s.into_top.len()), Some(3));
+        // Column 4 straight to the top row: rows 5..mid become a third subtree of the top
+        // row, no fork of two. With part A's last row chained into part B's first as
+        // well, the fork is rows 0..5 against the rest: part A too small.
+        let (p, r) = with_column(&col_ptr, &row_idx, 4, &[4, top as u32]);
+        assert!(Split::of(&p, &r).is_none(), "three subtrees under the top row");
+        let (p, r) = with_column(&col_ptr, &row_idx, mid - 1, &[(mid - 1) as u32, mid as u32]);
+        let (p, r) = with_column(&p, &r, 4, &[4, top as u32]);
+        assert!(Split::of(&p, &r).is_none(), "a part of 5 rows");
     }
 
     #[test]

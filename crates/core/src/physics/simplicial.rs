@@ -157,14 +157,14 @@ pub(crate) fn columns_per_task(n: usize, ncols: usize) -> Option<usize> {
     (threads > 1 && crate::parallel::is_large(n)).then(|| ncols.div_ceil(threads))
 }
 
-/// [`solve_columns`] on every column of `x` (length n each): on two or more threads, a
-/// forked factor's parts at once, or the columns split over the threads on large scenes
-/// ([`columns_per_task`]); else [`solve_serial`].
+/// [`solve_columns`] on every column of `x` (length n each): a forked factor's parts at
+/// once (on two threads, or in turn on one), or the columns split over the threads on
+/// large scenes ([`columns_per_task`]); else [`solve_serial`].
 pub(crate) fn solve_all(f: Lower, x: &mut [f64]) {
     let n = f.inv_diag.len();
-    // A forked factor's column on two threads, both parts at once (`physics/split.rs`):
-    // the same bits as the serial solve.
-    if let Some(split) = f.split.filter(|_| rayon::current_num_threads() > 1 && n > 0) {
+    // A forked factor's column, both parts at once (`physics/split.rs`; on two threads,
+    // or in turn on one): the same bits as the serial solve.
+    if let Some(split) = f.split.filter(|_| n > 0) {
         for column in x.chunks_exact_mut(n) {
             crate::physics::split::solve(f, split, column);
         }
@@ -306,7 +306,7 @@ impl UpLooking {
         assert!(self.a_row.len() == a.row_idx.len());
         let tables =
             Tables { reach_ptr: &self.reach_ptr, reach: &self.reach, a_row: &self.a_row, l_col_ptr, l_row_idx };
-        let Some(split) = split.filter(|_| rayon::current_num_threads() > 1) else {
+        let Some(split) = split else {
             return tables.rows::<false>(a, 0..n, &mut self.x, l, inv_diag, 0, 0);
         };
         let (mid, top) = (split.mid, split.top);
@@ -316,13 +316,28 @@ impl UpLooking {
         let (la, lb) = l_parts.split_at_mut(l_col_ptr[mid]);
         let (inv_parts, _) = inv_diag.split_at_mut(top);
         let (ia, ib) = inv_parts.split_at_mut(mid);
-        let (ra, rb) = crate::parallel::join(
-            || tables.rows::<true>(a, 0..mid, xa, la, ia, 0, 0),
-            || tables.rows::<true>(a, mid..top, xb, lb, ib, mid, l_col_ptr[mid]),
-        );
-        // The first refusal in row order, as the serial loop stops at.
-        ra?;
-        rb?;
+        if rayon::current_num_threads() > 1 {
+            let (ra, rb) = crate::parallel::join(
+                || tables.rows::<true>(a, 0..mid, xa, la, ia, 0, 0),
+                || tables.rows::<true>(a, mid..top, xb, lb, ib, mid, l_col_ptr[mid]),
+            );
+            // The first refusal in row order, as the serial loop stops at.
+            ra?;
+            rb?;
+        } else {
+            // One thread: a row of each part in turn, two independent chains of rows.
+            let mut refused_b = Ok(());
+            for t in 0..mid.max(top - mid) {
+                if t < mid {
+                    // Part A's refusal comes first in row order.
+                    tables.row::<true>(a, t, xa, la, ia, 0, 0)?;
+                }
+                if t < top - mid && refused_b.is_ok() {
+                    refused_b = tables.row::<true>(a, mid + t, xb, lb, ib, mid, l_col_ptr[mid]);
+                }
+            }
+            refused_b?;
+        }
         tables.rows::<false>(a, top..n, &mut self.x, l, inv_diag, 0, 0)
     }
 }
@@ -353,13 +368,33 @@ impl Tables<'_> {
         lo: usize,
         l_lo: usize,
     ) -> Result<(), usize> {
-        let Self { reach_ptr, reach, a_row, l_col_ptr, l_row_idx } = *self;
-        let (lo, l_lo) = if OFFSET { (lo, l_lo) } else { (0, 0) };
+        let Self { l_col_ptr, l_row_idx, .. } = *self;
         if !OFFSET {
             // Lets the compiler drop bounds checks, as the whole factorisation's did.
             assert!(l.len() == l_row_idx.len() && inv_diag.len() == x.len() && l_col_ptr.len() == x.len() + 1);
         }
         for k in rows {
+            self.row::<OFFSET>(a, k, x, l, inv_diag, lo, l_lo)?;
+        }
+        Ok(())
+    }
+
+    /// Row k of [`Self::rows`].
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn row<const OFFSET: bool>(
+        &self,
+        a: Upper,
+        k: usize,
+        x: &mut [f64],
+        l: &mut [f64],
+        inv_diag: &mut [f64],
+        lo: usize,
+        l_lo: usize,
+    ) -> Result<(), usize> {
+        let Self { reach_ptr, reach, a_row, l_col_ptr, l_row_idx } = *self;
+        let (lo, l_lo) = if OFFSET { (lo, l_lo) } else { (0, 0) };
+        {
             let entries = a.col_ptr[k]..a.col_ptr[k + 1];
             for (&i, &v) in a_row[entries.clone()].iter().zip(&a.values[entries]) {
                 x[i as usize - lo] += v;

@@ -89,45 +89,73 @@ impl Split {
 /// column by column as the serial solve; entries in rows past the part are left to
 /// [`solve`].
 fn forward(f: Lower, x: &mut [f64], lo: usize) {
+    for j in lo..lo + x.len() {
+        forward_column(f, x, lo, j);
+    }
+}
+
+/// Column j of [`forward`].
+#[inline(always)]
+fn forward_column(f: Lower, x: &mut [f64], lo: usize, j: usize) {
     let Lower { col_ptr, row_idx, inv_diag, l, .. } = f;
     let hi = lo + x.len();
-    for j in lo..hi {
-        let xj = x[j - lo] * inv_diag[j];
-        x[j - lo] = xj;
-        for k in col_ptr[j] + 1..col_ptr[j + 1] {
-            let i = row_idx[k] as usize;
-            if i >= hi {
-                break;
-            }
-            x[i - lo] -= l[k] * xj;
+    let xj = x[j - lo] * inv_diag[j];
+    x[j - lo] = xj;
+    for k in col_ptr[j] + 1..col_ptr[j + 1] {
+        let i = row_idx[k] as usize;
+        if i >= hi {
+            break;
         }
+        x[i - lo] -= l[k] * xj;
     }
 }
 
 /// Lᵀ·z = y on the rows `x` holds (rows `lo..`), from the last up, rows past them read
 /// from `top` (rows `top_lo..`, solved already).
 fn backward(f: Lower, x: &mut [f64], lo: usize, top: &[f64], top_lo: usize) {
-    let Lower { col_ptr, row_idx, inv_diag, l, .. } = f;
-    let hi = lo + x.len();
-    for j in (lo..hi).rev() {
-        let mut acc = 0.0;
-        for k in (col_ptr[j] + 1..col_ptr[j + 1]).rev() {
-            let i = row_idx[k] as usize;
-            acc += l[k] * if i < hi { x[i - lo] } else { top[i - top_lo] };
-        }
-        x[j - lo] = (x[j - lo] - acc) * inv_diag[j];
+    for j in (lo..lo + x.len()).rev() {
+        backward_column(f, x, lo, j, top, top_lo);
     }
 }
 
+/// Column j of [`backward`].
+#[inline(always)]
+fn backward_column(f: Lower, x: &mut [f64], lo: usize, j: usize, top: &[f64], top_lo: usize) {
+    let Lower { col_ptr, row_idx, inv_diag, l, .. } = f;
+    let hi = lo + x.len();
+    let mut acc = 0.0;
+    for k in (col_ptr[j] + 1..col_ptr[j + 1]).rev() {
+        let i = row_idx[k] as usize;
+        acc += l[k] * if i < hi { x[i - lo] } else { top[i - top_lo] };
+    }
+    x[j - lo] = (x[j - lo] - acc) * inv_diag[j];
+}
+
 /// Solves L·Lᵀ·x = b in place for one column `x` (the permuted order) on the factor `f`
-/// with its fork `split`, both parts at once on two threads: the serial solve's bits.
+/// with its fork `split`, both parts at once (on two threads, or in turn on one): the
+/// serial solve's bits.
 pub(crate) fn solve(f: Lower, split: &Split, x: &mut [f64]) {
     let n = f.inv_diag.len();
     assert!(x.len() == n && split.mid < split.top && split.top < n && f.col_ptr.len() == n + 1);
     let (parts, top) = x.split_at_mut(split.top);
     let (a, b) = parts.split_at_mut(split.mid);
     let [ra, rb] = split.parts();
-    crate::parallel::join(|| forward(f, a, ra.start), || forward(f, b, rb.start));
+    // Two threads take a part each; one thread a column of each in turn (two independent
+    // chains, whose latencies overlap).
+    let threads = rayon::current_num_threads() > 1;
+    let (na, nb) = (ra.len(), rb.len());
+    if threads {
+        crate::parallel::join(|| forward(f, a, ra.start), || forward(f, b, rb.start));
+    } else {
+        for t in 0..na.max(nb) {
+            if t < na {
+                forward_column(f, a, ra.start, ra.start + t);
+            }
+            if t < nb {
+                forward_column(f, b, rb.start, rb.start + t);
+            }
+        }
+    }
     // The parts' updates of the top rows, in column order, as the serial solve makes them.
     for &(j, k) in &split.into_top {
         let xj = if j < split.mid { a[j] } else { b[j - split.mid] };
@@ -136,7 +164,18 @@ pub(crate) fn solve(f: Lower, split: &Split, x: &mut [f64]) {
     forward(f, top, split.top);
     backward(f, top, split.top, &[], n);
     let top = &*top;
-    crate::parallel::join(|| backward(f, a, ra.start, top, split.top), || backward(f, b, rb.start, top, split.top));
+    if threads {
+        crate::parallel::join(|| backward(f, a, ra.start, top, split.top), || backward(f, b, rb.start, top, split.top));
+    } else {
+        for t in 0..na.max(nb) {
+            if t < na {
+                backward_column(f, a, ra.start, ra.end - 1 - t, top, split.top);
+            }
+            if t < nb {
+                backward_column(f, b, rb.start, rb.end - 1 - t, top, split.top);
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -69,6 +69,19 @@ pub(crate) fn parallel_max(len: usize, value: impl Fn(usize) -> f64 + Sync) -> f
     })
 }
 
+/// `body(i)` for every i in `0..len`: in parallel tasks of at least [`MIN_TASK_LEN`]
+/// items, each charged to the run ([`crate::cpu::parallel`]), if `parallel`, else in order
+/// on this thread.
+pub(crate) fn for_each_index(len: usize, parallel: bool, body: impl Fn(usize) + Sync) {
+    if !parallel {
+        (0..len).for_each(body);
+        return;
+    }
+    crate::cpu::parallel(|t| {
+        (0..len).into_par_iter().with_min_len(MIN_TASK_LEN).for_each_init(|| t.clock(), |_, i| body(i))
+    });
+}
+
 /// `a` and `b` at once on the pool ([`rayon::join`]), each charged to the run as one of
 /// its parallel tasks ([`crate::cpu::parallel`]).
 pub(crate) fn join<RA: Send, RB: Send>(a: impl FnOnce() -> RA + Send, b: impl FnOnce() -> RB + Send) -> (RA, RB) {

@@ -9,10 +9,8 @@ use faer::dyn_stack::StackReq;
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use nalgebra::SMatrix;
 
-use rayon::prelude::*;
-
 use crate::model::scene::Scene;
-use crate::parallel::{Disjoint, MIN_TASK_LEN};
+use crate::parallel::{Disjoint, for_each_index};
 use crate::physics::gather::NodeSprings;
 use crate::physics::linsys::{SparseCholesky, analyse};
 use crate::physics::ordering::two_ended_order;
@@ -264,37 +262,31 @@ impl BlockSlots {
         assert!(self.block == D && blocks.len() == scene.springs().len());
         let bb = D * D;
         let values = Disjoint::new(values);
-        crate::cpu::parallel(|t| {
-            scene.free_nodes().par_iter().enumerate().with_min_len(MIN_TASK_LEN).for_each_init(
-                || t.clock(),
-                |_, (f, &n)| {
-                    let mass = scene.mass(n);
-                    for r in 0..D {
-                        for c in 0..=r {
-                            let mut v = 0.0;
-                            v += if r == c { mass } else { 0.0 };
-                            for &(k, _) in springs.of(n) {
-                                v += blocks[k][(r, c)];
-                            }
-                            // SAFETY: node f's diagonal block is its own.
-                            unsafe { values.set(self.diagonal[f * bb + r * D + c], v) };
-                        }
+        let free = scene.free_nodes();
+        for_each_index(free.len(), true, |f| {
+            let n = free[f];
+            let mass = scene.mass(n);
+            for r in 0..D {
+                for c in 0..=r {
+                    let mut v = 0.0;
+                    v += if r == c { mass } else { 0.0 };
+                    for &(k, _) in springs.of(n) {
+                        v += blocks[k][(r, c)];
                     }
-                },
-            );
-            self.off_diagonal.par_iter().zip(blocks).with_min_len(MIN_TASK_LEN).for_each_init(
-                || t.clock(),
-                |_, (slots, h)| {
-                    let Some(slots) = slots else { return };
-                    for r in 0..D {
-                        for c in 0..D {
-                            // SAFETY: a spring's off-diagonal block is its own (no two
-                            // springs join the same nodes).
-                            unsafe { values.set(slots[r * D + c], 0.0 + -h[(r, c)]) };
-                        }
-                    }
-                },
-            );
+                    // SAFETY: node f's diagonal block is its own.
+                    unsafe { values.set(self.diagonal[f * bb + r * D + c], v) };
+                }
+            }
+        });
+        for_each_index(blocks.len(), true, |k| {
+            let (Some(slots), h) = (&self.off_diagonal[k], &blocks[k]) else { return };
+            for r in 0..D {
+                for c in 0..D {
+                    // SAFETY: a spring's off-diagonal block is its own (no two springs
+                    // join the same nodes).
+                    unsafe { values.set(slots[r * D + c], 0.0 + -h[(r, c)]) };
+                }
+            }
         });
     }
 }

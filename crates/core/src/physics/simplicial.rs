@@ -394,36 +394,34 @@ impl Tables<'_> {
     ) -> Result<(), usize> {
         let Self { reach_ptr, reach, a_row, l_col_ptr, l_row_idx } = *self;
         let (lo, l_lo) = if OFFSET { (lo, l_lo) } else { (0, 0) };
-        {
-            let entries = a.col_ptr[k]..a.col_ptr[k + 1];
-            for (&i, &v) in a_row[entries.clone()].iter().zip(&a.values[entries]) {
-                x[i as usize - lo] += v;
-            }
-            let mut d = x[k - lo];
-            x[k - lo] = 0.0;
-            for &[j, start, slot] in &reach[reach_ptr[k]..reach_ptr[k + 1]] {
-                let (j, start, slot) = (j as usize, start as usize, slot as usize);
-                let xj = x[j - lo];
-                x[j - lo] = 0.0;
-                // faer's xⱼ·(1/Lⱼⱼ), 1/Lⱼⱼ the value it recomputes here each time.
-                let lkj = xj * inv_diag[j - lo];
-                for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start - l_lo..slot - l_lo]) {
-                    x[i as usize - lo] -= lij * lkj;
-                }
-                d -= lkj * lkj;
-                l[slot - l_lo] = lkj;
-            }
-            // faer's test, which refuses NaN too.
-            if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                // The row is zero again already: every entry it touched is k or in k's
-                // reach, each reset when taken.
-                debug_assert!(x.iter().all(|&v| v == 0.0));
-                return Err(k);
-            }
-            let diagonal = d.sqrt();
-            l[l_col_ptr[k] - l_lo] = diagonal;
-            inv_diag[k - lo] = diagonal.recip();
+        let entries = a.col_ptr[k]..a.col_ptr[k + 1];
+        for (&i, &v) in a_row[entries.clone()].iter().zip(&a.values[entries]) {
+            x[i as usize - lo] += v;
         }
+        let mut d = x[k - lo];
+        x[k - lo] = 0.0;
+        for &[j, start, slot] in &reach[reach_ptr[k]..reach_ptr[k + 1]] {
+            let (j, start, slot) = (j as usize, start as usize, slot as usize);
+            let xj = x[j - lo];
+            x[j - lo] = 0.0;
+            // faer's xⱼ·(1/Lⱼⱼ), 1/Lⱼⱼ the value it recomputes here each time.
+            let lkj = xj * inv_diag[j - lo];
+            for (&i, &lij) in l_row_idx[start..slot].iter().zip(&l[start - l_lo..slot - l_lo]) {
+                x[i as usize - lo] -= lij * lkj;
+            }
+            d -= lkj * lkj;
+            l[slot - l_lo] = lkj;
+        }
+        // faer's test, which refuses NaN too.
+        if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            // The row is zero again already: every entry it touched is k or in k's
+            // reach, each reset when taken.
+            debug_assert!(x.iter().all(|&v| v == 0.0));
+            return Err(k);
+        }
+        let diagonal = d.sqrt();
+        l[l_col_ptr[k] - l_lo] = diagonal;
+        inv_diag[k - lo] = diagonal.recip();
         Ok(())
     }
 }

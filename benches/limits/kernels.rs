@@ -328,9 +328,10 @@ fn is_rope<const D: usize>(scene: &Scene<D>) -> bool {
 /// The local/global solve of the constant matrix M + dt²·Σ wₛAₛAₛᵀ: Thomas on a rope
 /// (fused with the right-hand side), faer's prefactored sparse Cholesky otherwise.
 enum Global {
-    /// Prefactored tridiagonal over free nodes f (node f + 1): `sub[f]` couples f − 1
-    /// and f, `inv[f]` = 1/pivot, `upper[f]` = sub[f + 1]·inv[f].
-    Thomas { sub: Vec<f64>, inv: Vec<f64>, upper: Vec<f64> },
+    /// Prefactored tridiagonal over free nodes f (node f + 1), `sub[f]` coupling f − 1
+    /// and f: `inv[f]` = 1/pivot, `upper[f]` = sub[f + 1]·inv[f] and `down[f]` =
+    /// upper[f − 1] (0 for f = 0), which the forward sweep carries its unscaled rows with.
+    Thomas { down: Vec<f64>, inv: Vec<f64>, upper: Vec<f64> },
     /// faer's sparse Cholesky, with each free node's springs (spring, +1/−1) in CSR.
     Sparse { system: SparseCholesky, start: Vec<u32>, entries: Vec<(u32, f64)>, rhs: Vec<f64> },
 }
@@ -392,7 +393,8 @@ impl<const D: usize> LocalGlobal<D> {
                 upper[f] = if f + 1 < nf { sub[f + 1] * inv[f] } else { 0.0 };
                 prev = upper[f];
             }
-            Global::Thomas { sub, inv, upper }
+            let down = (0..nf).map(|f| if f == 0 { 0.0 } else { upper[f - 1] }).collect();
+            Global::Thomas { down, inv, upper }
         } else {
             let (mut system, slots) = BlockSlots::build(scene, 1, D);
             let values = system.values_mut();
@@ -453,10 +455,13 @@ impl<const D: usize> LocalGlobal<D> {
     /// One iteration on a rope: `target(k, p)` is spring k's weighted target (it may
     /// update per-spring state); the right-hand side and Thomas's forward substitution
     /// run in the same sweep (node f's row is complete once its right spring is seen),
-    /// then the back substitution.
+    /// then the back substitution. The forward sweep carries each row unscaled,
+    /// vf = rf − down[f]·vf₋₁, and scales it off the chain (zf = vf·inv[f]): a
+    /// multiplication and a subtraction a link, as core's long ropes
+    /// (`global_step::SCALED_MIN_ROWS`).
     #[inline(always)]
     fn rope_iteration(&mut self, mut target: impl FnMut(usize, &P<D>, &P<D>) -> P<D>) {
-        let Global::Thomas { sub, inv, upper } = &self.global else { unreachable!() };
+        let Global::Thomas { down, inv, upper } = &self.global else { unreachable!() };
         let p = &mut self.p[..];
         let nf = self.base.len();
         let mut left = target(0, &p[0], &p[1]);
@@ -464,10 +469,10 @@ impl<const D: usize> LocalGlobal<D> {
         for f in 0..nf {
             let n = f + 1;
             let right = target(n, &p[n], &p[n + 1]);
-            let (s, iv, b) = (sub[f], inv[f], &self.base[f]);
-            let z: P<D> = std::array::from_fn(|a| (b[a] - left[a] + right[a] - s * prev[a]) * iv);
-            p[n] = z;
-            prev = z;
+            let (dn, iv, b) = (down[f], inv[f], &self.base[f]);
+            let v: P<D> = std::array::from_fn(|a| (b[a] - left[a] + right[a]) - dn * prev[a]);
+            p[n] = std::array::from_fn(|a| v[a] * iv);
+            prev = v;
             left = right;
         }
         for f in (0..nf - 1).rev() {

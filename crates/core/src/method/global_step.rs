@@ -51,8 +51,10 @@ pub(crate) struct GlobalStep<const D: usize> {
 /// substitution needs it, and each solution written to its node inside the backward one.
 /// A rope's substitutions are one dependency chain through the rows (a multiplication and
 /// a subtraction per link); the gathering of the rows ahead is independent of it and runs
-/// in its shadow instead of in passes of its own. The operations and their order are the
-/// general path's (the gather's additions, the solve's updates), so the same bits (tested).
+/// in its shadow instead of in passes of its own. On a chain of fewer than
+/// [`SCALED_MIN_ROWS`] rows (the study's rope) the operations and their order are the
+/// general path's (the gather's additions, the solve's updates), so the same bits
+/// (tested); a longer chain takes the scaled substitutions ([`RopeRows::scaled`]).
 struct RopeSolve<const D: usize> {
     tables: RopeRows<D>,
     /// The rows of the substitutions.
@@ -65,29 +67,39 @@ struct RopeRows<const D: usize> {
     /// The column at which the forward substitution first needs each row (the row
     /// itself, or the column whose entry below the diagonal is in this row).
     first: Vec<usize>,
-    /// Each row's node, its mass and its pinned neighbours' columns (dt²·Σ wₛ x̄ₚ).
-    node: Vec<usize>,
+    /// Each row's node (u32: these tables are streamed every iteration), its mass and its
+    /// pinned neighbours' columns (dt²·Σ wₛ x̄ₚ).
+    node: Vec<u32>,
     mass: Vec<f64>,
     pinned: Vec<Vector<D>>,
-    /// Each row's springs, ascending: `springs[start[r]..start[r + 1]]`, with whether the
-    /// row's node is the spring's i end.
-    start: Vec<usize>,
-    springs: Vec<(usize, bool)>,
+    /// Each row's springs, ascending: `springs[start[r]..start[r + 1]]`, each with its
+    /// signed weight, +dt²wₛ where the row's node is the spring's i end and −dt²wₛ where
+    /// it is the j end: `b + t·(−w)` is `b − t·w` exactly, so no branch on the end.
+    start: Vec<u32>,
+    springs: Vec<(u32, f64)>,
+    /// A long chain's Lᵢⱼ/Lⱼⱼ per column j (`off · inv_diag`, 0 for no entry), for the
+    /// scaled substitutions; empty on a short chain.
+    scaled: Vec<f64>,
 }
+
+/// The chains of at least this many rows take the scaled substitutions: the forward one
+/// carries row i's unscaled value, `vᵢ −= (Lᵢⱼ/Lⱼⱼ)·vⱼ` with yⱼ = vⱼ/Lⱼⱼ off the chain, and
+/// the backward one takes `xⱼ = yⱼ/Lⱼⱼ − (Lᵢⱼ/Lⱼⱼ)·xᵢ`: a multiplication and a subtraction
+/// a link of each dependency chain, where faer's arithmetic (`vᵢ −= Lᵢⱼ·(vⱼ/Lⱼⱼ)`,
+/// `xⱼ = (yⱼ − Lᵢⱼ·xᵢ)/Lⱼⱼ`) puts three and four (docs/performance.md, "Limits"). The
+/// same solution up to rounding (tested against faer's to 1e-12); shorter chains — the
+/// study's rope, whose numbers the regression baseline fixes, and every rope of a few
+/// hundred nodes — keep faer's bits.
+pub(crate) const SCALED_MIN_ROWS: usize = 256;
 
 impl<const D: usize> RopeRows<D> {
     /// Row r's right-hand side, `y·m + pinned + Σ ±dt²wₛtₛ` in ascending spring order, as
     /// the general path assembles it.
     #[inline(always)]
-    fn rhs(&self, r: usize, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64]) -> Vector<D> {
-        let mut b = y[self.node[r]] * self.mass[r] + self.pinned[r];
-        for &(k, is_i) in &self.springs[self.start[r]..self.start[r + 1]] {
-            let t = targets[k] * w[k];
-            if is_i {
-                b += t;
-            } else {
-                b -= t;
-            }
+    fn rhs(&self, r: usize, y: &[Vector<D>], targets: &[Vector<D>]) -> Vector<D> {
+        let mut b = y[self.node[r] as usize] * self.mass[r] + self.pinned[r];
+        for &(k, w) in &self.springs[self.start[r] as usize..self.start[r + 1] as usize] {
+            b += targets[k as usize] * w;
         }
         b
     }
@@ -96,7 +108,14 @@ impl<const D: usize> RopeRows<D> {
 impl<const D: usize> RopeSolve<D> {
     /// The solve of `scene` on its factored `system` with its [`layout`] `rows`, `None`
     /// unless the factor is a chain.
-    fn of(scene: &Scene<D>, system: &SparseCholesky, rows: &[Pair], pinned_rhs: &[Vector<D>]) -> Option<Self> {
+    /// `w` is dt²·wₛ per spring.
+    fn of(
+        scene: &Scene<D>,
+        system: &SparseCholesky,
+        rows: &[Pair],
+        pinned_rhs: &[Vector<D>],
+        w: &[f64],
+    ) -> Option<Self> {
         let factor = system.chain_factor()?;
         let nf = factor.below.len();
         let mut first: Vec<usize> = (0..nf).collect();
@@ -107,21 +126,28 @@ impl<const D: usize> RopeSolve<D> {
         }
         let (mut node, mut mass, mut pinned) = (vec![0; nf], vec![0.0; nf], vec![Vector::<D>::zeros(); nf]);
         let mut lists = vec![Vec::new(); nf];
+        // u32 indices: a scene this large is refused long before (its memory estimate).
+        let index = |n: usize| u32::try_from(n).ok();
         for (f, &(n, r)) in rows.iter().enumerate() {
-            (node[r], mass[r], pinned[r]) = (n, scene.mass(n), pinned_rhs[f]);
+            (node[r], mass[r], pinned[r]) = (index(n)?, scene.mass(n), pinned_rhs[f]);
         }
         for (k, s) in scene.springs().iter().enumerate() {
-            for (end, is_i) in [(s.i, true), (s.j, false)] {
+            for (end, sign) in [(s.i, 1.0), (s.j, -1.0)] {
                 if let Some(f) = scene.free_index(end) {
-                    lists[rows[f].1].push((k, is_i));
+                    lists[rows[f].1].push((index(k)?, sign * w[k]));
                 }
             }
         }
         let mut start = vec![0];
         for l in &lists {
-            start.push(start.last().unwrap() + l.len());
+            start.push(index(*start.last().unwrap() as usize + l.len())?);
         }
-        let tables = RopeRows { factor, first, node, mass, pinned, start, springs: lists.concat() };
+        let scaled = if nf >= SCALED_MIN_ROWS {
+            factor.off.iter().zip(&factor.inv_diag).map(|(l, inv)| l * inv).collect()
+        } else {
+            Vec::new()
+        };
+        let tables = RopeRows { factor, first, node, mass, pinned, start, springs: lists.concat(), scaled };
         Some(Self { tables, z: vec![Vector::<D>::zeros(); nf] })
     }
 
@@ -129,15 +155,25 @@ impl<const D: usize> RopeSolve<D> {
     /// A large rope's two-ended factor (`physics/split.rs`): both parts at once (on two
     /// threads, or in turn on one), the top rows between; the same operations in the same
     /// order per row, so the same bits.
-    fn solve(&mut self, y: &[Vector<D>], targets: &[Vector<D>], w: &[f64], x: &mut [Vector<D>]) {
+    fn solve(&mut self, y: &[Vector<D>], targets: &[Vector<D>], x: &mut [Vector<D>]) {
+        if self.tables.scaled.is_empty() {
+            self.solve_with::<false>(y, targets, x);
+        } else {
+            self.solve_with::<true>(y, targets, x);
+        }
+    }
+
+    /// [`Self::solve`] with faer's substitutions or (`SCALED`) the scaled ones.
+    #[inline(always)]
+    fn solve_with<const SCALED: bool>(&mut self, y: &[Vector<D>], targets: &[Vector<D>], x: &mut [Vector<D>]) {
         let t = &self.tables;
         let n = t.factor.below.len();
         let z = &mut self.z[..n];
         assert!(t.factor.off.len() == n && t.factor.inv_diag.len() == n && t.first.len() == n);
         let x = &Disjoint::new(x);
         let Some(split) = t.factor.split.as_ref() else {
-            t.forward::<false>(z, 0, y, targets, w);
-            t.backward::<false>(z, 0, &[], n, x);
+            t.forward::<false, SCALED>(z, 0, y, targets);
+            t.backward::<false, SCALED>(z, 0, &[], n, x);
             return;
         };
         // Two threads take a part each; one thread takes both in turn.
@@ -147,17 +183,17 @@ impl<const D: usize> RopeSolve<D> {
         let (a, b) = parts.split_at_mut(mid);
         if threads {
             crate::parallel::join(
-                || t.forward::<true>(a, 0, y, targets, w),
-                || t.forward::<true>(b, mid, y, targets, w),
+                || t.forward::<true, SCALED>(a, 0, y, targets),
+                || t.forward::<true, SCALED>(b, mid, y, targets),
             );
         } else {
-            t.forward_pair(a, b, y, targets, w);
+            t.forward_pair::<SCALED>(a, b, y, targets);
         }
         // The top rows the parts update: their right-hand sides, then the parts' updates
         // in column order, as the serial loop makes them.
         for (r, zr) in (top_row..n).zip(top.iter_mut()) {
             if t.first[r] < top_row {
-                *zr = t.rhs(r, y, targets, w);
+                *zr = t.rhs(r, y, targets);
             }
         }
         let (below, off) = (&t.factor.below, &t.factor.off);
@@ -166,16 +202,16 @@ impl<const D: usize> RopeSolve<D> {
             let i = below[j] - top_row;
             top[i] -= zj * off[j];
         }
-        t.forward::<true>(top, top_row, y, targets, w);
-        t.backward::<true>(top, top_row, &[], n, x);
+        t.forward::<true, SCALED>(top, top_row, y, targets);
+        t.backward::<true, SCALED>(top, top_row, &[], n, x);
         let top = &*top;
         if threads {
             crate::parallel::join(
-                || t.backward::<true>(a, 0, top, top_row, x),
-                || t.backward::<true>(b, mid, top, top_row, x),
+                || t.backward::<true, SCALED>(a, 0, top, top_row, x),
+                || t.backward::<true, SCALED>(b, mid, top, top_row, x),
             );
         } else {
-            t.backward_pair(a, b, top, top_row, x);
+            t.backward_pair::<SCALED>(a, b, top, top_row, x);
         }
     }
 }
@@ -190,53 +226,51 @@ impl<const D: usize> RopeRows<D> {
     /// diagonal in a row past them is left to the caller (`physics/split.rs`). `PART`
     /// false: all the rows, without the part's bounds checks.
     #[inline(always)]
-    fn forward<const PART: bool>(
+    fn forward<const PART: bool, const SCALED: bool>(
         &self,
         z: &mut [Vector<D>],
         lo: usize,
         y: &[Vector<D>],
         targets: &[Vector<D>],
-        w: &[f64],
     ) {
         let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
-        self.check(hi);
+        self.check::<SCALED>(hi);
         let mut carry = (Vector::<D>::zeros(), false);
         for j in lo..hi {
-            self.forward_row::<PART>(&mut carry, z, lo, j, y, targets, w);
+            self.forward_row::<PART, SCALED>(&mut carry, z, lo, j, y, targets);
         }
     }
 
     /// [`Self::forward`] on both parts of a fork at once on one thread, a row of each in
     /// turn: two independent dependency chains, whose latencies overlap.
-    fn forward_pair(
+    fn forward_pair<const SCALED: bool>(
         &self,
         a: &mut [Vector<D>],
         b: &mut [Vector<D>],
         y: &[Vector<D>],
         targets: &[Vector<D>],
-        w: &[f64],
     ) {
         let mid = a.len();
-        self.check(mid + b.len());
+        self.check::<SCALED>(mid + b.len());
         let (mut ca, mut cb) = ((Vector::<D>::zeros(), false), (Vector::<D>::zeros(), false));
         let both = a.len().min(b.len());
         for t in 0..both {
-            self.forward_row::<true>(&mut ca, a, 0, t, y, targets, w);
-            self.forward_row::<true>(&mut cb, b, mid, mid + t, y, targets, w);
+            self.forward_row::<true, SCALED>(&mut ca, a, 0, t, y, targets);
+            self.forward_row::<true, SCALED>(&mut cb, b, mid, mid + t, y, targets);
         }
         for t in both..a.len() {
-            self.forward_row::<true>(&mut ca, a, 0, t, y, targets, w);
+            self.forward_row::<true, SCALED>(&mut ca, a, 0, t, y, targets);
         }
         for t in both..b.len() {
-            self.forward_row::<true>(&mut cb, b, mid, mid + t, y, targets, w);
+            self.forward_row::<true, SCALED>(&mut cb, b, mid, mid + t, y, targets);
         }
     }
 
     /// Asserts the tables' lengths, which lets the compiler drop the bounds checks of the
     /// substitutions' indexing up to row `hi`.
     #[inline(always)]
-    fn check(&self, hi: usize) {
+    fn check<const SCALED: bool>(&self, hi: usize) {
         let n = self.factor.below.len();
         assert!(
             hi <= n
@@ -244,13 +278,14 @@ impl<const D: usize> RopeRows<D> {
                 && self.factor.inv_diag.len() == n
                 && self.first.len() == n
                 && self.node.len() == n
+                && (!SCALED || self.scaled.len() == n)
         );
     }
 
     /// Row j of [`Self::forward`] on the rows `z` holds (from `lo`).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn forward_row<const PART: bool>(
+    fn forward_row<const PART: bool, const SCALED: bool>(
         &self,
         (carry, carried): &mut Carry<D>,
         z: &mut [Vector<D>],
@@ -258,14 +293,13 @@ impl<const D: usize> RopeRows<D> {
         j: usize,
         y: &[Vector<D>],
         targets: &[Vector<D>],
-        w: &[f64],
     ) {
         let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
         let hi = lo + z.len();
         let v = if *carried {
             *carry
         } else if self.first[j] == j {
-            self.rhs(j, y, targets, w)
+            self.rhs(j, y, targets)
         } else {
             z[j - lo]
         };
@@ -275,9 +309,10 @@ impl<const D: usize> RopeRows<D> {
         let i = below[j];
         *carried = i == j + 1 && (!PART || i < hi);
         if if PART { i < hi } else { i != NO_ROW } {
-            let b = if self.first[i] == j { self.rhs(i, y, targets, w) } else { z[i - lo] };
-            // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate.
-            let b = b - xj * off[j];
+            let b = if self.first[i] == j { self.rhs(i, y, targets) } else { z[i - lo] };
+            // The general solve's update x[i] −= Lᵢⱼ·xⱼ, coordinate by coordinate; scaled,
+            // vᵢ −= (Lᵢⱼ/Lⱼⱼ)·vⱼ, which does not wait for xⱼ.
+            let b = if SCALED { b - v * self.scaled[j] } else { b - xj * off[j] };
             if *carried {
                 *carry = b;
             } else {
@@ -290,7 +325,7 @@ impl<const D: usize> RopeRows<D> {
     /// `top` (rows `top_lo..`, solved already), each solution written to its node in `x`.
     /// `PART` false: all the rows.
     #[inline(always)]
-    fn backward<const PART: bool>(
+    fn backward<const PART: bool, const SCALED: bool>(
         &self,
         z: &mut [Vector<D>],
         lo: usize,
@@ -300,17 +335,17 @@ impl<const D: usize> RopeRows<D> {
     ) {
         let lo = if PART { lo } else { 0 };
         let hi = lo + z.len();
-        self.check(hi);
+        self.check::<SCALED>(hi);
         // `next` is row j + 1's solution.
         let mut next = Vector::<D>::zeros();
         for j in (lo..hi).rev() {
-            self.backward_row::<PART>(&mut next, z, lo, j, top, top_lo, x);
+            self.backward_row::<PART, SCALED>(&mut next, z, lo, j, top, top_lo, x);
         }
     }
 
     /// [`Self::backward`] on both parts of a fork at once on one thread, a row of each in
     /// turn (as [`Self::forward_pair`]).
-    fn backward_pair(
+    fn backward_pair<const SCALED: bool>(
         &self,
         a: &mut [Vector<D>],
         b: &mut [Vector<D>],
@@ -319,25 +354,25 @@ impl<const D: usize> RopeRows<D> {
         x: &Disjoint<Vector<D>>,
     ) {
         let (la, lb, mid) = (a.len(), b.len(), a.len());
-        self.check(mid + lb);
+        self.check::<SCALED>(mid + lb);
         let (mut na, mut nb) = (Vector::<D>::zeros(), Vector::<D>::zeros());
         let both = la.min(lb);
         for t in 0..both {
-            self.backward_row::<true>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
-            self.backward_row::<true>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
+            self.backward_row::<true, SCALED>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
+            self.backward_row::<true, SCALED>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
         }
         for t in both..la {
-            self.backward_row::<true>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
+            self.backward_row::<true, SCALED>(&mut na, a, 0, la - 1 - t, top, top_lo, x);
         }
         for t in both..lb {
-            self.backward_row::<true>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
+            self.backward_row::<true, SCALED>(&mut nb, b, mid, mid + lb - 1 - t, top, top_lo, x);
         }
     }
 
     /// Row j of [`Self::backward`]; `next` is row j + 1's solution, then row j's.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn backward_row<const PART: bool>(
+    fn backward_row<const PART: bool, const SCALED: bool>(
         &self,
         next: &mut Vector<D>,
         z: &mut [Vector<D>],
@@ -350,22 +385,29 @@ impl<const D: usize> RopeRows<D> {
         let (below, off, inv) = (&self.factor.below[..], &self.factor.off[..], &self.factor.inv_diag[..]);
         let hi = lo + z.len();
         let i = below[j];
-        // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
-        let mut acc = Vector::<D>::zeros();
-        if i != NO_ROW {
-            let zi = if PART && i >= hi {
-                top[i - top_lo]
-            } else if i == j + 1 {
-                *next
-            } else {
-                z[i - lo]
-            };
-            acc += zi * off[j];
-        }
-        *next = (z[j - lo] - acc) * inv[j];
+        let zi = if i == NO_ROW {
+            Vector::<D>::zeros()
+        } else if PART && i >= hi {
+            top[i - top_lo]
+        } else if i == j + 1 {
+            *next
+        } else {
+            z[i - lo]
+        };
+        *next = if SCALED {
+            // yⱼ/Lⱼⱼ − (Lᵢⱼ/Lⱼⱼ)·xᵢ: the first term does not wait for xᵢ (0 for no entry).
+            z[j - lo] * inv[j] - zi * self.scaled[j]
+        } else {
+            // The general solve's accumulation, 0 + Lᵢⱼ·xᵢ (kept for its signs of zero).
+            let mut acc = Vector::<D>::zeros();
+            if i != NO_ROW {
+                acc += zi * off[j];
+            }
+            (z[j - lo] - acc) * inv[j]
+        };
         z[j - lo] = *next;
         // SAFETY: a row is one node's, and the parts at once write their own rows'.
-        unsafe { x.set(self.node[j], *next) };
+        unsafe { x.set(self.node[j] as usize, *next) };
     }
 }
 
@@ -424,17 +466,9 @@ impl<const D: usize> GlobalStep<D> {
         if gather.is_some() {
             ends = Vec::new();
         }
-        let rope = RopeSolve::of(scene, &system, &rows, &pinned_rhs);
-        Ok(Self {
-            system,
-            pinned_rhs,
-            dt2_weight: weights.iter().map(|w| w * dt2).collect(),
-            rhs: vec![0.0; nf * D],
-            gather,
-            rows,
-            ends,
-            rope,
-        })
+        let dt2_weight: Vec<f64> = weights.iter().map(|w| w * dt2).collect();
+        let rope = RopeSolve::of(scene, &system, &rows, &pinned_rhs, &dt2_weight);
+        Ok(Self { system, pinned_rhs, dt2_weight, rhs: vec![0.0; nf * D], gather, rows, ends, rope })
     }
 
     /// Solves for the free nodes of `x` given the inertial prediction `y` and one target
@@ -446,7 +480,7 @@ impl<const D: usize> GlobalStep<D> {
         // large-scene path's parallel gather and column-parallel solve on two threads were
         // slower than the fused solve on one (docs/performance.md). The same bits either way.
         if let Some(rope) = &mut self.rope {
-            rope.solve(y, targets, &self.dt2_weight, x);
+            rope.solve(y, targets, x);
             return;
         }
         if let Some(gather) = self.gather.take() {
@@ -712,43 +746,90 @@ mod tests {
         assert!(a.iter().zip(&b).all(|(p, q)| p.iter().zip(q.iter()).all(|(u, v)| u.to_bits() == v.to_bits())));
     }
 
-    /// A rope's fused solve ([`RopeSolve`]) gives the general path's bits, on one and two
-    /// threads: the small-scene scatter's on the study's 10 nodes, the large-scene gather's
-    /// on a large rope on one and on two threads (each factor has a column whose entry is
-    /// not in the next row).
+    /// A rope's fused solve ([`RopeSolve`]) with faer's substitutions gives the general
+    /// path's bits, on one and two threads: the small-scene scatter's on the study's 10
+    /// nodes, the large-scene gather's on a large rope (each factor has a column whose
+    /// entry is not in the next row; the large rope's scaled substitutions switched off).
     #[test]
     fn the_ropes_fused_solve_has_the_general_paths_bits() {
         for nodes in [10, crate::parallel::PARALLEL_MIN_ITEMS + 7] {
-            let scene: Scene<2> = crate::Rope::with_nodes(nodes).build().unwrap();
-            let weights: Vec<f64> = scene.springs().iter().map(|s| s.stiffness * 1.5).collect();
-            let mut fused = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
-            let rope = fused.rope.as_ref().expect("a rope's factor is a chain");
+            let case = FusedCase::new(nodes);
+            let mut fused = case.step();
+            let rope = fused.rope.as_mut().expect("a rope's factor is a chain");
             assert!(rope.tables.factor.below.iter().enumerate().any(|(j, &i)| i != NO_ROW && i != j + 1));
             // The large rope is eliminated from both ends: its factor forks (the split paths).
             assert_eq!(rope.tables.factor.split.is_some(), nodes > 10, "{nodes} nodes");
-            let mut general = GlobalStep::new(&scene, 0.01, &weights, "test").unwrap();
+            assert_eq!(rope.tables.scaled.is_empty(), nodes < SCALED_MIN_ROWS, "{nodes} nodes");
+            rope.tables.scaled = Vec::new();
+            let mut general = case.step();
             general.rope = None;
-            let y: Vec<Vector<2>> = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
-            let targets: Vec<Vector<2>> = (0..scene.springs().len())
-                .map(|k| Vector::<2>::new(0.1 + 1e-4 * (k as f64).cos(), 1e-4 * (k as f64).sin()))
-                .collect();
-            let bits = |v: &[Vector<2>]| v.iter().flat_map(|p| p.iter().map(|u| u.to_bits())).collect::<Vec<_>>();
-            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-            let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-            let mut expected = scene.initial_positions();
-            one.install(|| general.solve(&scene, &y, &targets, &mut expected));
-            for pool in [&one, &two] {
-                let mut got = scene.initial_positions();
-                pool.install(|| fused.solve(&scene, &y, &targets, &mut got));
-                assert_eq!(bits(&got), bits(&expected), "{nodes} nodes, {} threads", pool.current_num_threads());
+            let expected = case.solve(&mut general, 1);
+            for threads in [1, 2] {
+                assert_eq!(bits(&case.solve(&mut fused, threads)), bits(&expected), "{nodes} nodes, {threads} threads");
             }
             if general.gather.is_some() {
                 // The parallel gather and column-parallel solve of a large scene, on two threads.
-                let mut got = scene.initial_positions();
-                two.install(|| general.solve(&scene, &y, &targets, &mut got));
-                assert_eq!(bits(&got), bits(&expected), "{nodes} nodes, the parallel path");
+                assert_eq!(bits(&case.solve(&mut general, 2)), bits(&expected), "{nodes} nodes, the parallel path");
             }
-            assert_ne!(bits(&expected), bits(&scene.initial_positions()));
+            assert_ne!(bits(&expected), bits(&case.scene.initial_positions()));
         }
+    }
+
+    /// A long rope's scaled substitutions ([`SCALED_MIN_ROWS`]) solve the same system as
+    /// faer's solve to round-off (1e-12 of the largest coordinate), on a chain in AMD's
+    /// order and on a large rope's forked one, with the same bits on one and two threads;
+    /// a rope just short of the threshold keeps faer's substitutions.
+    #[test]
+    fn a_long_ropes_scaled_solve_is_faers_to_round_off() {
+        assert!(FusedCase::new(SCALED_MIN_ROWS + 1).step().rope.unwrap().tables.scaled.is_empty());
+        for nodes in [SCALED_MIN_ROWS + 2, 1000, crate::parallel::PARALLEL_MIN_ITEMS + 7] {
+            let case = FusedCase::new(nodes);
+            let mut fused = case.step();
+            assert!(!fused.rope.as_ref().unwrap().tables.scaled.is_empty(), "{nodes} nodes");
+            let mut general = case.step();
+            general.rope = None;
+            let expected = case.solve(&mut general, 1);
+            let got = case.solve(&mut fused, 1);
+            assert_eq!(bits(&case.solve(&mut fused, 2)), bits(&got), "{nodes} nodes, 2 threads");
+            let scale = expected.iter().map(|p| p.amax()).fold(0.0, f64::max);
+            let error = got.iter().zip(&expected).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
+            assert!(error <= 1e-12 * scale, "{nodes} nodes: {error} against {scale}");
+            assert_ne!(bits(&got), bits(&case.scene.initial_positions()));
+        }
+    }
+
+    /// A rope, weights and a right-hand side for the fused-solve tests.
+    struct FusedCase {
+        scene: Scene<2>,
+        weights: Vec<f64>,
+        y: Vec<Vector<2>>,
+        targets: Vec<Vector<2>>,
+    }
+
+    impl FusedCase {
+        fn new(nodes: usize) -> Self {
+            let scene: Scene<2> = crate::Rope::with_nodes(nodes).build().unwrap();
+            let weights = scene.springs().iter().map(|s| s.stiffness * 1.5).collect();
+            let y = scene.nodes().iter().map(|n| n.position + Vector::<2>::new(0.0, -1e-3)).collect();
+            let targets = (0..scene.springs().len())
+                .map(|k| Vector::<2>::new(0.1 + 1e-4 * (k as f64).cos(), 1e-4 * (k as f64).sin()))
+                .collect();
+            Self { scene, weights, y, targets }
+        }
+
+        fn step(&self) -> GlobalStep<2> {
+            GlobalStep::new(&self.scene, 0.01, &self.weights, "test").unwrap()
+        }
+
+        fn solve(&self, step: &mut GlobalStep<2>, threads: usize) -> Vec<Vector<2>> {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut x = self.scene.initial_positions();
+            pool.install(|| step.solve(&self.scene, &self.y, &self.targets, &mut x));
+            x
+        }
+    }
+
+    fn bits(v: &[Vector<2>]) -> Vec<u64> {
+        v.iter().flat_map(|p| p.iter().map(|u| u.to_bits())).collect()
     }
 }

@@ -221,3 +221,75 @@ fn finiteness_is_decided_exactly_when_the_energies_are_not_finite() {
     let state = State { positions: base.positions.clone(), velocities: v };
     assert_eq!(check.judge(&scene, &state, None), Err(Divergence::Energy));
 }
+
+/// Every method whose step report measures its output's stretch measures the output's
+/// elastic energy in the same pass (`Integrator::output_elastic`): the bits of
+/// `elastic_energy` of the output, with the report's stretch the bits of `max_stretch`,
+/// on a small and a large rope and on a damped cloth.
+#[test]
+fn each_methods_stretch_pass_measures_its_outputs_elastic_energy() {
+    let methods = [
+        "pbd",
+        "xpbd",
+        "fast-mass-spring",
+        "admm-pd",
+        "vbd",
+        "backward-euler",
+        "implicit-midpoint",
+        "bdf2",
+        "newmark",
+        "quasi-newton",
+    ];
+    for name in methods {
+        let ropes: [Scene<2>; 2] = [Rope::with_nodes(10).build().unwrap(), Rope::with_nodes(12_001).build().unwrap()];
+        for scene in &ropes {
+            assert_measures(name, scene, 1e-3);
+        }
+        let cloth: Scene<3> = Cloth { nx: 6, ny: 5, ..Default::default() }
+            .build()
+            .unwrap()
+            .with_rayleigh(Rayleigh { mass: 0.5, stiffness: 0.0 })
+            .unwrap();
+        assert_measures(name, &cloth, 1e-3);
+    }
+}
+
+/// [`each_methods_stretch_pass_measures_its_outputs_elastic_energy`] on one scene.
+fn assert_measures<const D: usize>(name: &str, scene: &Scene<D>, dt: f64) {
+    let mut method = integrator(name, scene, dt, &options(&[]));
+    assert_eq!(method.output_elastic(), None, "{name}: nothing measured before a step");
+    let mut state = State::initial(scene);
+    let mut next = state.clone();
+    for _ in 0..3 {
+        let report = method.step(&state, &mut next).unwrap();
+        let elastic = method.output_elastic().unwrap_or_else(|| panic!("{name} measures"));
+        let direct = springbench::energy::elastic_energy(scene, &next.positions);
+        let what = format!("{name}, {} nodes", scene.len());
+        assert_eq!(elastic.to_bits(), direct.to_bits(), "{what}: {elastic} against {direct}");
+        let stretch = springbench::energy::max_stretch(scene, &next.positions);
+        assert_eq!(report.max_violation_m.to_bits(), stretch.to_bits(), "{what}");
+        assert!(direct > 0.0, "{what}: the springs are stretched");
+        std::mem::swap(&mut state, &mut next);
+    }
+}
+
+/// The run loop's reuse of a method's measured elastic energy changes no bit of the run:
+/// PBD and backward Euler through `run` as they are, and behind a wrapper that hides the
+/// measurement (the loop then passes over the springs itself), on the study's rope at
+/// rest and at the horizon, and on a large rope.
+#[test]
+fn the_reused_elastic_energy_changes_no_bit_of_a_run() {
+    for name in ["pbd", "backward-euler"] {
+        for (nodes, horizon) in [(10, 20.0), (10, 0.5), (12_001, 0.01)] {
+            let scene: Scene<2> = Rope::with_nodes(nodes).build().unwrap();
+            let o = RunOptions { horizon, ..RunOptions::default() };
+            let mut seen = integrator(name, &scene, 1e-3, &options(&[]));
+            let mut plain = run(&scene, seen.as_mut(), None, &o).unwrap();
+            let mut hidden = Hidden(integrator(name, &scene, 1e-3, &options(&[])), Reuse::Nothing);
+            let mut reference = run(&scene, &mut hidden, None, &o).unwrap();
+            (plain.wall_s, plain.cpu_s, reference.wall_s, reference.cpu_s) = (0.0, 0.0, 0.0, 0.0);
+            assert!(bits(&plain) == bits(&reference), "{name}, {nodes} nodes, {horizon} s");
+            assert!(plain.steps > 0);
+        }
+    }
+}

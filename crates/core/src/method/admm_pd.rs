@@ -49,7 +49,6 @@ use super::{
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -128,6 +127,8 @@ pub struct AdmmPd<const D: usize> {
     g: Vec<f64>,
     candidate: Vec<f64>,
     fallback: Vec<f64>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> AdmmPd<D> {
@@ -144,6 +145,7 @@ impl<const D: usize> AdmmPd<D> {
         let (n, m) = (scene.len(), scene.springs().len());
         let len = (scene.free_nodes().len() + m) * D;
         let mut method = Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             config,
@@ -285,6 +287,10 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     /// The residual reported is the primal residual max |Dₛx − zₛ| after the last
     /// iteration's local step (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -348,7 +354,7 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: max_stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

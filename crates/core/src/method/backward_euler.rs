@@ -17,7 +17,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -56,12 +55,19 @@ pub struct BackwardEuler<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> BackwardEuler<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: BackwardEulerConfig) -> Self {
-        Self { newton: Newton::new(scene, config, "backward-euler Newton matrix"), scene: scene.clone(), dt }
+        Self {
+            output_elastic: None,
+            newton: Newton::new(scene, config, "backward-euler Newton matrix"),
+            scene: scene.clone(),
+            dt,
+        }
     }
 }
 
@@ -74,12 +80,20 @@ impl<const D: usize> Integrator<D> for BackwardEuler<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, self.newton.y_mut());
         // Damping sees v = (x − xₙ)/dt (newton's module docs).
         self.newton.set_damping_base(self.dt, &current.positions);
         let (iterations, residual) = self.newton.solve(&self.scene, self.dt * self.dt, &current.positions)?;
         finish_step(&self.scene, current, self.newton.solution(), self.dt, next);
-        Ok(StepReport { iterations, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

@@ -32,7 +32,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -74,12 +73,15 @@ pub struct Bdf2<const D: usize> {
     produced: State<D>,
     /// Whether `previous` and `produced` hold a step.
     has_history: bool,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> Bdf2<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: NewtonConfig) -> Self {
         Self {
+            output_elastic: None,
             newton: Newton::new(scene, config, "bdf2 Newton matrix"),
             previous: State::initial(scene),
             produced: State::initial(scene),
@@ -108,6 +110,10 @@ impl<const D: usize> Integrator<D> for Bdf2<D> {
 
     fn time_step(&self) -> f64 {
         self.dt
+    }
+
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
     }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -150,6 +156,10 @@ impl<const D: usize> Integrator<D> for Bdf2<D> {
         self.produced.positions.clone_from(&next.positions);
         self.produced.velocities.clone_from(&next.velocities);
         self.has_history = true;
-        Ok(StepReport { iterations, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

@@ -45,7 +45,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large, parallel_max};
-use crate::physics::energy::{incremental_potential, max_stretch};
+use crate::physics::energy::incremental_potential;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -125,6 +125,8 @@ pub struct FastMassSpring<const D: usize> {
     g: Vec<f64>,
     candidate: Vec<f64>,
     trial: Vec<Vector<D>>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> FastMassSpring<D> {
@@ -145,6 +147,7 @@ impl<const D: usize> FastMassSpring<D> {
         let n = scene.len();
         let len = scene.free_nodes().len() * D;
         let mut method = Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             config,
@@ -240,6 +243,10 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     /// The residual reported is max |(xᵢ − xⱼ) − dₛ| after the last global step (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, &mut self.y);
@@ -298,7 +305,7 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: max_stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

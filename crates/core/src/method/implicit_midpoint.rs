@@ -30,7 +30,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -66,12 +65,19 @@ pub struct ImplicitMidpoint<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> ImplicitMidpoint<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: NewtonConfig) -> Self {
-        Self { newton: Newton::new(scene, config, "implicit-midpoint Newton matrix"), scene: scene.clone(), dt }
+        Self {
+            output_elastic: None,
+            newton: Newton::new(scene, config, "implicit-midpoint Newton matrix"),
+            scene: scene.clone(),
+            dt,
+        }
     }
 }
 
@@ -84,6 +90,10 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let h = 0.5 * self.dt;
         inertial_prediction(&self.scene, current, h, self.newton.y_mut());
@@ -94,6 +104,10 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         write_state(&self.scene, current, next, |n| {
             (xm[n] * 2.0 - current.positions[n], (xm[n] - current.positions[n]) * (4.0 / dt) - current.velocities[n])
         });
-        Ok(StepReport { iterations, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

@@ -74,12 +74,35 @@ pub trait Integrator<const D: usize>: Send {
     fn output_sums(&self) -> Option<NodeSums<D>> {
         None
     }
+    /// The elastic energy of the last step's output (J), with exactly the bits of
+    /// [`crate::physics::energy::elastic_energy`] of it, when the step measured it in the
+    /// pass over the springs that its [`StepReport::max_violation_m`] takes anyway
+    /// ([`crate::physics::energy::spring_sums`]): the run loop's check then reads it
+    /// instead of passing over the springs again. Read only after a step that succeeded.
+    /// Default: `None` (the check computes it).
+    fn output_elastic(&self) -> Option<f64> {
+        None
+    }
     /// Whether the method's motion depends on the springs' stiffness k (the divergence
     /// bound then counts elastic energy, see [`MethodInfo::uses_stiffness`]). Default: the
     /// registry's entry for [`Integrator::name`], true for a name it does not know.
     fn uses_stiffness(&self) -> bool {
         method_info(self.name()).map_or(true, |m| m.uses_stiffness)
     }
+}
+
+/// A step's output measured for its report: the largest stretch of `x` (the report's
+/// [`StepReport::max_violation_m`]), and its elastic energy kept in `elastic` for
+/// [`Integrator::output_elastic`], from one pass over the springs
+/// ([`crate::physics::energy::spring_sums`]).
+pub(crate) fn output_stretch<const D: usize>(
+    scene: &Scene<D>,
+    x: &[crate::Vector<D>],
+    elastic: &mut Option<f64>,
+) -> f64 {
+    let sums = crate::physics::energy::spring_sums(scene, x);
+    *elastic = Some(sums.elastic_j);
+    sums.max_stretch_m
 }
 
 /// What a run of a method needs, estimated from its options and the scene before anything

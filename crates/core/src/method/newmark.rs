@@ -32,7 +32,7 @@ use super::options::{MethodConfig, method_config};
 use super::{Footprint, Integrator, MethodInfo, MethodOptions, Resources, StepReport, parse_config, write_state};
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
-use crate::physics::energy::{add_damping_force, elastic_gradient, max_stretch};
+use crate::physics::energy::{add_damping_force, elastic_gradient};
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -88,6 +88,8 @@ pub struct Newmark<const D: usize> {
     acceleration: Vec<Vector<D>>,
     /// With damping, f_d(xₙ, vₙ) (scratch; empty when undamped).
     damping_force: Vec<Vector<D>>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> Newmark<D> {
@@ -102,6 +104,7 @@ impl<const D: usize> Newmark<D> {
             return Err(out_of_range("gamma", config.gamma, "[1/2, 1] (gamma < 1/2 adds energy)"));
         }
         Ok(Self {
+            output_elastic: None,
             newton: Newton::new(scene, newton, "newmark Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -120,6 +123,10 @@ impl<const D: usize> Integrator<D> for Newmark<D> {
 
     fn time_step(&self) -> f64 {
         self.dt
+    }
+
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
     }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -169,6 +176,10 @@ impl<const D: usize> Integrator<D> for Newmark<D> {
                 (x[n] - current.positions[n] - current.velocities[n] * dt - a[n] * (dt * dt * (0.5 - beta))) / h2;
             (x[n], current.velocities[n] + (a[n] * (1.0 - gamma) + a_next * gamma) * dt)
         });
-        Ok(StepReport { iterations, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

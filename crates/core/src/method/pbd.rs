@@ -35,7 +35,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -101,6 +100,8 @@ pub struct Pbd<const D: usize> {
     /// (wᵢ, wⱼ) of each spring in scene order, for the serial sweep: looked up once, not
     /// divided out of the masses in every iteration (the same values, so the same bits).
     weights: Vec<(f64, f64)>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> Pbd<D> {
@@ -115,6 +116,7 @@ impl<const D: usize> Pbd<D> {
             config.order.is_coloured(scene).then(|| ColouredSprings::new(scene, &SpringColouring::new(scene), None, s));
         let lambda = vec![0.0; if colouring.is_some() { scene.springs().len() } else { 0 }];
         Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             iterations: config.iterations,
@@ -134,6 +136,10 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
 
     fn time_step(&self) -> f64 {
         self.dt
+    }
+
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
     }
 
     /// The residual reported is max |C| over the springs in the last sweep (m).
@@ -168,7 +174,7 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
         Ok(StepReport {
             iterations: self.iterations,
             residual,
-            max_violation_m: max_stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

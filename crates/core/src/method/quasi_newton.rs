@@ -35,7 +35,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::physics::blocks::BlockSlots;
-use crate::physics::energy::{damping_block, elastic_energy, max_stretch, spring_terms};
+use crate::physics::energy::{damping_block, elastic_energy, spring_terms};
 use crate::physics::linsys::SparseCholesky;
 
 /// Registry entry.
@@ -109,6 +109,8 @@ pub struct QuasiNewton<const D: usize> {
     node_gradient: Vec<Vector<D>>,
     /// The frozen damping C(xₙ) of the current step, when the scene is damped.
     damping: Option<FrozenDamping<D>>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 /// C(xₙ) of one step: α and each spring's block Bₛ(xₙ) ([`damping_block`]), with xₙ.
@@ -182,6 +184,7 @@ impl<const D: usize> QuasiNewton<D> {
         let len = scene.free_nodes().len() * D;
         let m = config.history;
         Ok(Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             h0,
@@ -371,6 +374,10 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     /// The residual reported is the force imbalance max|∇(dt²Φ)|/dt² at the end (N).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let dt = self.dt;
@@ -459,6 +466,10 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
         }
         let residual = self.gradient.iter().fold(0.0f64, |w, g| w.max(g.abs())) / (dt * dt);
         finish_step(&self.scene, current, &self.x, dt, next);
-        Ok(StepReport { iterations: used, residual, max_violation_m: max_stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations: used,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

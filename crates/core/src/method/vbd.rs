@@ -54,7 +54,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
-use crate::physics::energy::{SpringNeighbours, damping_block, max_stretch, spring_gradient_hessian};
+use crate::physics::energy::{SpringNeighbours, damping_block, spring_gradient_hessian};
 use crate::physics::linsys::spd_solve;
 
 /// Registry entry.
@@ -179,6 +179,8 @@ pub struct Vbd<const D: usize> {
     /// its damping terms.
     damped: bool,
     xn: Vec<Vector<D>>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 /// The damping terms of one vertex update (module docs).
@@ -201,6 +203,7 @@ impl<const D: usize> Vbd<D> {
         let largest = colours.iter().map(Vec::len).max().unwrap_or(0);
         let zeros = vec![Vector::<D>::zeros(); n];
         let mut vbd = Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             config,
@@ -370,6 +373,10 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     /// The residual reported is the largest vertex move of the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let dt = self.dt;
@@ -426,7 +433,7 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: max_stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

@@ -43,7 +43,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
-use crate::physics::energy::max_stretch;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -110,6 +109,8 @@ pub struct Xpbd<const D: usize> {
     sub: State<D>,
     /// Damping (None on an undamped scene: the undamped code runs unchanged).
     damping: Option<XpbdDamping>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 /// XPBD's damping terms (module docs).
@@ -145,6 +146,7 @@ impl<const D: usize> Xpbd<D> {
         // The table holds what the undamped sweep reads; the colouring is the damped one's.
         let colouring = colouring.filter(|_| damping.is_some());
         Self {
+            output_elastic: None,
             scene: scene.clone(),
             dt,
             alpha_tilde,
@@ -221,6 +223,10 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         self.dt
     }
 
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
     /// The residual reported is max |C + α̃λ| in the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let h = self.dt / self.config.substeps as f64;
@@ -272,7 +278,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         Ok(StepReport {
             iterations: self.config.iterations * self.config.substeps,
             residual,
-            max_violation_m: max_stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

@@ -332,6 +332,39 @@ pub fn max_stretch<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> f64 {
     springs.iter().map(stretch).fold(0.0, |m, s| larger(s, m))
 }
 
+/// [`elastic_energy`] and [`max_stretch`] of `x` in one pass over the springs, each with
+/// the bits of the function alone (the energy's terms in spring order from −0.0, on a
+/// large scene in the fixed chunks of `parallel::deterministic_sum`, then the chunks in
+/// order; the maximum whatever the order). A step's report measures its output's stretch
+/// anyway (a square root a spring), and the run loop's check then reads the energy from
+/// it ([`crate::method::Integrator::output_elastic`]) instead of passing over the springs
+/// again.
+pub fn spring_sums<const D: usize>(scene: &Scene<D>, x: &[Vector<D>]) -> SpringSums {
+    let springs = scene.springs();
+    let part = |r: std::ops::Range<usize>| {
+        let (mut energy, mut stretch) = (-0.0, 0.0);
+        for s in &springs[r] {
+            // spring_terms' c and energy, and max_stretch's |c|.
+            let c = (x[s.i] - x[s.j]).norm() - s.rest_length;
+            energy += 0.5 * s.stiffness * c * c;
+            stretch = larger(c.abs(), stretch);
+        }
+        (energy, stretch)
+    };
+    if !is_large(springs.len()) {
+        let (elastic_j, max_stretch_m) = part(0..springs.len());
+        return SpringSums { elastic_j, max_stretch_m };
+    }
+    let mut partials = [(0.0f64, 0.0f64); SUM_CHUNKS];
+    crate::cpu::parallel(|t| {
+        partials.par_iter_mut().enumerate().for_each_init(|| t.clock(), |_, (c, p)| *p = part(chunk(springs.len(), c)))
+    });
+    SpringSums {
+        elastic_j: partials.iter().map(|p| p.0).sum(),
+        max_stretch_m: partials.iter().fold(0.0, |m, p| larger(p.1, m)),
+    }
+}
+
 /// `f64::max(m, s)` for a stretch `s` (≥ 0, never −0, or NaN) and a maximum `m` so far (≥ 0,
 /// not NaN): the same value (a NaN `s` is skipped by both), as one comparison instead of
 /// `max`'s NaN handling, which costs several instructions a spring in a step's spring loop.

@@ -191,7 +191,7 @@ impl StepCheck {
         next: &mut State<D>,
     ) -> Result<(StepReport, Energies), Divergence> {
         let report = integrator.step(current, next).map_err(|e| Divergence::Solver(e.to_string()))?;
-        Ok((report, self.judge_with(scene, next, None, integrator.output_sums())?))
+        Ok((report, self.judge_with(scene, next, integrator.output_elastic(), integrator.output_sums())?))
     }
 
     /// The verdict on `state`, a step's output: its energies, or why it diverged

@@ -242,13 +242,26 @@ impl ColouredSprings {
 
     /// One sweep over `x` (`lambda` in colour order), colour by colour, a colour's
     /// springs in parallel when it has at least [`PARALLEL_COLOUR_MIN`]: identical
-    /// results on any number of threads. Returns max |C + α̃λ| before the updates (m).
-    pub(crate) fn sweep<const D: usize>(&self, x: &mut [Vector<D>], lambda: &mut [f64]) -> f64 {
-        if self.compliant { self.sweep_with::<D, true>(x, lambda) } else { self.sweep_with::<D, false>(x, lambda) }
+    /// results on any number of threads. Returns max |C + α̃λ| before the updates (m) if
+    /// `measure`, else 0 without taking it: a step reports its last sweep's, and the
+    /// maximum is a dependency chain through every spring of a sweep (the positions are
+    /// the same either way).
+    pub(crate) fn sweep<const D: usize>(&self, x: &mut [Vector<D>], lambda: &mut [f64], measure: bool) -> f64 {
+        match (self.compliant, measure) {
+            (true, true) => self.sweep_with::<D, true, true>(x, lambda),
+            (true, false) => self.sweep_with::<D, true, false>(x, lambda),
+            (false, true) => self.sweep_with::<D, false, true>(x, lambda),
+            (false, false) => self.sweep_with::<D, false, false>(x, lambda),
+        }
     }
 
-    /// [`ColouredSprings::sweep`], with or without the α̃λ terms (`COMPLIANT`).
-    fn sweep_with<const D: usize, const COMPLIANT: bool>(&self, x: &mut [Vector<D>], lambda: &mut [f64]) -> f64 {
+    /// [`ColouredSprings::sweep`], with or without the α̃λ terms (`COMPLIANT`) and the
+    /// residual (`MEASURE`).
+    fn sweep_with<const D: usize, const COMPLIANT: bool, const MEASURE: bool>(
+        &self,
+        x: &mut [Vector<D>],
+        lambda: &mut [f64],
+    ) -> f64 {
         assert_eq!(lambda.len(), self.ends.len());
         let shared = Disjoint::new(x);
         let mut residual = 0.0f64;
@@ -264,14 +277,16 @@ impl ColouredSprings {
                             || t.clock(),
                             |_, (n, chunk)| {
                                 // SAFETY: the springs of one colour share no node.
-                                unsafe { self.project::<D, COMPLIANT>(&shared, chunk, start + n * MIN_TASK_LEN) }
+                                unsafe {
+                                    self.project::<D, COMPLIANT, MEASURE>(&shared, chunk, start + n * MIN_TASK_LEN)
+                                }
                             },
                         )
                         .reduce(|| 0.0, f64::max)
                 })
             } else {
                 // SAFETY: one task.
-                unsafe { self.project::<D, COMPLIANT>(&shared, lambda, start) }
+                unsafe { self.project::<D, COMPLIANT, MEASURE>(&shared, lambda, start) }
             };
             residual = residual.max(r);
         }
@@ -284,7 +299,7 @@ impl ColouredSprings {
     /// # Safety
     /// No other task may read or write these springs' nodes meanwhile.
     #[inline]
-    unsafe fn project<const D: usize, const COMPLIANT: bool>(
+    unsafe fn project<const D: usize, const COMPLIANT: bool, const MEASURE: bool>(
         &self,
         x: &Disjoint<'_, Vector<D>>,
         lambda: &mut [f64],
@@ -306,12 +321,16 @@ impl ColouredSprings {
             }
             let stretch = l - rest[n];
             let delta = if COMPLIANT {
-                residual = residual.max((stretch + alpha[n] * *lambda).abs());
+                if MEASURE {
+                    residual = residual.max((stretch + alpha[n] * *lambda).abs());
+                }
                 let delta = (-stretch - alpha[n] * *lambda) * coefficient[n];
                 *lambda += delta;
                 delta
             } else {
-                residual = residual.max(stretch.abs());
+                if MEASURE {
+                    residual = residual.max(stretch.abs());
+                }
                 -stretch * coefficient[n]
             };
             let f = delta / l;
@@ -456,10 +475,15 @@ mod tests {
             let alpha_tilde: Vec<f64> =
                 (0..m).map(|k| alpha.map_or(0.0, |a| a * (1.0 + k as f64 / m as f64))).collect();
             let table = ColouredSprings::new(&scene, &colouring, alpha.map(|_| alpha_tilde.as_slice()), s);
-            let (mut fast, mut plain) = (x0.clone(), x0.clone());
-            let (mut lf, mut lp) = (vec![0.0; m], vec![0.0; m]);
-            for _ in 0..2 {
-                let rf = table.sweep(&mut fast, &mut lf);
+            let (mut fast, mut plain, mut unmeasured) = (x0.clone(), x0.clone(), x0.clone());
+            let (mut lf, mut lp, mut lu) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+            for sweep in 0..2 {
+                let rf = table.sweep(&mut fast, &mut lf, true);
+                // Unmeasured but the last: the same positions and multipliers to the bit,
+                // and the last sweep's residual.
+                let ru = table.sweep(&mut unmeasured, &mut lu, sweep == 1);
+                assert_eq!(ru.to_bits(), if sweep == 1 { rf.to_bits() } else { 0 }, "sweep {sweep}");
+                assert!(unmeasured == fast && lu == lf, "sweep {sweep}");
                 let mut rp = 0.0f64;
                 for (k, sp) in colouring.springs.iter().enumerate() {
                     let (wi, wj) = (scene.inverse_mass(sp.i), scene.inverse_mass(sp.j));

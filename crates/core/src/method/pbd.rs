@@ -158,8 +158,9 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
         }
         let mut residual = 0.0;
         if let Some(colouring) = &self.colouring {
-            for _ in 0..self.iterations {
-                residual = colouring.sweep(&mut self.x, &mut self.lambda);
+            for it in 1..=self.iterations {
+                // Only the last sweep's residual is reported.
+                residual = colouring.sweep(&mut self.x, &mut self.lambda, it == self.iterations);
             }
         }
         for _ in 0..if self.colouring.is_some() { 0 } else { self.iterations } {

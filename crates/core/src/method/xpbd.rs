@@ -248,8 +248,9 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
                 continue;
             }
             if let Some(table) = &self.coloured {
-                for _ in 0..self.config.iterations {
-                    residual = table.sweep(&mut self.x, &mut self.lambda);
+                for it in 1..=self.config.iterations {
+                    // Only the last sweep's residual is reported.
+                    residual = table.sweep(&mut self.x, &mut self.lambda, it == self.config.iterations);
                 }
             }
             for _ in 0..if self.coloured.is_some() { 0 } else { self.config.iterations } {

@@ -227,8 +227,10 @@ impl<const D: usize> Vbd<D> {
         vbd
     }
 
-    /// One Gauss–Seidel sweep over the colours on `self.x`; returns the largest vertex move (m).
-    fn sweep(&mut self) -> f64 {
+    /// One Gauss–Seidel sweep over the colours on `self.x`; returns the largest vertex move
+    /// (m) if `measure`, else 0 without taking it (a step reports its last sweep's; the
+    /// positions are the same either way).
+    fn sweep(&mut self, measure: bool) -> f64 {
         let inv_dt2 = 1.0 / (self.dt * self.dt);
         let damping = self.damped.then(|| VertexDamping {
             xn: &self.xn,
@@ -251,6 +253,16 @@ impl<const D: usize> Vbd<D> {
                 // a colour's vertices are distinct, and the move's maximum is order independent.
                 let shared = Disjoint::new(&mut self.x);
                 let updates = &self.updates[..colour.len()];
+                if !measure {
+                    crate::cpu::parallel(|t| {
+                        updates.par_iter().zip(colour.par_iter()).with_min_len(MIN_TASK_LEN).for_each_init(
+                            || t.clock(),
+                            // SAFETY: as below.
+                            |_, (o, &i)| unsafe { shared.set(i, *o) },
+                        )
+                    });
+                    continue;
+                }
                 let moved = crate::cpu::parallel(|t| {
                     updates
                         .par_iter()
@@ -276,7 +288,9 @@ impl<const D: usize> Vbd<D> {
                 // colour reads another's position (the same result as staging them).
                 for &i in colour {
                     let new = vertex_update(scene, springs, &self.x, y, inv_dt2, damping, i);
-                    residual = residual.max((new - self.x[i]).norm_squared());
+                    if measure {
+                        residual = residual.max((new - self.x[i]).norm_squared());
+                    }
                     self.x[i] = new;
                 }
             }
@@ -300,7 +314,7 @@ impl<const D: usize> Vbd<D> {
         pack_free(&scene, &self.x, &mut q, 0);
         estimate_spectral_radius(&mut q, |q| {
             unpack_free(&scene, q, 0, &mut self.x);
-            self.sweep();
+            self.sweep(false);
             pack_free(&scene, &self.x, q, 0);
         })
     }
@@ -416,15 +430,16 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
                 pack_free(&self.scene, &self.x, &mut self.q, 0);
                 c.start(&self.q);
                 for k in 0..self.config.iterations {
-                    residual = self.sweep();
+                    residual = self.sweep(k + 1 == self.config.iterations);
                     pack_free(&self.scene, &self.x, &mut self.q, 0);
                     c.apply(k, &mut self.q);
                     unpack_free(&self.scene, &self.q, 0, &mut self.x);
                 }
             }
             _ => {
-                for _ in 0..self.config.iterations {
-                    residual = self.sweep();
+                for k in 0..self.config.iterations {
+                    // Only the last sweep's residual is reported.
+                    residual = self.sweep(k + 1 == self.config.iterations);
                 }
             }
         }
@@ -435,5 +450,41 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
             residual,
             max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An unmeasured sweep (each sweep of a step but the last) moves the vertices exactly
+    /// as a measured one, and returns 0; a measured one returns the largest move's norm
+    /// (to the bit): on the study's rope (colours updated in place) and on a rope whose
+    /// colours are updated in parallel.
+    #[test]
+    fn an_unmeasured_sweep_moves_the_vertices_as_a_measured_one() {
+        for nodes in [10, 12_001] {
+            let scene: Scene<2> = crate::Rope::with_nodes(nodes).build().unwrap();
+            let config: VbdConfig = parse_config(INFO.name, &MethodOptions::new()).unwrap();
+            assert_eq!(config.parallel_threshold < nodes / 2, nodes > 10);
+            let (mut a, mut b) = (Vbd::new(&scene, 0.01, config.clone()), Vbd::new(&scene, 0.01, config));
+            for v in [&mut a, &mut b] {
+                let g = scene.gravity();
+                for n in 0..scene.len() {
+                    let x0 = scene.nodes()[n].position;
+                    v.x[n] = x0;
+                    v.y[n] = if scene.is_pinned(n) { x0 } else { x0 + g * 1e-4 };
+                }
+            }
+            for sweep in 0..3 {
+                let before = a.x.clone();
+                let (measured, unmeasured) = (a.sweep(true), b.sweep(false));
+                assert_eq!(unmeasured, 0.0);
+                assert!(a.x == b.x, "{nodes} nodes, sweep {sweep}");
+                let largest = a.x.iter().zip(&before).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max);
+                assert_eq!(measured.to_bits(), largest.to_bits(), "{nodes} nodes, sweep {sweep}");
+                assert!(largest > 0.0);
+            }
+        }
     }
 }

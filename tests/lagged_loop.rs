@@ -224,8 +224,10 @@ fn finiteness_is_decided_exactly_when_the_energies_are_not_finite() {
 
 /// Every method whose step report measures its output's stretch measures the output's
 /// elastic energy in the same pass (`Integrator::output_elastic`): the bits of
-/// `elastic_energy` of the output, with the report's stretch the bits of `max_stretch`,
-/// on a small and a large rope and on a damped cloth.
+/// `elastic_energy` of the output, with the report's stretch the bits of `max_stretch`;
+/// those whose step ends with the shared velocity update also sum its nodes
+/// (`Integrator::measure_output`) with the bits of `node_sums`; on a small and a large
+/// rope and on a damped cloth.
 #[test]
 fn each_methods_stretch_pass_measures_its_outputs_elastic_energy() {
     let methods = [
@@ -258,6 +260,9 @@ fn each_methods_stretch_pass_measures_its_outputs_elastic_energy() {
 fn assert_measures<const D: usize>(name: &str, scene: &Scene<D>, dt: f64) {
     let mut method = integrator(name, scene, dt, &options(&[]));
     assert_eq!(method.output_elastic(), None, "{name}: nothing measured before a step");
+    // Every one of them but the three whose step ends otherwise sums its output's nodes too.
+    let sums_nodes = !matches!(name, "implicit-midpoint" | "bdf2" | "newmark");
+    assert_eq!(method.measure_output(true), sums_nodes, "{name}");
     let mut state = State::initial(scene);
     let mut next = state.clone();
     for _ in 0..3 {
@@ -269,17 +274,27 @@ fn assert_measures<const D: usize>(name: &str, scene: &Scene<D>, dt: f64) {
         let stretch = springbench::energy::max_stretch(scene, &next.positions);
         assert_eq!(report.max_violation_m.to_bits(), stretch.to_bits(), "{what}");
         assert!(direct > 0.0, "{what}: the springs are stretched");
+        if sums_nodes {
+            let sums = method.output_sums().expect("measuring");
+            let direct = springbench::energy::node_sums(scene, &next.positions, &next.velocities);
+            assert!(sums.finite && direct.finite, "{what}");
+            assert_eq!(sums.kinetic.to_bits(), direct.kinetic.to_bits(), "{what}");
+            assert_eq!(sums.gravity.to_bits(), direct.gravity.to_bits(), "{what}");
+            assert!(sums.lo == direct.lo && sums.hi == direct.hi, "{what}");
+            assert!(direct.kinetic > 0.0, "{what}: the nodes move");
+        }
         std::mem::swap(&mut state, &mut next);
     }
 }
 
-/// The run loop's reuse of a method's measured elastic energy changes no bit of the run:
-/// PBD and backward Euler through `run` as they are, and behind a wrapper that hides the
-/// measurement (the loop then passes over the springs itself), on the study's rope at
-/// rest and at the horizon, and on a large rope.
+/// The run loop's reuse of a method's measured elastic energy and node sums changes no
+/// bit of the run: PBD, XPBD, fast mass-spring, VBD and backward Euler through `run` as
+/// they are, and behind a wrapper that hides both measurements (the loop then passes over
+/// the springs and the nodes itself), on the study's rope at rest and at the horizon, and
+/// on a large rope.
 #[test]
 fn the_reused_elastic_energy_changes_no_bit_of_a_run() {
-    for name in ["pbd", "backward-euler"] {
+    for name in ["pbd", "xpbd", "fast-mass-spring", "vbd", "backward-euler"] {
         for (nodes, horizon) in [(10, 20.0), (10, 0.5), (12_001, 0.01)] {
             let scene: Scene<2> = Rope::with_nodes(nodes).build().unwrap();
             let o = RunOptions { horizon, ..RunOptions::default() };

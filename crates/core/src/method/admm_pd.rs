@@ -49,6 +49,7 @@ use super::{
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -129,6 +130,9 @@ pub struct AdmmPd<const D: usize> {
     fallback: Vec<f64>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> AdmmPd<D> {
@@ -146,6 +150,7 @@ impl<const D: usize> AdmmPd<D> {
         let len = (scene.free_nodes().len() + m) * D;
         let mut method = Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -291,6 +296,16 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     /// The residual reported is the primal residual max |Dₛx − zₛ| after the last
     /// iteration's local step (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -350,7 +365,7 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         }
         self.accelerator = accelerator;
         (self.q, self.g, self.candidate, self.fallback) = (q, g, candidate, fallback);
-        finish_step(&self.scene, current, &self.x, self.dt, next);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,

@@ -17,6 +17,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -57,6 +58,9 @@ pub struct BackwardEuler<const D: usize> {
     newton: Newton<D>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> BackwardEuler<D> {
@@ -64,6 +68,7 @@ impl<const D: usize> BackwardEuler<D> {
     pub fn new(scene: &Scene<D>, dt: f64, config: BackwardEulerConfig) -> Self {
         Self {
             output_elastic: None,
+            output: None,
             newton: Newton::new(scene, config, "backward-euler Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -84,12 +89,22 @@ impl<const D: usize> Integrator<D> for BackwardEuler<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, self.newton.y_mut());
         // Damping sees v = (x − xₙ)/dt (newton's module docs).
         self.newton.set_damping_base(self.dt, &current.positions);
         let (iterations, residual) = self.newton.solve(&self.scene, self.dt * self.dt, &current.positions)?;
-        finish_step(&self.scene, current, self.newton.solution(), self.dt, next);
+        finish_step(&self.scene, current, self.newton.solution(), self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations,
             residual,

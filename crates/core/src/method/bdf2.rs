@@ -147,7 +147,7 @@ impl<const D: usize> Integrator<D> for Bdf2<D> {
             inertial_prediction(&self.scene, current, dt, self.newton.y_mut());
             self.newton.set_damping_base(dt, &current.positions);
             let report = self.newton.solve(&self.scene, dt * dt, &current.positions)?;
-            finish_step(&self.scene, current, self.newton.solution(), dt, next);
+            finish_step(&self.scene, current, self.newton.solution(), dt, next, &mut None);
             report
         };
         // Remember (current, next) for the next step; no allocation when the sizes match.

@@ -45,6 +45,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large, parallel_max};
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::incremental_potential;
 
 /// Registry entry.
@@ -127,6 +128,9 @@ pub struct FastMassSpring<const D: usize> {
     trial: Vec<Vector<D>>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> FastMassSpring<D> {
@@ -148,6 +152,7 @@ impl<const D: usize> FastMassSpring<D> {
         let len = scene.free_nodes().len() * D;
         let mut method = Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -247,6 +252,16 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     /// The residual reported is max |(xᵢ − xⱼ) − dₛ| after the last global step (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, &mut self.y);
@@ -301,7 +316,7 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
             springs.iter().zip(d).map(|(s, d)| (x[s.i] - x[s.j] - d).norm_squared()).fold(0.0, f64::max)
         }
         .sqrt();
-        finish_step(&self.scene, current, &self.x, self.dt, next);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,

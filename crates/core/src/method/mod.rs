@@ -454,38 +454,62 @@ pub(crate) fn unknown_method(name: &str) -> Error {
 }
 
 /// Copies `x` into `next` and sets velocities (x − xₙ)/dt, zero on pinned nodes: the
-/// position-based velocity update shared by PBD, XPBD and the implicit methods.
+/// position-based velocity update shared by PBD, XPBD and the implicit methods. With
+/// `sums` `Some` (the method measures its output, [`Integrator::measure_output`]), also
+/// the [`NodeSums`] of what it wrote, with the bits of
+/// [`crate::physics::energy::node_sums`] of `next`
+/// ([`crate::physics::energy::update_nodes_summing`]); `None` stays `None`.
 pub(crate) fn finish_step<const D: usize>(
     scene: &Scene<D>,
     current: &State<D>,
     x: &[crate::Vector<D>],
     dt: f64,
     next: &mut State<D>,
+    sums: &mut Option<NodeSums<D>>,
 ) {
-    if crate::parallel::is_large(scene.len()) {
-        // Per-node map: the same bits as the serial loop on any number of threads.
-        use rayon::prelude::*;
-        crate::cpu::parallel(|t| {
-            (&mut next.positions, &mut next.velocities)
-                .into_par_iter()
-                .enumerate()
-                .with_min_len(crate::parallel::MIN_TASK_LEN)
-                .for_each_init(
-                    || t.clock(),
-                    |_, (n, (p, v))| {
-                        if scene.is_pinned(n) {
-                            *p = current.positions[n];
-                            *v = crate::Vector::<D>::zeros();
-                        } else {
-                            *p = x[n];
-                            *v = (x[n] - current.positions[n]) / dt;
-                        }
-                    },
-                )
-        });
-        return;
+    let (nodes, g, x0) = (scene.nodes(), scene.gravity(), &current.positions[..]);
+    let measured = crate::physics::energy::update_nodes_summing(
+        &mut next.positions,
+        &mut next.velocities,
+        sums.is_some(),
+        |first, xs, vs, chunk_sums| {
+            let r = first..first + xs.len();
+            let inputs = (&nodes[r.clone()], &x0[r.clone()], &x[r]);
+            match chunk_sums {
+                Some(chunk_sums) => *chunk_sums = finish_chunk::<D, true>(inputs, g, dt, xs, vs),
+                None => _ = finish_chunk::<D, false>(inputs, g, dt, xs, vs),
+            }
+        },
+    );
+    if sums.is_some() {
+        *sums = measured;
     }
-    write_state(scene, current, next, |n| (x[n], (x[n] - current.positions[n]) / dt));
+}
+
+/// [`finish_step`] on one run of nodes (their nodes, xₙ and new positions), with their
+/// [`NodeSums`] if `SUM` (added node by node in order from [`NodeSums::empty`]).
+#[inline(always)]
+fn finish_chunk<const D: usize, const SUM: bool>(
+    (nodes, x0, x): (&[crate::Node<D>], &[crate::Vector<D>], &[crate::Vector<D>]),
+    g: crate::Vector<D>,
+    dt: f64,
+    xs: &mut [crate::Vector<D>],
+    vs: &mut [crate::Vector<D>],
+) -> NodeSums<D> {
+    let mut sums = NodeSums::<D>::empty();
+    for ((((node, x0), x), p), v) in nodes.iter().zip(x0).zip(x).zip(xs.iter_mut()).zip(vs.iter_mut()) {
+        if node.pinned {
+            *p = *x0;
+            *v = crate::Vector::<D>::zeros();
+        } else {
+            *p = *x;
+            *v = (x - x0) / dt;
+        }
+        if SUM {
+            sums.add(node.mass, &g, p, v);
+        }
+    }
+    sums
 }
 
 /// Writes `next` node by node: pinned nodes keep their positions in `current` with zero

@@ -35,6 +35,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -102,6 +103,9 @@ pub struct Pbd<const D: usize> {
     weights: Vec<(f64, f64)>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> Pbd<D> {
@@ -117,6 +121,7 @@ impl<const D: usize> Pbd<D> {
         let lambda = vec![0.0; if colouring.is_some() { scene.springs().len() } else { 0 }];
         Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             iterations: config.iterations,
@@ -140,6 +145,16 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
 
     fn output_elastic(&self) -> Option<f64> {
         self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
     }
 
     /// The residual reported is max |C| over the springs in the last sweep (m).
@@ -171,7 +186,7 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
                 residual = residual.max(c.abs());
             }
         }
-        finish_step(&self.scene, current, &self.x, self.dt, next);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.iterations,
             residual,

@@ -35,6 +35,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::physics::blocks::BlockSlots;
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::{damping_block, elastic_energy, spring_terms};
 use crate::physics::linsys::SparseCholesky;
 
@@ -111,6 +112,9 @@ pub struct QuasiNewton<const D: usize> {
     damping: Option<FrozenDamping<D>>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// C(xₙ) of one step: α and each spring's block Bₛ(xₙ) ([`damping_block`]), with xₙ.
@@ -185,6 +189,7 @@ impl<const D: usize> QuasiNewton<D> {
         let m = config.history;
         Ok(Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             h0,
@@ -378,6 +383,16 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     /// The residual reported is the force imbalance max|∇(dt²Φ)|/dt² at the end (N).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let dt = self.dt;
@@ -465,7 +480,7 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
             phi = value;
         }
         let residual = self.gradient.iter().fold(0.0f64, |w, g| w.max(g.abs())) / (dt * dt);
-        finish_step(&self.scene, current, &self.x, dt, next);
+        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output);
         Ok(StepReport {
             iterations: used,
             residual,

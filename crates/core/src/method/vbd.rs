@@ -54,6 +54,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::{SpringNeighbours, damping_block, spring_gradient_hessian};
 use crate::physics::linsys::spd_solve;
 
@@ -181,6 +182,9 @@ pub struct Vbd<const D: usize> {
     xn: Vec<Vector<D>>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// The damping terms of one vertex update (module docs).
@@ -204,6 +208,7 @@ impl<const D: usize> Vbd<D> {
         let zeros = vec![Vector::<D>::zeros(); n];
         let mut vbd = Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -391,6 +396,16 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     /// The residual reported is the largest vertex move of the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let dt = self.dt;
@@ -444,7 +459,7 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
             }
         }
         self.accelerator = accelerator;
-        finish_step(&self.scene, current, &self.x, dt, next);
+        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,

@@ -43,6 +43,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -111,6 +112,9 @@ pub struct Xpbd<const D: usize> {
     damping: Option<XpbdDamping>,
     /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
     output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// XPBD's damping terms (module docs).
@@ -147,6 +151,7 @@ impl<const D: usize> Xpbd<D> {
         let colouring = colouring.filter(|_| damping.is_some());
         Self {
             output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             alpha_tilde,
@@ -227,6 +232,16 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         self.output_elastic
     }
 
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
+
     /// The residual reported is max |C + α̃λ| in the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let h = self.dt / self.config.substeps as f64;
@@ -242,7 +257,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
             self.lambda.fill(0.0);
             if let Some(d) = &damping {
                 residual = self.damped_sweeps(d);
-                finish_step(&self.scene, &self.sub, &self.x, h, next);
+                finish_step(&self.scene, &self.sub, &self.x, h, next, &mut self.output);
                 self.sub.positions.copy_from_slice(&next.positions);
                 self.sub.velocities.copy_from_slice(&next.velocities);
                 continue;
@@ -271,7 +286,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
                     residual = residual.max(r.abs());
                 }
             }
-            finish_step(&self.scene, &self.sub, &self.x, h, next);
+            finish_step(&self.scene, &self.sub, &self.x, h, next, &mut self.output);
             self.sub.positions.copy_from_slice(&next.positions);
             self.sub.velocities.copy_from_slice(&next.velocities);
         }

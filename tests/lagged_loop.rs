@@ -242,26 +242,31 @@ fn each_methods_stretch_pass_measures_its_outputs_elastic_energy() {
         "newmark",
         "quasi-newton",
     ];
-    for name in methods {
+    let substeps = [("substeps", springbench::OptionValue::Int(3))];
+    let variants: [(&str, &[(&str, springbench::OptionValue)]); 4] =
+        [("xpbd", &substeps), ("fast-mass-spring+chebyshev", &[]), ("admm-pd+anderson", &[]), ("vbd+chebyshev", &[])];
+    let cases = methods.iter().map(|&name| (name, &[][..])).chain(variants);
+    for (name, extra) in cases {
         let ropes: [Scene<2>; 2] = [Rope::with_nodes(10).build().unwrap(), Rope::with_nodes(12_001).build().unwrap()];
         for scene in &ropes {
-            assert_measures(name, scene, 1e-3);
+            assert_measures(name, extra, scene, 1e-3);
         }
         let cloth: Scene<3> = Cloth { nx: 6, ny: 5, ..Default::default() }
             .build()
             .unwrap()
             .with_rayleigh(Rayleigh { mass: 0.5, stiffness: 0.0 })
             .unwrap();
-        assert_measures(name, &cloth, 1e-3);
+        assert_measures(name, extra, &cloth, 1e-3);
     }
 }
 
 /// [`each_methods_stretch_pass_measures_its_outputs_elastic_energy`] on one scene.
-fn assert_measures<const D: usize>(name: &str, scene: &Scene<D>, dt: f64) {
-    let mut method = integrator(name, scene, dt, &options(&[]));
+fn assert_measures<const D: usize>(name: &str, extra: &[(&str, springbench::OptionValue)], scene: &Scene<D>, dt: f64) {
+    let mut method = integrator(name, scene, dt, &options(extra));
     assert_eq!(method.output_elastic(), None, "{name}: nothing measured before a step");
     // Every one of them but the three whose step ends otherwise sums its output's nodes too.
     let sums_nodes = !matches!(name, "implicit-midpoint" | "bdf2" | "newmark");
+    let name = &format!("{name} {extra:?}");
     assert_eq!(method.measure_output(true), sums_nodes, "{name}");
     let mut state = State::initial(scene);
     let mut next = state.clone();

@@ -88,8 +88,8 @@ struct RopeRows<const D: usize> {
 /// a link of each dependency chain, where faer's arithmetic (`vᵢ −= Lᵢⱼ·(vⱼ/Lⱼⱼ)`,
 /// `xⱼ = (yⱼ − Lᵢⱼ·xᵢ)/Lⱼⱼ`) puts three and four (docs/performance.md, "Limits"). The
 /// same solution up to rounding (tested against faer's to 1e-12); shorter chains — the
-/// study's rope, whose numbers the regression baseline fixes, and every rope of a few
-/// hundred nodes — keep faer's bits.
+/// study's rope, whose numbers the regression baseline fixes, and every rope of fewer than
+/// 258 nodes (256 free) — keep faer's bits.
 pub(crate) const SCALED_MIN_ROWS: usize = 256;
 
 impl<const D: usize> RopeRows<D> {
@@ -478,7 +478,8 @@ impl<const D: usize> GlobalStep<D> {
         // A rope takes the fused solve on any number of threads: its substitutions are one
         // dependency chain per coordinate, which a second thread cannot shorten, and the
         // large-scene path's parallel gather and column-parallel solve on two threads were
-        // slower than the fused solve on one (docs/performance.md). The same bits either way.
+        // slower than the fused solve on one (docs/performance.md). The same bits on any
+        // number of threads (and the general path's below SCALED_MIN_ROWS rows).
         if let Some(rope) = &mut self.rope {
             rope.solve(y, targets, x);
             return;
@@ -759,7 +760,11 @@ mod tests {
             assert!(rope.tables.factor.below.iter().enumerate().any(|(j, &i)| i != NO_ROW && i != j + 1));
             // The large rope is eliminated from both ends: its factor forks (the split paths).
             assert_eq!(rope.tables.factor.split.is_some(), nodes > 10, "{nodes} nodes");
-            assert_eq!(rope.tables.scaled.is_empty(), nodes < SCALED_MIN_ROWS, "{nodes} nodes");
+            assert_eq!(
+                rope.tables.scaled.is_empty(),
+                rope.tables.factor.below.len() < SCALED_MIN_ROWS,
+                "{nodes} nodes"
+            );
             rope.tables.scaled = Vec::new();
             let mut general = case.step();
             general.rope = None;

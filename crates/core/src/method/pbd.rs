@@ -194,3 +194,31 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A coloured step (a large rope under the default `auto` order) reports its last
+    /// sweep's residual, though only that sweep measures it: the bits of the residual of
+    /// the same sweeps all measured, and not zero.
+    #[test]
+    fn a_coloured_step_reports_its_last_sweeps_residual() {
+        let scene: Scene<2> = crate::Rope::with_nodes(12_001).build().unwrap();
+        let config: PbdConfig = parse_config(INFO.name, &MethodOptions::new()).unwrap();
+        let (mut pbd, mut all) = (Pbd::new(&scene, 0.01, config.clone()), Pbd::new(&scene, 0.01, config));
+        assert!(pbd.colouring.is_some());
+        let current = State::initial(&scene);
+        let mut next = current.clone();
+        let report = pbd.step(&current, &mut next).unwrap();
+        inertial_prediction(&scene, &current, 0.01, &mut all.x);
+        let table = all.colouring.as_ref().unwrap();
+        let mut residual = f64::NAN;
+        for _ in 0..all.iterations {
+            residual = table.sweep(&mut all.x, &mut all.lambda, true);
+        }
+        assert!(residual > 0.0);
+        assert_eq!(report.residual.to_bits(), residual.to_bits());
+        assert!(all.x == next.positions);
+    }
+}

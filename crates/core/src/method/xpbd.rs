@@ -249,7 +249,10 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         self.sub.velocities.copy_from_slice(&current.velocities);
         let mut residual = 0.0;
         let damping = self.damping.take();
-        for _ in 0..self.config.substeps {
+        // Only the last substep's output is the step's: the others' node sums are not taken.
+        let mut output = self.output.take();
+        for substep in 1..=self.config.substeps {
+            let sums = if substep == self.config.substeps { &mut output } else { &mut None };
             match &damping {
                 None => inertial_prediction(&self.scene, &self.sub, h, &mut self.x),
                 Some(d) => damped_prediction(&self.scene, &self.sub, h, d.mass_scale, &mut self.x),
@@ -257,7 +260,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
             self.lambda.fill(0.0);
             if let Some(d) = &damping {
                 residual = self.damped_sweeps(d);
-                finish_step(&self.scene, &self.sub, &self.x, h, next, &mut self.output);
+                finish_step(&self.scene, &self.sub, &self.x, h, next, sums);
                 self.sub.positions.copy_from_slice(&next.positions);
                 self.sub.velocities.copy_from_slice(&next.velocities);
                 continue;
@@ -286,11 +289,12 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
                     residual = residual.max(r.abs());
                 }
             }
-            finish_step(&self.scene, &self.sub, &self.x, h, next, &mut self.output);
+            finish_step(&self.scene, &self.sub, &self.x, h, next, sums);
             self.sub.positions.copy_from_slice(&next.positions);
             self.sub.velocities.copy_from_slice(&next.velocities);
         }
         self.damping = damping;
+        self.output = output;
         Ok(StepReport {
             iterations: self.config.iterations * self.config.substeps,
             residual,

@@ -17,7 +17,6 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
-use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -56,19 +55,15 @@ pub struct BackwardEuler<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
-    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
-    output_elastic: Option<f64>,
-    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
-    /// step's output.
-    output: Option<NodeSums<D>>,
+    /// What the step measures of its output for the run loop.
+    output: super::Output<D>,
 }
 
 impl<const D: usize> BackwardEuler<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: BackwardEulerConfig) -> Self {
         Self {
-            output_elastic: None,
-            output: None,
+            output: Default::default(),
             newton: Newton::new(scene, config, "backward-euler Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -85,30 +80,14 @@ impl<const D: usize> Integrator<D> for BackwardEuler<D> {
         self.dt
     }
 
-    fn output_elastic(&self) -> Option<f64> {
-        self.output_elastic
-    }
-
-    fn measure_output(&mut self, on: bool) -> bool {
-        // A placeholder until the first step sums (never read before it).
-        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
-        true
-    }
-
-    fn output_sums(&self) -> Option<NodeSums<D>> {
-        self.output
-    }
+    super::measured_output!(elastic, nodes);
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, self.newton.y_mut());
         // Damping sees v = (x − xₙ)/dt (newton's module docs).
         self.newton.set_damping_base(self.dt, &current.positions);
         let (iterations, residual) = self.newton.solve(&self.scene, self.dt * self.dt, &current.positions)?;
-        finish_step(&self.scene, current, self.newton.solution(), self.dt, next, &mut self.output);
-        Ok(StepReport {
-            iterations,
-            residual,
-            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
-        })
+        finish_step(&self.scene, current, self.newton.solution(), self.dt, next, &mut self.output.nodes);
+        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
     }
 }

@@ -65,15 +65,15 @@ pub struct ImplicitMidpoint<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
-    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
-    output_elastic: Option<f64>,
+    /// What the step measures of its output for the run loop.
+    output: super::Output<D>,
 }
 
 impl<const D: usize> ImplicitMidpoint<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: NewtonConfig) -> Self {
         Self {
-            output_elastic: None,
+            output: Default::default(),
             newton: Newton::new(scene, config, "implicit-midpoint Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -90,9 +90,7 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         self.dt
     }
 
-    fn output_elastic(&self) -> Option<f64> {
-        self.output_elastic
-    }
+    super::measured_output!(elastic);
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let h = 0.5 * self.dt;
@@ -104,10 +102,6 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         write_state(&self.scene, current, next, |n| {
             (xm[n] * 2.0 - current.positions[n], (xm[n] - current.positions[n]) * (4.0 / dt) - current.velocities[n])
         });
-        Ok(StepReport {
-            iterations,
-            residual,
-            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
-        })
+        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
     }
 }

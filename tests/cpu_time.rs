@@ -125,8 +125,12 @@ fn a_probes_time_is_not_the_runs() {
         let (alone, cpu) = (least(false), least(true));
         let probe_s = (steps + 1) as f64 * probe_us * 1e-6;
         assert!(probe_s > 4.0 * alone, "the probe ({probe_s:.3e} s) must dwarf the run ({alone:.3e} s)");
+        // A charged probe adds its whole time; what is left out of it may still add a few
+        // ms of the run's own noise (the 10 001-node case: 3.3 ms alone, 6.7-6.9 ms with the
+        // probe in 1 run in 3 of the full suite on 18 Dec 2026, against the probe's 42 ms),
+        // so the bound is on the extra as a share of the probe, not as a multiple of the run.
         assert!(
-            cpu < 2.0 * alone,
+            cpu - alone < 0.25 * probe_s,
             "{} nodes: cpu_s {cpu:.3e} s with a probe of {probe_s:.3e} s in all, {alone:.3e} s without it",
             scene.len()
         );

@@ -49,6 +49,7 @@ use super::{
 use crate::error::{Error, positive};
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -127,8 +128,11 @@ pub struct AdmmPd<const D: usize> {
     g: Vec<f64>,
     candidate: Vec<f64>,
     fallback: Vec<f64>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> AdmmPd<D> {
@@ -145,7 +149,8 @@ impl<const D: usize> AdmmPd<D> {
         let (n, m) = (scene.len(), scene.springs().len());
         let len = (scene.free_nodes().len() + m) * D;
         let mut method = Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -287,7 +292,19 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is the primal residual max |Dₛx − zₛ| after the last
     /// iteration's local step (m).
@@ -348,11 +365,11 @@ impl<const D: usize> Integrator<D> for AdmmPd<D> {
         }
         self.accelerator = accelerator;
         (self.q, self.g, self.candidate, self.fallback) = (q, g, candidate, fallback);
-        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output.nodes);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

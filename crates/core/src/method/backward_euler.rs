@@ -17,6 +17,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -55,15 +56,19 @@ pub struct BackwardEuler<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> BackwardEuler<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: BackwardEulerConfig) -> Self {
         Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             newton: Newton::new(scene, config, "backward-euler Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -80,14 +85,30 @@ impl<const D: usize> Integrator<D> for BackwardEuler<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         inertial_prediction(&self.scene, current, self.dt, self.newton.y_mut());
         // Damping sees v = (x − xₙ)/dt (newton's module docs).
         self.newton.set_damping_base(self.dt, &current.positions);
         let (iterations, residual) = self.newton.solve(&self.scene, self.dt * self.dt, &current.positions)?;
-        finish_step(&self.scene, current, self.newton.solution(), self.dt, next, &mut self.output.nodes);
-        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
+        finish_step(&self.scene, current, self.newton.solution(), self.dt, next, &mut self.output);
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

@@ -73,15 +73,15 @@ pub struct Bdf2<const D: usize> {
     produced: State<D>,
     /// Whether `previous` and `produced` hold a step.
     has_history: bool,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> Bdf2<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: NewtonConfig) -> Self {
         Self {
-            output: Default::default(),
+            output_elastic: None,
             newton: Newton::new(scene, config, "bdf2 Newton matrix"),
             previous: State::initial(scene),
             produced: State::initial(scene),
@@ -112,7 +112,9 @@ impl<const D: usize> Integrator<D> for Bdf2<D> {
         self.dt
     }
 
-    super::measured_output!(elastic);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let dt = self.dt;
@@ -154,6 +156,10 @@ impl<const D: usize> Integrator<D> for Bdf2<D> {
         self.produced.positions.clone_from(&next.positions);
         self.produced.velocities.clone_from(&next.velocities);
         self.has_history = true;
-        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

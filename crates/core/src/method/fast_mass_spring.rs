@@ -45,6 +45,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::parallel::{MIN_TASK_LEN, is_large, parallel_max};
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::incremental_potential;
 
 /// Registry entry.
@@ -125,8 +126,11 @@ pub struct FastMassSpring<const D: usize> {
     g: Vec<f64>,
     candidate: Vec<f64>,
     trial: Vec<Vector<D>>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> FastMassSpring<D> {
@@ -147,7 +151,8 @@ impl<const D: usize> FastMassSpring<D> {
         let n = scene.len();
         let len = scene.free_nodes().len() * D;
         let mut method = Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -243,7 +248,19 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is max |(xᵢ − xⱼ) − dₛ| after the last global step (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -299,11 +316,11 @@ impl<const D: usize> Integrator<D> for FastMassSpring<D> {
             springs.iter().zip(d).map(|(s, d)| (x[s.i] - x[s.j] - d).norm_squared()).fold(0.0, f64::max)
         }
         .sqrt();
-        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output.nodes);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

@@ -65,15 +65,15 @@ pub struct ImplicitMidpoint<const D: usize> {
     scene: Scene<D>,
     dt: f64,
     newton: Newton<D>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> ImplicitMidpoint<D> {
     /// The integrator for `scene` with time step `dt` (s).
     pub fn new(scene: &Scene<D>, dt: f64, config: NewtonConfig) -> Self {
         Self {
-            output: Default::default(),
+            output_elastic: None,
             newton: Newton::new(scene, config, "implicit-midpoint Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -90,7 +90,9 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         self.dt
     }
 
-    super::measured_output!(elastic);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let h = 0.5 * self.dt;
@@ -102,6 +104,10 @@ impl<const D: usize> Integrator<D> for ImplicitMidpoint<D> {
         write_state(&self.scene, current, next, |n| {
             (xm[n] * 2.0 - current.positions[n], (xm[n] - current.positions[n]) * (4.0 / dt) - current.velocities[n])
         });
-        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

@@ -91,61 +91,19 @@ pub trait Integrator<const D: usize>: Send {
     }
 }
 
-/// What a method measures of its step's output for the run loop's check, in passes its
-/// step makes anyway: the elastic energy, in the pass over the springs that takes the
-/// report's stretch ([`Integrator::output_elastic`]), and, while asked, the node sums, in
-/// the velocity update ([`Integrator::measure_output`]). [`measured_output!`] writes the
-/// trait's methods over a field `output` of this type.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Output<const D: usize> {
-    /// The elastic energy of the last step's output (J).
-    pub(crate) elastic: Option<f64>,
-    /// While measuring: the node sums of the last step's output.
-    pub(crate) nodes: Option<NodeSums<D>>,
+/// A step's output measured for its report: the largest stretch of `x` (the report's
+/// [`StepReport::max_violation_m`]), and its elastic energy kept in `elastic` for
+/// [`Integrator::output_elastic`], from one pass over the springs
+/// ([`crate::physics::energy::spring_sums`]).
+pub(crate) fn output_stretch<const D: usize>(
+    scene: &Scene<D>,
+    x: &[crate::Vector<D>],
+    elastic: &mut Option<f64>,
+) -> f64 {
+    let sums = crate::physics::energy::spring_sums(scene, x);
+    *elastic = Some(sums.elastic_j);
+    sums.max_stretch_m
 }
-
-impl<const D: usize> Output<D> {
-    /// The largest stretch of a step's output `x` (the report's
-    /// [`StepReport::max_violation_m`]), its elastic energy kept, from one pass over the
-    /// springs ([`crate::physics::energy::spring_sums`]).
-    pub(crate) fn stretch(&mut self, scene: &Scene<D>, x: &[crate::Vector<D>]) -> f64 {
-        let sums = crate::physics::energy::spring_sums(scene, x);
-        self.elastic = Some(sums.elastic_j);
-        sums.max_stretch_m
-    }
-
-    /// [`Integrator::measure_output`]: a placeholder until the first step sums (never
-    /// read before it), or none.
-    pub(crate) fn measure_nodes(&mut self, on: bool) -> bool {
-        self.nodes = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
-        true
-    }
-}
-
-/// The [`Integrator`] methods that read a method's [`Output`] field `output`: `elastic`
-/// ([`Integrator::output_elastic`]), `nodes` ([`Integrator::measure_output`],
-/// [`Integrator::output_sums`]), or both.
-macro_rules! measured_output {
-    (elastic) => {
-        fn output_elastic(&self) -> Option<f64> {
-            self.output.elastic
-        }
-    };
-    (nodes) => {
-        fn measure_output(&mut self, on: bool) -> bool {
-            self.output.measure_nodes(on)
-        }
-
-        fn output_sums(&self) -> Option<crate::physics::energy::NodeSums<D>> {
-            self.output.nodes
-        }
-    };
-    (elastic, nodes) => {
-        $crate::method::measured_output!(elastic);
-        $crate::method::measured_output!(nodes);
-    };
-}
-pub(crate) use measured_output;
 
 /// What a run of a method needs, estimated from its options and the scene before anything
 /// is built (see [`resources`]); [`crate::RunOptions::check_method`] checks it against the

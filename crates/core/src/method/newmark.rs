@@ -88,8 +88,8 @@ pub struct Newmark<const D: usize> {
     acceleration: Vec<Vector<D>>,
     /// With damping, f_d(xₙ, vₙ) (scratch; empty when undamped).
     damping_force: Vec<Vector<D>>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
 }
 
 impl<const D: usize> Newmark<D> {
@@ -104,7 +104,7 @@ impl<const D: usize> Newmark<D> {
             return Err(out_of_range("gamma", config.gamma, "[1/2, 1] (gamma < 1/2 adds energy)"));
         }
         Ok(Self {
-            output: Default::default(),
+            output_elastic: None,
             newton: Newton::new(scene, newton, "newmark Newton matrix"),
             scene: scene.clone(),
             dt,
@@ -125,7 +125,9 @@ impl<const D: usize> Integrator<D> for Newmark<D> {
         self.dt
     }
 
-    super::measured_output!(elastic);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
 
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
         let (dt, beta, gamma) = (self.dt, self.beta, self.gamma);
@@ -174,6 +176,10 @@ impl<const D: usize> Integrator<D> for Newmark<D> {
                 (x[n] - current.positions[n] - current.velocities[n] * dt - a[n] * (dt * dt * (0.5 - beta))) / h2;
             (x[n], current.velocities[n] + (a[n] * (1.0 - gamma) + a_next * gamma) * dt)
         });
-        Ok(StepReport { iterations, residual, max_violation_m: self.output.stretch(&self.scene, &next.positions) })
+        Ok(StepReport {
+            iterations,
+            residual,
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
+        })
     }
 }

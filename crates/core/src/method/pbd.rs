@@ -35,6 +35,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -100,8 +101,11 @@ pub struct Pbd<const D: usize> {
     /// (wᵢ, wⱼ) of each spring in scene order, for the serial sweep: looked up once, not
     /// divided out of the masses in every iteration (the same values, so the same bits).
     weights: Vec<(f64, f64)>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> Pbd<D> {
@@ -116,7 +120,8 @@ impl<const D: usize> Pbd<D> {
             config.order.is_coloured(scene).then(|| ColouredSprings::new(scene, &SpringColouring::new(scene), None, s));
         let lambda = vec![0.0; if colouring.is_some() { scene.springs().len() } else { 0 }];
         Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             iterations: config.iterations,
@@ -138,7 +143,19 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is max |C| over the springs in the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -169,11 +186,11 @@ impl<const D: usize> Integrator<D> for Pbd<D> {
                 residual = residual.max(c.abs());
             }
         }
-        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output.nodes);
+        finish_step(&self.scene, current, &self.x, self.dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.iterations,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

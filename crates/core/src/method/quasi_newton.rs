@@ -35,6 +35,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
 use crate::physics::blocks::BlockSlots;
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::{damping_block, elastic_energy, spring_terms};
 use crate::physics::linsys::SparseCholesky;
 
@@ -109,8 +110,11 @@ pub struct QuasiNewton<const D: usize> {
     node_gradient: Vec<Vector<D>>,
     /// The frozen damping C(xₙ) of the current step, when the scene is damped.
     damping: Option<FrozenDamping<D>>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// C(xₙ) of one step: α and each spring's block Bₛ(xₙ) ([`damping_block`]), with xₙ.
@@ -184,7 +188,8 @@ impl<const D: usize> QuasiNewton<D> {
         let len = scene.free_nodes().len() * D;
         let m = config.history;
         Ok(Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             h0,
@@ -374,7 +379,19 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is the force imbalance max|∇(dt²Φ)|/dt² at the end (N).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -463,11 +480,11 @@ impl<const D: usize> Integrator<D> for QuasiNewton<D> {
             phi = value;
         }
         let residual = self.gradient.iter().fold(0.0f64, |w, g| w.max(g.abs())) / (dt * dt);
-        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output.nodes);
+        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output);
         Ok(StepReport {
             iterations: used,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

@@ -57,7 +57,7 @@ pub fn build<const D: usize>(scene: &Scene<D>, dt: f64, options: &MethodOptions)
         gather,
         damped: scene.is_damped(),
         measured: None,
-        output: Default::default(),
+        output: None,
     })
 }
 
@@ -72,9 +72,9 @@ pub struct SymplecticEuler<const D: usize> {
     damped: bool,
     /// While measuring ([`Integrator::measure_input`]): the sums of the last step's input.
     measured: Option<SpringSums>,
-    /// While measuring its output ([`Integrator::measure_output`]): the node sums of the
-    /// last step's output (its elastic energy is measured of the input instead).
-    output: super::Output<D>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
@@ -110,10 +110,10 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
         let (x0, v0) = (&current.positions[..], &current.velocities[..]);
         // One pass writes every node and, while measuring, sums Ek, gravity and the box of
         // what it wrote (the run loop's check then reads them instead of passing again).
-        self.output.nodes = update_nodes_summing(
+        self.output = update_nodes_summing(
             &mut next.positions,
             &mut next.velocities,
-            self.output.nodes.is_some(),
+            self.output.is_some(),
             move |first, xs, vs, sums| {
                 let r = first..first + xs.len();
                 let inputs = (&nodes[r.clone()], &x0[r.clone()], &v0[r.clone()], &grad[r]);
@@ -147,8 +147,17 @@ impl<const D: usize> Integrator<D> for SymplecticEuler<D> {
         self.measured
     }
 
-    // The node update sums Ek, gravity and the box of xₙ₊₁, vₙ₊₁ as it writes them.
-    super::measured_output!(nodes);
+    /// The node update sums Ek, gravity and the box of xₙ₊₁, vₙ₊₁ as it writes them (see
+    /// [`Integrator::measure_output`]).
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 }
 
 /// The node update `v ← vₙ + dt·(g − ∇E/m)`, `x ← xₙ + dt·v` (pinned nodes kept, at rest)

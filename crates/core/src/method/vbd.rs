@@ -54,6 +54,7 @@ use super::{
 use crate::error::Error;
 use crate::model::scene::{Rayleigh, Scene, State, Vector};
 use crate::parallel::{Disjoint, MIN_TASK_LEN};
+use crate::physics::energy::NodeSums;
 use crate::physics::energy::{SpringNeighbours, damping_block, spring_gradient_hessian};
 use crate::physics::linsys::spd_solve;
 
@@ -179,8 +180,11 @@ pub struct Vbd<const D: usize> {
     /// its damping terms.
     damped: bool,
     xn: Vec<Vector<D>>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// The damping terms of one vertex update (module docs).
@@ -203,7 +207,8 @@ impl<const D: usize> Vbd<D> {
         let largest = colours.iter().map(Vec::len).max().unwrap_or(0);
         let zeros = vec![Vector::<D>::zeros(); n];
         let mut vbd = Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             config,
@@ -387,7 +392,19 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is the largest vertex move of the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -442,11 +459,11 @@ impl<const D: usize> Integrator<D> for Vbd<D> {
             }
         }
         self.accelerator = accelerator;
-        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output.nodes);
+        finish_step(&self.scene, current, &self.x, dt, next, &mut self.output);
         Ok(StepReport {
             iterations: self.config.iterations,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }

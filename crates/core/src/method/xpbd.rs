@@ -43,6 +43,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::scene::{Scene, State, Vector};
+use crate::physics::energy::NodeSums;
 
 /// Registry entry.
 pub const INFO: MethodInfo = MethodInfo {
@@ -109,8 +110,11 @@ pub struct Xpbd<const D: usize> {
     sub: State<D>,
     /// Damping (None on an undamped scene: the undamped code runs unchanged).
     damping: Option<XpbdDamping>,
-    /// What the step measures of its output for the run loop.
-    output: super::Output<D>,
+    /// The elastic energy of the last step's output ([`Integrator::output_elastic`]).
+    output_elastic: Option<f64>,
+    /// While measuring its output ([`Integrator::measure_output`]): the sums of the last
+    /// step's output.
+    output: Option<NodeSums<D>>,
 }
 
 /// XPBD's damping terms (module docs).
@@ -146,7 +150,8 @@ impl<const D: usize> Xpbd<D> {
         // The table holds what the undamped sweep reads; the colouring is the damped one's.
         let colouring = colouring.filter(|_| damping.is_some());
         Self {
-            output: Default::default(),
+            output_elastic: None,
+            output: None,
             scene: scene.clone(),
             dt,
             alpha_tilde,
@@ -223,7 +228,19 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         self.dt
     }
 
-    super::measured_output!(elastic, nodes);
+    fn output_elastic(&self) -> Option<f64> {
+        self.output_elastic
+    }
+
+    fn measure_output(&mut self, on: bool) -> bool {
+        // A placeholder until the first step sums (never read before it).
+        self.output = on.then(|| NodeSums { finite: false, ..NodeSums::empty() });
+        true
+    }
+
+    fn output_sums(&self) -> Option<NodeSums<D>> {
+        self.output
+    }
 
     /// The residual reported is max |C + α̃λ| in the last sweep (m).
     fn step(&mut self, current: &State<D>, next: &mut State<D>) -> Result<StepReport, Error> {
@@ -233,7 +250,7 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
         let mut residual = 0.0;
         let damping = self.damping.take();
         // Only the last substep's output is the step's: the others' node sums are not taken.
-        let mut output = self.output.nodes.take();
+        let mut output = self.output.take();
         for substep in 1..=self.config.substeps {
             let sums = if substep == self.config.substeps { &mut output } else { &mut None };
             match &damping {
@@ -277,11 +294,11 @@ impl<const D: usize> Integrator<D> for Xpbd<D> {
             self.sub.velocities.copy_from_slice(&next.velocities);
         }
         self.damping = damping;
-        self.output.nodes = output;
+        self.output = output;
         Ok(StepReport {
             iterations: self.config.iterations * self.config.substeps,
             residual,
-            max_violation_m: self.output.stretch(&self.scene, &next.positions),
+            max_violation_m: super::output_stretch(&self.scene, &next.positions, &mut self.output_elastic),
         })
     }
 }
